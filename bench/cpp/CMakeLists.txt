@@ -1,0 +1,1 @@
+# C++ baselines for bench/

@@ -1,0 +1,42 @@
+# mlr::core, the C++ library: learning (eigenspace), its file formats and kernels.
+add_library(mlr_core
+  src/archive.cpp
+  src/cpu.cpp
+  src/crc32c.cpp
+  src/eigenspace.cpp
+  src/gram.cpp
+  src/kernels/gram_amx.cpp
+  src/kernels/gram_avx2.cpp
+  src/kernels/gram_avx512.cpp
+  src/kernels/gram_scalar.cpp
+  src/kernels/block_products.cpp
+  src/kernels/thin_avx2.cpp
+  src/kernels/thin_avx512.cpp
+  src/kernels/thin_scalar.cpp
+  src/images.cpp
+  src/learn.cpp
+  src/model_file.cpp
+  src/opencv_pca.cpp
+  src/opencv_xml.cpp
+  src/parallel.cpp
+  src/preprocess.cpp
+  src/symmetric_eigen.cpp
+)
+add_library(mlr::core ALIAS mlr_core)
+set_target_properties(mlr_core PROPERTIES OUTPUT_NAME mlr EXPORT_NAME core
+  VERSION ${PROJECT_VERSION} SOVERSION ${PROJECT_VERSION_MAJOR}.${PROJECT_VERSION_MINOR})
+target_compile_features(mlr_core PUBLIC cxx_std_20)
+target_include_directories(mlr_core PUBLIC
+  $<BUILD_INTERFACE:${CMAKE_CURRENT_SOURCE_DIR}/include>
+  $<INSTALL_INTERFACE:${CMAKE_INSTALL_INCLUDEDIR}>
+  PRIVATE ${CMAKE_CURRENT_SOURCE_DIR}/src)
+target_link_libraries(mlr_core
+  PUBLIC Eigen3::Eigen
+  PRIVATE ${OpenCV_LIBS} nlohmann_json::nlohmann_json Threads::Threads)
+target_compile_definitions(mlr_core PUBLIC MLR_VERSION="${PROJECT_VERSION}")
+target_compile_options(mlr_core PRIVATE -Wall -Wextra -Wno-psabi -fopenmp-simd)
+
+install(TARGETS mlr_core EXPORT mlrTargets
+  LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
+  ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
+install(DIRECTORY include/mlr DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})

@@ -1,0 +1,35 @@
+// Image files in and out (PNG, JPEG, and what else OpenCV decodes), as RGB or gray
+// uint8 arrays, and a folder of frames decoded in parallel into a sample matrix.
+#pragma once
+
+#include <cstdint>
+#include <functional>
+#include <string>
+#include <vector>
+
+#include "mlr/preprocess.h"
+
+namespace mlr {
+
+/// An image: height x width x channels uint8, row-major, channels RGB (or 1 for gray).
+struct Image {
+  int height = 0, width = 0, channels = 0;
+  std::vector<uint8_t> pixels;
+};
+
+/// Reads an image file (8-bit; alpha is dropped; colour comes back as RGB).
+/// Throws IoError if it cannot be read, FormatError if it is not a decodable 8-bit image.
+Image read_image(const std::string& path);
+
+/// Writes an image (channels 1 or 3, RGB); the format follows the extension.
+/// Throws std::invalid_argument for a bad shape, IoError if it cannot be written.
+void write_image(const std::string& path, const uint8_t* pixels, int height, int width, int channels);
+
+/// Decodes the files on all threads and applies `preprocess` (an image transform) to
+/// each: file i becomes row i of out (paths.size() x preprocess.output_size() bytes,
+/// caller-owned). Throws IoError/FormatError naming the first bad file, or
+/// std::invalid_argument if an image's shape differs from the transform's source.
+void load_images(const std::vector<std::string>& paths, const Preprocess& preprocess, uint8_t* out,
+                 const std::function<void(double)>& progress = {});
+
+}  // namespace mlr

@@ -1,0 +1,120 @@
+// Image I/O through OpenCV's codecs. Files are read by us and handed to
+// cv::imdecode as bytes, so a missing file is an IoError, not an empty matrix.
+#include "mlr/images.h"
+
+#include <fcntl.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#include <atomic>
+#include <cerrno>
+#include <opencv2/imgcodecs.hpp>
+#include <opencv2/imgproc.hpp>
+#include <stdexcept>
+
+#include "mlr/error.h"
+#include "parallel_for.h"
+
+namespace mlr {
+namespace {
+
+std::vector<uint8_t> read_bytes(const std::string& path) {
+  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
+  if (fd < 0) throw IoError(path, "open", errno);
+  struct Closer {
+    int fd;
+    ~Closer() { ::close(fd); }
+  } closer{fd};
+  struct stat st;
+  if (::fstat(fd, &st) != 0) throw IoError(path, "stat", errno);
+  if (!S_ISREG(st.st_mode)) throw FormatError(path, "not a regular file");
+  std::vector<uint8_t> bytes(static_cast<size_t>(st.st_size));
+  size_t done = 0;
+  while (done < bytes.size()) {
+    const ssize_t got = ::read(fd, bytes.data() + done, bytes.size() - done);
+    if (got < 0 && errno == EINTR) continue;
+    if (got < 0) throw IoError(path, "read", errno);
+    if (got == 0) break;
+    done += static_cast<size_t>(got);
+  }
+  bytes.resize(done);
+  return bytes;
+}
+
+// Decodes to gray or RGB 8-bit.
+cv::Mat decode(const std::string& path) {
+  const std::vector<uint8_t> bytes = read_bytes(path);
+  if (bytes.empty()) throw FormatError(path, "empty file, expected an image");
+  cv::Mat raw;
+  try {
+    raw = cv::imdecode(bytes, cv::IMREAD_UNCHANGED);
+  } catch (const cv::Exception& e) {
+    throw FormatError(path, std::string("not a decodable image (") + e.what() + ")");
+  }
+  if (raw.empty()) throw FormatError(path, "not a decodable image");
+  if (raw.depth() != CV_8U) throw FormatError(path, "expected an 8-bit image, got " + std::to_string(raw.elemSize1() * 8) + "-bit");
+  cv::Mat out;
+  switch (raw.channels()) {
+    case 1: out = raw; break;
+    case 3: cv::cvtColor(raw, out, cv::COLOR_BGR2RGB); break;
+    case 4: cv::cvtColor(raw, out, cv::COLOR_BGRA2RGB); break;
+    default: throw FormatError(path, "expected 1, 3 or 4 channels, got " + std::to_string(raw.channels()));
+  }
+  return out.isContinuous() ? out : out.clone();
+}
+
+}  // namespace
+
+Image read_image(const std::string& path) {
+  const cv::Mat m = decode(path);
+  Image image{m.rows, m.cols, m.channels(), {}};
+  image.pixels.assign(m.data, m.data + m.total() * m.elemSize());
+  return image;
+}
+
+void write_image(const std::string& path, const uint8_t* pixels, int height, int width, int channels) {
+  if (height < 1 || width < 1 || (channels != 1 && channels != 3)) {
+    throw std::invalid_argument("write_image: expected height x width x 1 or 3 with positive sizes, got " +
+                                std::to_string(height) + " x " + std::to_string(width) + " x " +
+                                std::to_string(channels));
+  }
+  const cv::Mat in(height, width, CV_8UC(channels), const_cast<uint8_t*>(pixels));
+  cv::Mat bgr = in;
+  if (channels == 3) cv::cvtColor(in, bgr, cv::COLOR_RGB2BGR);
+  bool ok = false;
+  try {
+    ok = cv::imwrite(path, bgr);
+  } catch (const cv::Exception& e) {
+    throw IoError(path, std::string("write an image (") + e.what() + ")", EINVAL);
+  }
+  if (!ok) throw IoError(path, "write an image", errno != 0 ? errno : EIO);
+}
+
+void load_images(const std::vector<std::string>& paths, const Preprocess& preprocess, uint8_t* out,
+                 const std::function<void(double)>& progress) {
+  if (!preprocess.is_image()) throw std::invalid_argument("load_images: expected an image preprocessing");
+  const int64_t d = preprocess.output_size();
+  const int64_t n = static_cast<int64_t>(paths.size());
+  std::atomic<int64_t> done{0};
+  int last_percent = -1;
+  detail::parallel_for(n, 4, [&](int64_t begin, int64_t end, int thread) {
+    for (int64_t i = begin; i < end; ++i) {
+      const cv::Mat m = decode(paths[i]);
+      try {
+        preprocess.apply(m.data, m.rows, m.cols, m.channels(), out + i * d);
+      } catch (const std::invalid_argument& e) {
+        throw std::invalid_argument(paths[i] + ": " + e.what());
+      }
+    }
+    const int64_t finished = done.fetch_add(end - begin) + (end - begin);
+    if (thread == 0 && progress) {
+      const int percent = static_cast<int>(100 * finished / n);
+      if (percent != last_percent) {
+        last_percent = percent;
+        progress(static_cast<double>(finished) / static_cast<double>(n));
+      }
+    }
+  });
+}
+
+}  // namespace mlr

@@ -1,0 +1,260 @@
+// Streaming products with the centred data matrix (see block_products.h). The
+// inner loops are cloned per instruction set (AVX-512, AVX2, baseline).
+#include "block_products.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <cstring>
+#include <type_traits>
+#include <vector>
+
+#include "kernels/thin_kernels.h"
+#include "mlr/cpu.h"
+#include "parallel_for.h"
+
+#if defined(__x86_64__) && defined(__GNUC__)
+#define MLR_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
+#else
+#define MLR_CLONES
+#endif
+
+namespace mlr::detail {
+
+MLR_CLONES void widen(const uint8_t* in, int64_t n, double* out) {
+#pragma omp simd
+  for (int64_t i = 0; i < n; ++i) out[i] = in[i];
+}
+
+MLR_CLONES void widen(const float* in, int64_t n, double* out) {
+#pragma omp simd
+  for (int64_t i = 0; i < n; ++i) out[i] = in[i];
+}
+
+MLR_CLONES void axpy(double a, const double* x, double* y, int64_t n) {
+#pragma omp simd
+  for (int64_t i = 0; i < n; ++i) y[i] += a * x[i];
+}
+
+MLR_CLONES double dot(const double* a, const double* b, int64_t n) {
+  double s = 0;
+#pragma omp simd reduction(+ : s)
+  for (int64_t i = 0; i < n; ++i) s += a[i] * b[i];
+  return s;
+}
+
+namespace {
+
+constexpr int64_t kFeatureBlock = 512;
+constexpr int kGroup = kThinGroup;
+
+void times(const uint8_t* x, int64_t s, int64_t t, int64_t n, const double* o, const double* w, double* a,
+           double* sums) {
+  thin_kernels(active_isa()).times_u8(x, s, t, n, o, w, a, sums);
+}
+void times(const float* x, int64_t s, int64_t t, int64_t n, const double* o, const double* w, double* a,
+           double* sums) {
+  thin_kernels(active_isa()).times_f32(x, s, t, n, o, w, a, sums);
+}
+void transpose_times(const uint8_t* x, int64_t s, int64_t t, int64_t n, const double* m, const double* q,
+                     double* z) {
+  thin_kernels(active_isa()).transpose_times_u8(x, s, t, n, m, q, z);
+}
+void transpose_times(const float* x, int64_t s, int64_t t, int64_t n, const double* m, const double* q,
+                     double* z) {
+  thin_kernels(active_isa()).transpose_times_f32(x, s, t, n, m, q, z);
+}
+
+// Copies features [begin, end) of each sample into a buffer padded to a multiple of
+// 8 (only for the last, ragged block).
+template <typename T>
+std::vector<T> padded_block(SampleView<T> x, int64_t begin, int64_t end, int64_t n) {
+  std::vector<T> out(x.samples * n, T{});
+  for (int64_t j = 0; j < x.samples; ++j) std::memcpy(out.data() + j * n, x.sample(j) + begin, (end - begin) * sizeof(T));
+  return out;
+}
+
+}  // namespace
+
+template <typename T>
+Eigen::MatrixXd centred_times(SampleView<T> x, const Eigen::MatrixXd& w, Eigen::VectorXd& mean,
+                              const Progress& progress) {
+  const int64_t t = x.samples, d = x.features, l = w.cols();
+  const bool mean_known = mean.size() == d;
+  if (!mean_known) mean.resize(d);
+  const Eigen::VectorXd w_sum = w.colwise().sum().transpose();
+  // weights in groups of kGroup columns, row-major, zero padded
+  const int64_t groups = (l + kGroup - 1) / kGroup;
+  std::vector<double> wg(groups * t * kGroup, 0.0);
+  for (int64_t g = 0; g < groups; ++g) {
+    for (int64_t j = 0; j < t; ++j) {
+      for (int c = 0; c < kGroup && g * kGroup + c < l; ++c) wg[(g * t + j) * kGroup + c] = w(j, g * kGroup + c);
+    }
+  }
+  Eigen::MatrixXd y(d, l);
+  std::atomic<int64_t> done{0};
+  parallel_for(d, kFeatureBlock, [&](int64_t begin, int64_t end, int thread) {
+    const int64_t len = end - begin, n = (len + 7) / 8 * 8;
+    std::vector<T> tail;
+    const T* base = x.data + begin;
+    int64_t stride = x.stride;
+    if (n != len) {
+      tail = padded_block(x, begin, end, n);
+      base = tail.data();
+      stride = n;
+    }
+    // centre by the mean when it is known, else by a constant: the exact mean's
+    // share is added afterwards from sum_j w_jc
+    std::vector<double> offset(n, 0.0), sums;
+    if (mean_known) {
+      for (int64_t p = 0; p < len; ++p) offset[p] = mean[begin + p];
+    } else {
+      sums.resize(n);
+      std::fill(offset.begin(), offset.end(), std::is_same_v<T, uint8_t> ? 128.0 : 0.0);
+    }
+    std::vector<double> acc(kGroup * n);
+    for (int64_t g = 0; g < groups; ++g) {
+      std::fill(acc.begin(), acc.end(), 0.0);
+      times(base, stride, t, n, offset.data(), wg.data() + g * t * kGroup, acc.data(),
+            g == 0 && !mean_known ? sums.data() : nullptr);
+      if (g == 0 && !mean_known) {
+        for (int64_t p = 0; p < len; ++p) mean[begin + p] = sums[p] / static_cast<double>(t);
+      }
+      for (int c = 0; c < kGroup && g * kGroup + c < l; ++c) {
+        const int64_t col = g * kGroup + c;
+        for (int64_t p = 0; p < len; ++p) {
+          y(begin + p, col) = acc[c * n + p] + (offset[p] - mean[begin + p]) * w_sum[col];
+        }
+      }
+    }
+    const int64_t finished = done.fetch_add(len) + len;
+    if (thread == 0) progress.report(static_cast<double>(finished) / static_cast<double>(d));
+  });
+  return y;
+}
+
+template <typename T>
+Eigen::MatrixXd centred_transpose_times(SampleView<T> x, const Eigen::VectorXd& mean,
+                                        const Eigen::MatrixXd& q, const Progress& progress) {
+  const int64_t t = x.samples, d = x.features, l = q.cols();
+  const int64_t groups = (l + kGroup - 1) / kGroup;
+  const int threads = team_size();
+  std::vector<std::vector<double>> partial(threads, std::vector<double>(groups * t * kGroup, 0.0));
+  std::atomic<int64_t> done{0};
+  parallel_for(d, kFeatureBlock, [&](int64_t begin, int64_t end, int thread) {
+    const int64_t len = end - begin, n = (len + 7) / 8 * 8;
+    std::vector<T> tail;
+    const T* base = x.data + begin;
+    int64_t stride = x.stride;
+    if (n != len) {
+      tail = padded_block(x, begin, end, n);
+      base = tail.data();
+      stride = n;
+    }
+    std::vector<double> mu(n, 0.0), qg(kGroup * n, 0.0);
+    for (int64_t p = 0; p < len; ++p) mu[p] = mean[begin + p];
+    for (int64_t g = 0; g < groups; ++g) {
+      std::fill(qg.begin(), qg.end(), 0.0);
+      for (int c = 0; c < kGroup && g * kGroup + c < l; ++c) {
+        for (int64_t p = 0; p < len; ++p) qg[c * n + p] = q(begin + p, g * kGroup + c);
+      }
+      transpose_times(base, stride, t, n, mu.data(), qg.data(), partial[thread].data() + g * t * kGroup);
+    }
+    const int64_t finished = done.fetch_add(len) + len;
+    if (thread == 0) progress.report(static_cast<double>(finished) / static_cast<double>(d));
+  });
+  Eigen::MatrixXd z = Eigen::MatrixXd::Zero(t, l);
+  for (const auto& part : partial) {
+    for (int64_t g = 0; g < groups; ++g) {
+      for (int64_t j = 0; j < t; ++j) {
+        for (int c = 0; c < kGroup && g * kGroup + c < l; ++c) z(j, g * kGroup + c) += part[(g * t + j) * kGroup + c];
+      }
+    }
+  }
+  return z;
+}
+
+template Eigen::MatrixXd centred_times(SampleView<uint8_t>, const Eigen::MatrixXd&, Eigen::VectorXd&,
+                                       const Progress&);
+template Eigen::MatrixXd centred_times(SampleView<float>, const Eigen::MatrixXd&, Eigen::VectorXd&,
+                                       const Progress&);
+template Eigen::MatrixXd centred_transpose_times(SampleView<uint8_t>, const Eigen::VectorXd&,
+                                                 const Eigen::MatrixXd&, const Progress&);
+template Eigen::MatrixXd centred_transpose_times(SampleView<float>, const Eigen::VectorXd&,
+                                                 const Eigen::MatrixXd&, const Progress&);
+
+}  // namespace mlr::detail
+
+namespace mlr::detail {
+namespace {
+
+constexpr int64_t kChunk = 2048;
+
+MLR_CLONES void centre_chunk(const uint8_t* x, const float* mean, int64_t n, double* out) {
+#pragma omp simd
+  for (int64_t i = 0; i < n; ++i) out[i] = static_cast<double>(x[i]) - mean[i];
+}
+
+MLR_CLONES void centre_chunk(const float* x, const float* mean, int64_t n, double* out) {
+#pragma omp simd
+  for (int64_t i = 0; i < n; ++i) out[i] = static_cast<double>(x[i]) - mean[i];
+}
+
+MLR_CLONES double dot_mixed(const double* a, const float* b, int64_t n) {
+  double s = 0;
+#pragma omp simd reduction(+ : s)
+  for (int64_t i = 0; i < n; ++i) s += a[i] * b[i];
+  return s;
+}
+
+MLR_CLONES void axpy_mixed(double a, const float* x, double* y, int64_t n) {
+#pragma omp simd
+  for (int64_t i = 0; i < n; ++i) y[i] += a * x[i];
+}
+
+template <typename T>
+void project_chunked(const T* x, const float* mean, const float* components, int64_t d, int64_t n,
+                     double* out) {
+  double buffer[kChunk];
+  for (int64_t k = 0; k < n; ++k) out[k] = 0;
+  for (int64_t p0 = 0; p0 < d; p0 += kChunk) {
+    const int64_t len = std::min(kChunk, d - p0);
+    centre_chunk(x + p0, mean + p0, len, buffer);
+    for (int64_t k = 0; k < n; ++k) out[k] += dot_mixed(buffer, components + k * d + p0, len);
+  }
+}
+
+template <typename T>
+double residual_chunked(const T* x, const float* mean, const float* components, int64_t d,
+                        int64_t n, const double* omega) {
+  double buffer[kChunk];
+  double sum = 0;
+  for (int64_t p0 = 0; p0 < d; p0 += kChunk) {
+    const int64_t len = std::min(kChunk, d - p0);
+    centre_chunk(x + p0, mean + p0, len, buffer);
+    for (int64_t k = 0; k < n; ++k) axpy_mixed(-omega[k], components + k * d + p0, buffer, len);
+    sum += dot(buffer, buffer, len);
+  }
+  return std::sqrt(sum);
+}
+
+}  // namespace
+
+void project_one(const uint8_t* x, const float* mean, const float* components, int64_t d,
+                 int64_t n, double* out) {
+  project_chunked(x, mean, components, d, n, out);
+}
+void project_one(const float* x, const float* mean, const float* components, int64_t d,
+                 int64_t n, double* out) {
+  project_chunked(x, mean, components, d, n, out);
+}
+double residual_one(const uint8_t* x, const float* mean, const float* components, int64_t d,
+                    int64_t n, const double* omega) {
+  return residual_chunked(x, mean, components, d, n, omega);
+}
+double residual_one(const float* x, const float* mean, const float* components, int64_t d,
+                    int64_t n, const double* omega) {
+  return residual_chunked(x, mean, components, d, n, omega);
+}
+
+}  // namespace mlr::detail

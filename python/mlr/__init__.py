@@ -1,0 +1,32 @@
+"""mlr: Memory, Learning and Recognition.
+
+A learning-from-demonstration controller: record what a robot sensed and what it
+was told to do, learn an eigenspace of the recorded inputs, and drive by
+recognising the stored situation most like the present one.
+"""
+
+from mlr._core import (
+    Eigenspace,
+    FormatError,
+    Preprocess,
+    __version__,
+    num_threads,
+    read_image,
+    set_num_threads,
+    write_image,
+)
+from mlr._learn import learn
+from mlr._system import cpu_info
+
+__all__ = [
+    "Eigenspace",
+    "FormatError",
+    "Preprocess",
+    "__version__",
+    "cpu_info",
+    "learn",
+    "num_threads",
+    "read_image",
+    "set_num_threads",
+    "write_image",
+]

@@ -1,0 +1,115 @@
+"""mlr.learn: the eigenspace of recorded inputs (the paper's Learning)."""
+
+from __future__ import annotations
+
+import numbers
+from typing import Callable, Optional, Union
+
+import numpy as np
+
+from mlr import _core
+from mlr._progress import ProgressBar
+
+_METHODS = ("auto", "exact", "randomized")
+
+
+def learn(
+    X: np.ndarray,
+    n_components: Optional[int] = None,
+    retained_variance: Optional[float] = None,
+    method: str = "auto",
+    *,
+    oversampling: int = 10,
+    power_iterations: Optional[int] = None,
+    seed: int = 0,
+    preprocess: Optional[_core.Preprocess] = None,
+    progress: Union[bool, Callable[[float], None]] = False,
+) -> _core.Eigenspace:
+    """Learn the eigenspace of t samples.
+
+    Parameters
+    ----------
+    X : numpy.ndarray, shape (t, d), dtype uint8 or float32
+        One sample per row: the same bytes as the paper's column-major d x t
+        matrix, read in place. Rows may be any distance apart (a slice of a
+        larger array is not copied); rows whose own values are not contiguous
+        are copied first.
+    n_components : int, optional
+        Components to keep, in [1, min(t - 1, d)].
+    retained_variance : float, optional
+        Keep the fewest components whose eigenvalues sum to at least this
+        fraction (0, 1] of the total variance. With neither argument, 0.95.
+    method : {"auto", "exact", "randomized"}
+        "exact" builds the Gram matrix of the smaller side of X (exactly
+        centred; for uint8 in integer arithmetic), finds its top eigenpairs and
+        maps them back; its cost is about min(t, d)**2 * max(t, d) / 2
+        multiply-adds. "randomized" (Halko et al.) streams over the features in
+        2 passes per power iteration with memory O((t + d) * (n + oversampling)).
+        "auto" is exact while min(t, d) <= 20000.
+    oversampling : int
+        Randomized: extra columns of the random sketch.
+    power_iterations : int, optional
+        Randomized: a fixed number of power iterations. By default it iterates
+        until the leading singular values settle (at most 40 iterations).
+    seed : int
+        Seed of the random start vectors; results are reproducible.
+    preprocess : mlr.Preprocess, optional
+        The transform that produced the rows of X, saved with the model.
+    progress : bool or callable
+        True shows a progress bar on stderr; a callable receives the fraction
+        done (it may raise to cancel). Ctrl-C cancels in any case.
+
+    Returns
+    -------
+    mlr.Eigenspace
+
+    Raises
+    ------
+    ValueError
+        Naming expected and actual values: X empty or with fewer than 2 rows,
+        wrong ndim or dtype, n_components out of range, retained_variance
+        outside (0, 1], both given, NaN or Inf values, zero variance.
+    """
+    if n_components is not None and retained_variance is not None:
+        raise ValueError(
+            f"learn: give n_components or retained_variance, not both (got {n_components!r} "
+            f"and {retained_variance!r})"
+        )
+    if n_components is not None:
+        if isinstance(n_components, bool) or not isinstance(n_components, numbers.Integral):
+            raise TypeError(f"learn: n_components must be an integer, got {n_components!r}")
+        if n_components < 1:
+            raise ValueError(f"learn: n_components must be >= 1, got {n_components}")
+    if retained_variance is not None:
+        if isinstance(retained_variance, bool) or not isinstance(retained_variance, numbers.Real):
+            raise TypeError(f"learn: retained_variance must be a number, got {retained_variance!r}")
+        if not 0 < retained_variance <= 1:
+            raise ValueError(f"learn: retained_variance must be in (0, 1], got {retained_variance}")
+    if method not in _METHODS:
+        raise ValueError(f"learn: method must be one of {_METHODS}, got {method!r}")
+    if power_iterations is not None and power_iterations < 0:
+        raise ValueError(f"learn: power_iterations must be >= 0, got {power_iterations}")
+    if not isinstance(X, np.ndarray):
+        raise TypeError(f"learn: X must be a numpy array, got {type(X).__name__}")
+    bar = None
+    callback = None
+    if progress is True:
+        bar = ProgressBar("learning")
+        callback = bar.update
+    elif callable(progress):
+        callback = progress
+    try:
+        return _core.learn(
+            X,
+            n_components=int(n_components or 0),
+            retained_variance=float(retained_variance or 0.0),
+            method=method,
+            oversampling=int(oversampling),
+            power_iterations=-1 if power_iterations is None else int(power_iterations),
+            seed=int(seed),
+            preprocess=preprocess,
+            progress=callback,
+        )
+    finally:
+        if bar is not None:
+            bar.close()

@@ -1,0 +1,38 @@
+// numpy arrays <-> mlr sample views: dtype and shape checks with messages that
+// name what was expected and what came, and no copies of contiguous data.
+#pragma once
+
+#include <pybind11/numpy.h>
+#include <pybind11/pybind11.h>
+
+#include <cstdint>
+#include <string>
+#include <variant>
+
+#include "mlr/samples.h"
+
+namespace mlr::python {
+
+/// Samples taken from a numpy array: one sample (d,) or a batch (m, d), uint8 or
+/// float32. `array` keeps the memory alive (it is a copy only if the rows were not
+/// contiguous).
+struct Samples {
+  pybind11::array array;
+  std::variant<SampleView<uint8_t>, SampleView<float>> view;
+  bool single = false;
+  int64_t count() const;
+  int64_t features() const;
+};
+
+/// Accepts (d,) or (m, d) arrays of uint8 or float32 (what: the argument's name, for
+/// errors). allow_single: whether a 1-D array means one sample.
+Samples as_samples(const pybind11::handle& obj, const std::string& what, bool allow_single = true);
+
+/// A read-only numpy view of memory owned by `owner`.
+pybind11::array readonly_view(const pybind11::dtype& dtype, std::vector<pybind11::ssize_t> shape,
+                              const void* data, const pybind11::handle& owner);
+
+/// The numpy dtype name of an object (for messages).
+std::string dtype_of(const pybind11::array& a);
+
+}  // namespace mlr::python

@@ -1,0 +1,11 @@
+# GoogleTest suite of mlr::core: one file per source concept, named after it.
+find_package(GTest REQUIRED)
+include(GoogleTest)
+
+file(GLOB MLR_TEST_SOURCES CONFIGURE_DEPENDS ${CMAKE_CURRENT_SOURCE_DIR}/*_test.cpp)
+add_executable(mlr_tests ${MLR_TEST_SOURCES})
+target_link_libraries(mlr_tests PRIVATE mlr::core GTest::gtest GTest::gtest_main ${OpenCV_LIBS})
+# the tests reach the internal headers (kernels, archive) on purpose
+target_include_directories(mlr_tests PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src)
+target_compile_options(mlr_tests PRIVATE -Wall -Wextra -Wno-psabi)
+gtest_discover_tests(mlr_tests DISCOVERY_TIMEOUT 60)
