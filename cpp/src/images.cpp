@@ -79,8 +79,12 @@ void write_image(const std::string& path, const uint8_t* pixels, int height, int
                                 std::to_string(channels));
   }
   const cv::Mat in(height, width, CV_8UC(channels), const_cast<uint8_t*>(pixels));
-  cv::Mat bgr = in;
-  if (channels == 3) cv::cvtColor(in, bgr, cv::COLOR_RGB2BGR);
+  cv::Mat bgr;  // a new matrix: converting into `in` would overwrite the caller's pixels
+  if (channels == 3) {
+    cv::cvtColor(in, bgr, cv::COLOR_RGB2BGR);
+  } else {
+    bgr = in;
+  }
   bool ok = false;
   try {
     ok = cv::imwrite(path, bgr);

@@ -7,6 +7,8 @@
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
+#include <limits>
+#include <type_traits>
 #include <random>
 #include <sstream>
 #include <stdexcept>
@@ -45,23 +47,23 @@ template <typename T>
       "learn: the data's variance overflows double precision; scale the values down");
 }
 
-// Orthonormalises columns whose singular value is numerically zero (their
-// direction is arbitrary) against all others; an empty direction becomes the
-// unit vector least represented so far.
-void complete_basis(Eigen::MatrixXd& y, const Eigen::VectorXd& sigma) {
-  const double floor = 1e-9 * sigma[0];
+// Normalises the columns of y. phi v / sigma loses orthogonality like
+// eps_gram * (sigma_0 / sigma)^2 and carries no direction at all for a numerically
+// zero sigma, so columns with sigma <= floor are also orthogonalised against all
+// before them (twice); a column left empty becomes the unit vector least
+// represented so far.
+void complete_basis(Eigen::MatrixXd& y, const Eigen::VectorXd& sigma, double floor) {
   for (int64_t c = 0; c < y.cols(); ++c) {
-    if (sigma[c] > floor) {
-      y.col(c).normalize();
-      continue;
-    }
+    const double norm = y.col(c).norm();
+    if (norm > 0) y.col(c) /= norm;
+    if (sigma[c] > floor && norm > 0) continue;
     for (int attempt = 0; attempt < 2; ++attempt) {
       for (int pass = 0; pass < 2; ++pass) {
         for (int64_t p = 0; p < c; ++p) y.col(c) -= y.col(p).dot(y.col(c)) * y.col(p);
       }
-      const double norm = y.col(c).norm();
-      if (norm > 1e-6) {
-        y.col(c) /= norm;
+      const double left = y.col(c).norm();
+      if (left > 1e-3) {
+        y.col(c) /= left;
         break;
       }
       Eigen::Index row;
@@ -131,7 +133,11 @@ Result exact(SampleView<T> x, int64_t n, double fraction, uint64_t seed, const P
   } else {
     r.components = top.vectors.leftCols(k);
   }
-  complete_basis(r.components, r.sigma);
+  // the Gram of uint8 data is exact (eps_gram ~ 1e-16): only sigma < 1e-3 sigma_0
+  // needs care; float products carry eps_gram ~ 1e-6, so every column does
+  const bool exact_gram = std::is_same_v<T, uint8_t> || !gram.samples_side;
+  complete_basis(r.components, r.sigma,
+                 exact_gram ? 1e-3 * r.sigma[0] : std::numeric_limits<double>::infinity());
   return r;
 }
 
@@ -188,7 +194,7 @@ Result randomized(SampleView<T> x, int64_t n, double fraction, const LearnOption
     k = std::min({k, l, max_n});
     r.sigma = sigma.head(k);
     r.components = basis * svd.matrixV().leftCols(k);
-    complete_basis(r.components, r.sigma);
+    complete_basis(r.components, r.sigma, 1e-6 * r.sigma[0]);
     progress.report(1.0);
     return r;
   }

@@ -64,7 +64,15 @@ void export_opencv_pca(const Eigenspace& e, const std::string& path) {
     fs << "mlr_n_samples" << static_cast<int>(std::min<int64_t>(e.n_samples(), INT32_MAX));
     fs << "mlr_total_variance" << e.total_variance();
     fs << "mlr_singular_values" << singular;
-    fs << "mlr_preprocess" << e.preprocess().to_json();
+    // the transform as plain integers: FileStorage reads a string that starts with
+    // '{' as the start of a mapping, so JSON cannot go in as text
+    const Preprocess& pre = e.preprocess();
+    fs << "mlr_preprocess_kind" << (pre.is_image() ? "image" : "vector");
+    if (pre.is_image()) {
+      fs << "mlr_source_height" << pre.source_height() << "mlr_source_width" << pre.source_width()
+         << "mlr_source_channels" << pre.source_channels() << "mlr_gray" << (pre.gray() ? 1 : 0)
+         << "mlr_height" << pre.height() << "mlr_width" << pre.width();
+    }
     fs.release();
   } catch (const cv::Exception& ex) {
     throw IoError(path, std::string("write (") + ex.what() + ")", EIO);
@@ -132,11 +140,25 @@ Eigenspace import_opencv_pca(const std::string& path, int64_t n_samples) {
     if (end == text.c_str() || *end != '\0' || !std::isfinite(total)) fail("<mlr_total_variance> must be a number");
   }
   Preprocess preprocess = Preprocess::vector(d);
-  if (const detail::XmlNode* stored = root->child("mlr_preprocess")) {
+  if (const detail::XmlNode* kind = root->child("mlr_preprocess_kind");
+      kind != nullptr && detail::opencv_string(*kind) == "image") {
+    auto number = [&](const char* key) {
+      const detail::XmlNode* node = root->child(key);
+      if (node == nullptr) fail(std::string("<") + key + "> is missing for an image preprocessing");
+      const std::string text = detail::opencv_string(*node);
+      char* end = nullptr;
+      const long v = std::strtol(text.c_str(), &end, 10);
+      if (end == text.c_str() || *end != '\0' || v < 0 || v > (1 << 16)) {
+        fail(std::string("<") + key + "> must be a small count");
+      }
+      return static_cast<int>(v);
+    };
     try {
-      preprocess = Preprocess::from_json(detail::opencv_string(*stored));
+      preprocess = Preprocess::image(number("mlr_source_height"), number("mlr_source_width"),
+                                     number("mlr_source_channels"), number("mlr_gray") != 0,
+                                     number("mlr_height"), number("mlr_width"));
     } catch (const std::invalid_argument& e) {
-      fail(std::string("<mlr_preprocess>: ") + e.what());
+      fail(std::string("bad preprocessing (") + e.what() + ")");
     }
   }
   Eigen::VectorXf m(d);

@@ -68,8 +68,12 @@ void Preprocess::apply(const uint8_t* image, int height, int width, int channels
          std::to_string(width) + " x " + std::to_string(channels));
   }
   const cv::Mat in(height, width, CV_8UC(channels), const_cast<uint8_t*>(image));
-  cv::Mat converted = in;
-  if (gray_) cv::cvtColor(in, converted, cv::COLOR_RGB2GRAY);
+  cv::Mat converted;  // never convert into `in`: it is the caller's image
+  if (gray_) {
+    cv::cvtColor(in, converted, cv::COLOR_RGB2GRAY);
+  } else {
+    converted = in;
+  }
   cv::Mat result(height_, width_, CV_8UC(this->channels()), out);
   if (height_ == height && width_ == width) {
     converted.copyTo(result);

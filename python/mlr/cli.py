@@ -1,0 +1,249 @@
+"""The mlr command line: `mlr learn`, `mlr example`, `mlr info`, `mlr convert`."""
+
+from __future__ import annotations
+
+import argparse
+import re
+import sys
+import time
+from pathlib import Path
+from typing import List, Optional, Sequence
+
+import numpy as np
+
+import mlr
+from mlr import _core
+from mlr._progress import ProgressBar
+
+IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".ppm", ".tif", ".tiff", ".webp"}
+
+
+class CliError(Exception):
+    """A user error: printed without a traceback, exit status 2."""
+
+
+def _size(text: str) -> tuple:
+    match = re.fullmatch(r"(\d+)x(\d+)", text)
+    if not match:
+        raise argparse.ArgumentTypeError(f"expected HEIGHTxWIDTH such as 60x80, got {text!r}")
+    return int(match.group(1)), int(match.group(2))
+
+
+def _natural_key(path: Path):
+    return [int(part) if part.isdigit() else part for part in re.split(r"(\d+)", path.name)]
+
+
+def _image_files(folder: Path) -> List[Path]:
+    files = sorted((p for p in folder.iterdir() if p.suffix.lower() in IMAGE_SUFFIXES), key=_natural_key)
+    if not files:
+        raise CliError(f"{folder}: no image files ({', '.join(sorted(IMAGE_SUFFIXES))})")
+    return files
+
+
+def _load_folder(folder: Path, gray: bool, resize: Optional[tuple], quiet: bool):
+    files = _image_files(folder)
+    first = mlr.read_image(str(files[0]))
+    height, width = first.shape[:2]
+    channels = 1 if first.ndim == 2 else first.shape[2]
+    out_h, out_w = resize if resize else (0, 0)
+    pre = mlr.Preprocess.image(height, width, channels, gray=gray and channels == 3,
+                               out_height=out_h, out_width=out_w)
+    bar = None if quiet else ProgressBar("reading")
+    try:
+        X = _core.load_images([str(f) for f in files], pre, bar.update if bar else None)
+    finally:
+        if bar:
+            bar.close()
+    return X, pre, f"{len(files)} images of {height} x {width} x {channels} from {folder}"
+
+
+def _load_npy(path: Path, gray: bool, resize: Optional[tuple]):
+    try:
+        data = np.load(path, mmap_mode="r", allow_pickle=False)
+    except (ValueError, OSError) as e:
+        raise CliError(f"{path}: not a readable .npy file ({e})") from None
+    if data.dtype not in (np.uint8, np.float32):
+        raise CliError(f"{path}: expected dtype uint8 or float32, got {data.dtype}")
+    if data.ndim == 2:
+        if gray or resize:
+            raise CliError(f"{path}: --gray and --resize need images (t, h, w[, c]), got (t, d)")
+        return data, mlr.Preprocess.vector(data.shape[1]), f"{data.shape[0]} samples of {data.shape[1]} values from {path}"
+    if data.ndim not in (3, 4) or (data.ndim == 4 and data.shape[3] not in (1, 3)):
+        raise CliError(f"{path}: expected (t, d), (t, h, w) or (t, h, w, 1 or 3), got shape {data.shape}")
+    t, h, w = data.shape[:3]
+    c = 1 if data.ndim == 3 else data.shape[3]
+    what = f"{t} images of {h} x {w} x {c} from {path}"
+    if not (gray or resize):
+        flat = data.reshape(t, -1)
+        return flat, mlr.Preprocess.image(h, w, c, gray=False), what
+    if data.dtype != np.uint8:
+        raise CliError(f"{path}: --gray and --resize need uint8 images, got {data.dtype}")
+    out_h, out_w = resize if resize else (0, 0)
+    pre = mlr.Preprocess.image(h, w, c, gray=gray and c == 3, out_height=out_h, out_width=out_w)
+    X = np.empty((t, pre.n_features), np.uint8)
+    for i in range(t):
+        X[i] = pre.apply(np.ascontiguousarray(data[i]))
+    return X, pre, what
+
+
+def _describe(e: mlr.Eigenspace, limit: int = 8) -> str:
+    ratios = e.explained_variance_ratio
+    shares = ", ".join(f"{100 * r:.1f}%" for r in ratios[:limit])
+    more = f", ... ({e.n_components - limit} more)" if e.n_components > limit else ""
+    values = " ".join(f"{v:.4g}" for v in e.singular_values[:limit])
+    pre = e.preprocess
+    if pre.kind == "image":
+        h, w, c = pre.output_shape
+        transform = f"image {pre.input_shape[0]} x {pre.input_shape[1]} x {pre.input_shape[2]}"
+        transform += f" -> {'gray ' if pre.gray else ''}{h} x {w} x {c}"
+    else:
+        transform = f"vector of {pre.n_features}"
+    return (
+        f"  components        {e.n_components} of {e.n_features} features (learned from {e.n_samples} samples)\n"
+        f"  retained variance {100 * ratios.sum():.2f}%  (each: {shares}{more})\n"
+        f"  singular values   {values}{' ...' if e.n_components > limit else ''}\n"
+        f"  preprocessing     {transform}"
+    )
+
+
+def cmd_learn(args: argparse.Namespace) -> int:
+    source = Path(args.input)
+    if args.threads:
+        mlr.set_num_threads(args.threads)
+    t0 = time.perf_counter()
+    if source.is_dir():
+        X, pre, what = _load_folder(source, gray=not args.color, resize=args.resize, quiet=args.quiet)
+    elif source.suffix == ".npy":
+        X, pre, what = _load_npy(source, gray=args.gray, resize=args.resize)
+    elif source.exists():
+        raise CliError(f"{source}: expected a folder of images or a .npy file")
+    else:
+        raise CliError(f"{source}: no such file or folder")
+    t_read = time.perf_counter() - t0
+    print(f"read {what} in {t_read:.2f} s")
+    t1 = time.perf_counter()
+    eigenspace = mlr.learn(
+        X,
+        n_components=args.n_components,
+        retained_variance=args.retained_variance,
+        method=args.method,
+        seed=args.seed,
+        preprocess=pre,
+        progress=not args.quiet,
+    )
+    t_learn = time.perf_counter() - t1
+    info = mlr.cpu_info()
+    print(f"learned in {t_learn:.3f} s ({args.method} method, {info['active']} kernels, "
+          f"{info['threads']} threads)")
+    print(_describe(eigenspace))
+    if args.out:
+        out = Path(args.out)
+    else:
+        out = source.parent / "model.mlr" if source.is_dir() else source.with_suffix(".mlr")
+    if out.suffix == ".xml":
+        eigenspace.to_opencv(str(out))
+    else:
+        eigenspace.save(str(out))
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB)")
+    return 0
+
+
+def cmd_example(args: argparse.Namespace) -> int:
+    from mlr.examples import write_example
+
+    height, width = args.size
+    t0 = time.perf_counter()
+    images = write_example(args.dir, frames=args.frames, height=height, width=width, seed=args.seed)
+    print(f"wrote {args.frames} frames of {height} x {width} to {images} and the commands to "
+          f"{Path(args.dir) / 'commands.csv'} in {time.perf_counter() - t0:.2f} s")
+    print(f"next: mlr learn {images}")
+    return 0
+
+
+def _load_model(path: Path, n_samples: Optional[int] = None) -> mlr.Eigenspace:
+    if path.suffix == ".xml":
+        return mlr.Eigenspace.from_opencv(str(path), n_samples=n_samples)
+    return mlr.Eigenspace.load(str(path))
+
+
+def cmd_info(args: argparse.Namespace) -> int:
+    path = Path(args.model)
+    e = _load_model(path, args.n_samples)
+    print(f"{path}: {e!r}")
+    print(_describe(e, limit=args.limit))
+    return 0
+
+
+def cmd_convert(args: argparse.Namespace) -> int:
+    src, dst = Path(args.input), Path(args.output)
+    e = _load_model(src, args.n_samples)
+    if dst.suffix in (".xml", ".yml", ".yaml", ".json"):
+        e.to_opencv(str(dst))
+    else:
+        e.save(str(dst))
+    print(f"wrote {dst} ({e.n_components} components of {e.n_features} features)")
+    return 0
+
+
+def build_parser() -> argparse.ArgumentParser:
+    parser = argparse.ArgumentParser(
+        prog="mlr", description="Memory, Learning and Recognition: learning from demonstration.")
+    parser.add_argument("--version", action="version", version=f"mlr {mlr.__version__}")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    learn = sub.add_parser("learn", help="learn an eigenspace from a folder of images or a .npy file")
+    learn.add_argument("input", help="a folder of images (sorted by name) or a .npy array (t, d) or (t, h, w[, c])")
+    learn.add_argument("-o", "--out", help="model file to write (.mlr; .xml writes cv::PCA's layout); "
+                       "default: model.mlr beside the input")
+    keep = learn.add_mutually_exclusive_group()
+    keep.add_argument("-n", "--n-components", type=int, help="components to keep")
+    keep.add_argument("-r", "--retained-variance", type=float,
+                      help="fraction of the variance to keep (default 0.95)")
+    learn.add_argument("--method", choices=["auto", "exact", "randomized"], default="auto")
+    learn.add_argument("--resize", type=_size, metavar="HxW", help="resize images to HEIGHTxWIDTH first")
+    learn.add_argument("--color", action="store_true", help="keep colour (folders are made gray by default)")
+    learn.add_argument("--gray", action="store_true", help="convert .npy colour images to gray")
+    learn.add_argument("--seed", type=int, default=0)
+    learn.add_argument("--threads", type=int, default=0, help="threads to use (default: all cores)")
+    learn.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    learn.set_defaults(run=cmd_learn)
+
+    example = sub.add_parser("example", help="write a generated example dataset (a corridor drive)")
+    example.add_argument("dir", nargs="?", default="mlr-example", help="output folder (default mlr-example)")
+    example.add_argument("--frames", type=int, default=240)
+    example.add_argument("--size", type=_size, default=(72, 96), metavar="HxW")
+    example.add_argument("--seed", type=int, default=0)
+    example.set_defaults(run=cmd_example)
+
+    info = sub.add_parser("info", help="describe a model file (.mlr, or cv::PCA .xml)")
+    info.add_argument("model")
+    info.add_argument("--n-samples", type=int, help="for cv::PCA files that do not record it")
+    info.add_argument("--limit", type=int, default=8, help="components to list")
+    info.set_defaults(run=cmd_info)
+
+    convert = sub.add_parser("convert", help="convert a model between .mlr and cv::PCA FileStorage (.xml)")
+    convert.add_argument("input")
+    convert.add_argument("output")
+    convert.add_argument("--n-samples", type=int, help="for cv::PCA files that do not record it")
+    convert.set_defaults(run=cmd_convert)
+    return parser
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    parser = build_parser()
+    args = parser.parse_args(argv)
+    try:
+        return args.run(args)
+    except CliError as e:
+        print(f"mlr {args.command}: {e}", file=sys.stderr)
+        return 2
+    except (ValueError, TypeError, OSError) as e:
+        print(f"mlr {args.command}: {e}", file=sys.stderr)
+        return 1
+    except KeyboardInterrupt:
+        print(f"mlr {args.command}: interrupted", file=sys.stderr)
+        return 130
+
+
+if __name__ == "__main__":
+    sys.exit(main())

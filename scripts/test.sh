@@ -1,0 +1,21 @@
+#!/usr/bin/env bash
+# The whole test suite: the C++ library with GoogleTest (ctest), its CMake package
+# (find_package(mlr) from a separate project), and the Python package with pytest.
+set -euo pipefail
+cd "$(dirname "$0")/.."
+jobs=$(nproc)
+
+echo "== C++: build and GoogleTest"
+cmake -S . -B build/cmake -DCMAKE_BUILD_TYPE=Release -DMLR_BUILD_TESTS=ON -DMLR_BUILD_BENCH=ON >/dev/null
+cmake --build build/cmake -j "$jobs"
+ctest --test-dir build/cmake --output-on-failure -j "$jobs"
+
+echo "== C++: install, then find_package(mlr) from another project"
+rm -rf build/prefix build/consumer
+cmake --install build/cmake --prefix build/prefix >/dev/null
+cmake -S tests/cmake_consumer -B build/consumer -DCMAKE_PREFIX_PATH="$PWD/build/prefix" >/dev/null
+cmake --build build/consumer -j "$jobs" >/dev/null
+build/consumer/mlr_consumer
+
+echo "== Python: pytest"
+python3 -m pytest tests/python -q

@@ -1,0 +1,45 @@
+"""Shared fixtures: seeded data and every CPU kernel level this machine runs."""
+
+import numpy as np
+import pytest
+
+from mlr import _core
+
+
+@pytest.fixture
+def rng():
+    return np.random.default_rng(12345)
+
+
+@pytest.fixture(params=_core.supported_isas())
+def isa(request):
+    """Runs a test once per kernel level (scalar, avx2, avx512, amx as available)."""
+    _core.set_max_isa(request.param)
+    yield request.param
+    _core.set_max_isa("amx")
+
+
+def centred_svd(X):
+    """The oracle: numpy float64 SVD of the centred (t, d) matrix."""
+    A = np.asarray(X, dtype=np.float64)
+    mean = A.mean(axis=0)
+    _, s, vt = np.linalg.svd(A - mean, full_matrices=False)
+    return mean, s, vt
+
+
+def principal_angle(a, b):
+    """Largest principal angle (radians) between the row spaces of a and b."""
+    qa, _ = np.linalg.qr(np.asarray(a, np.float64).T)
+    qb, _ = np.linalg.qr(np.asarray(b, np.float64).T)
+    s = np.linalg.svd(qa.T @ qb, compute_uv=False)
+    return float(np.arccos(np.clip(s.min(), -1.0, 1.0)))
+
+
+def structured(rng, t, d, rank=12, noise=2.0, dtype=np.uint8):
+    """Image-like data: a low-rank part with a decaying spectrum plus noise."""
+    scales = np.geomspace(60.0, 3.0, rank)
+    A = rng.standard_normal((t, rank)) @ (rng.standard_normal((rank, d)) * scales[:, None])
+    A = 128 + A / np.sqrt(rank) + rng.normal(0, noise, (t, d))
+    if dtype == np.uint8:
+        return np.clip(np.rint(A), 0, 255).astype(np.uint8)
+    return A.astype(np.float32)
