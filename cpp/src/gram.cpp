@@ -297,8 +297,9 @@ void feature_moments(SampleView<float> x, Eigen::VectorXd& mean, double& total) 
   const int64_t t = x.samples, d = x.features;
   mean.resize(d);
   constexpr int64_t kBlock = 2048;
-  std::vector<double> partial(team_size(), 0.0);
-  parallel_for(d, kBlock, [&](int64_t begin, int64_t end, int thread) {
+  // one partial sum per block, added in block order: the same bits on any thread count
+  std::vector<double> partial((d + kBlock - 1) / kBlock, 0.0);
+  parallel_for(d, kBlock, [&](int64_t begin, int64_t end, int) {
     std::vector<double> s(end - begin, 0.0), ss(end - begin, 0.0);
     for (int64_t j = 0; j < t; ++j) {
       const float* in = x.sample(j) + begin;
@@ -317,7 +318,7 @@ void feature_moments(SampleView<float> x, Eigen::VectorXd& mean, double& total) 
       mean[begin + p] = s[p];
       acc += ss[p];
     }
-    partial[thread] += acc;
+    partial[begin / kBlock] = acc;
   });
   total = 0;
   for (double v : partial) total += v;

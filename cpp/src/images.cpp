@@ -8,6 +8,8 @@
 
 #include <atomic>
 #include <cerrno>
+#include <exception>
+#include <mutex>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
@@ -101,13 +103,30 @@ void load_images(const std::vector<std::string>& paths, const Preprocess& prepro
   const int64_t n = static_cast<int64_t>(paths.size());
   std::atomic<int64_t> done{0};
   int last_percent = -1;
+  // on failure, the error of the first bad file in order, whichever thread met it
+  std::mutex failure_mutex;
+  int64_t first_bad = n;
+  std::exception_ptr failure;
   detail::parallel_for(n, 4, [&](int64_t begin, int64_t end, int thread) {
     for (int64_t i = begin; i < end; ++i) {
-      const cv::Mat m = decode(paths[i]);
+      {
+        std::lock_guard lock(failure_mutex);
+        if (i > first_bad) return;
+      }
       try {
-        preprocess.apply(m.data, m.rows, m.cols, m.channels(), out + i * d);
-      } catch (const std::invalid_argument& e) {
-        throw std::invalid_argument(paths[i] + ": " + e.what());
+        const cv::Mat m = decode(paths[i]);
+        try {
+          preprocess.apply(m.data, m.rows, m.cols, m.channels(), out + i * d);
+        } catch (const std::invalid_argument& e) {
+          throw std::invalid_argument(paths[i] + ": " + e.what());
+        }
+      } catch (...) {
+        std::lock_guard lock(failure_mutex);
+        if (i < first_bad) {
+          first_bad = i;
+          failure = std::current_exception();
+        }
+        return;
       }
     }
     const int64_t finished = done.fetch_add(end - begin) + (end - begin);
@@ -119,6 +138,8 @@ void load_images(const std::vector<std::string>& paths, const Preprocess& prepro
       }
     }
   });
+  if (failure) std::rethrow_exception(failure);
+  if (progress) progress(1.0);
 }
 
 }  // namespace mlr

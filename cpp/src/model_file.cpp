@@ -59,6 +59,7 @@ Eigenspace from_reader(const detail::ArchiveReader& r) {
     r.fail("inconsistent shapes: mean (" + std::to_string(d) + "), components (" + std::to_string(n) + ", " +
            std::to_string(comps.shape[1]) + "), singular_values (" + std::to_string(sv.shape[0]) + ")");
   }
+  if (d == 0 || n == 0) r.fail("an empty model (" + std::to_string(n) + " components of " + std::to_string(d) + " features)");
   Eigen::VectorXf m(d);
   Eigen::MatrixXf c(d, n);
   Eigen::VectorXd s(n);

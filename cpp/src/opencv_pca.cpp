@@ -61,7 +61,8 @@ void export_opencv_pca(const Eigenspace& e, const std::string& path) {
     fs << "vectors" << vectors;
     fs << "values" << values;
     fs << "mean" << mean;
-    fs << "mlr_n_samples" << static_cast<int>(std::min<int64_t>(e.n_samples(), INT32_MAX));
+    // FileStorage has no 64-bit integers; a double holds any count below 2^53 exactly
+    fs << "mlr_n_samples" << static_cast<double>(e.n_samples());
     fs << "mlr_total_variance" << e.total_variance();
     fs << "mlr_singular_values" << singular;
     // the transform as plain integers: FileStorage reads a string that starts with
@@ -110,9 +111,16 @@ Eigenspace import_opencv_pca(const std::string& path, int64_t n_samples) {
   if (const detail::XmlNode* stored = root->child("mlr_n_samples")) {
     const std::string text = detail::opencv_string(*stored);
     char* end = nullptr;
-    const long long v = std::strtoll(text.c_str(), &end, 10);
-    if (end == text.c_str() || *end != '\0' || v < 2) fail("<mlr_n_samples> must be a count >= 2");
-    if (n_samples == 0) n_samples = v;
+    const double v = std::strtod(text.c_str(), &end);
+    if (end == text.c_str() || *end != '\0' || !(v >= 1 && v <= 0x1p53) || v != std::floor(v)) {
+      fail("<mlr_n_samples> must be a count >= 1, got '" + text.substr(0, 32) + "'");
+    }
+    const auto stored_count = static_cast<int64_t>(v);
+    if (n_samples != 0 && n_samples != stored_count) {
+      throw std::invalid_argument(path + ": the file records n_samples = " + std::to_string(stored_count) +
+                                  ", but n_samples = " + std::to_string(n_samples) + " was given");
+    }
+    n_samples = stored_count;
   }
   if (n_samples <= 0) {
     throw std::invalid_argument(path + ": cv::PCA files do not record how many samples the model was learned "

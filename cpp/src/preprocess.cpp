@@ -99,15 +99,28 @@ std::string Preprocess::to_json() const {
 Preprocess Preprocess::from_json(const std::string& text) {
   nlohmann::json j;
   try {
-    j = detail::parse_json(text, 4096, 4);
+    try {
+      j = detail::parse_json(text, 4096, 4);
+    } catch (const std::invalid_argument& e) {
+      fail(e.what());
+    }
     const std::string kind = j.at("kind").get<std::string>();
-    if (kind == "vector") return vector(j.at("features").get<int64_t>());
+    auto integer = [](const nlohmann::json& v) {
+      if (!v.is_number_integer()) fail("expected an integer, got " + v.dump());
+      return v.get<int64_t>();
+    };
+    auto small = [&](const nlohmann::json& v) {
+      const int64_t i = integer(v);
+      if (i < 0 || i > kMaxSide) fail("expected a size in [0, 32768], got " + std::to_string(i));
+      return static_cast<int>(i);
+    };
+    if (kind == "vector") return vector(integer(j.at("features")));
     if (kind == "image") {
       const auto& s = j.at("source");
       const auto& size = j.at("size");
       if (!s.is_array() || s.size() != 3 || !size.is_array() || size.size() != 2) fail("bad image shape");
-      return image(s[0].get<int>(), s[1].get<int>(), s[2].get<int>(), j.at("gray").get<bool>(),
-                   size[0].get<int>(), size[1].get<int>());
+      return image(small(s[0]), small(s[1]), small(s[2]), j.at("gray").get<bool>(), small(size[0]),
+                   small(size[1]));
     }
     fail("unknown kind '" + kind + "' (expected vector or image)");
   } catch (const nlohmann::json::exception& e) {

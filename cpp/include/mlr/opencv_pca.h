@@ -21,8 +21,9 @@ void export_opencv_pca(const Eigenspace& e, const std::string& path);
 /// FileStorage file. The file is parsed by mlr's own strict reader (never handed to
 /// OpenCV, whose parser can crash on damaged files). cv::PCA does not store the
 /// sample count the model was learned from: files without mlr_n_samples need
-/// n_samples > 0. Throws FormatError naming the file and the problem, IoError, or
-/// std::invalid_argument for a missing n_samples.
+/// n_samples > 0; for files with it, n_samples must be 0 or the same count. Throws
+/// FormatError naming the file and the problem, IoError, or std::invalid_argument
+/// for a missing or contradicting n_samples.
 Eigenspace import_opencv_pca(const std::string& path, int64_t n_samples = 0);
 
 }  // namespace mlr

@@ -48,7 +48,8 @@ class Preprocess {
   /// shape differs from the source shape, naming both.
   void apply(const uint8_t* image, int height, int width, int channels, uint8_t* out) const;
 
-  /// A one-line JSON description, e.g. {"kind":"image","source":[480,640,3],"gray":true,"size":[60,80]}.
+  /// A one-line JSON description with sorted keys, e.g.
+  /// {"gray":true,"kind":"image","size":[60,80],"source":[480,640,3]}.
   std::string to_json() const;
   /// Parses to_json() output; throws std::invalid_argument on anything else.
   static Preprocess from_json(const std::string& json);

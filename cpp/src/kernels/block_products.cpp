@@ -138,30 +138,42 @@ Eigen::MatrixXd centred_transpose_times(SampleView<T> x, const Eigen::VectorXd& 
                                         const Eigen::MatrixXd& q, const Progress& progress) {
   const int64_t t = x.samples, d = x.features, l = q.cols();
   const int64_t groups = (l + kGroup - 1) / kGroup;
-  const int threads = team_size();
-  std::vector<std::vector<double>> partial(threads, std::vector<double>(groups * t * kGroup, 0.0));
+  // Partial sums per fixed segment of feature blocks, each summed in block order and
+  // the segments in segment order: the same bits whatever the thread count.
+  const int64_t blocks = (d + kFeatureBlock - 1) / kFeatureBlock;
+  const int64_t per_segment_bytes = groups * t * kGroup * static_cast<int64_t>(sizeof(double));
+  const int64_t segments = std::clamp<int64_t>((int64_t{256} << 20) / std::max<int64_t>(per_segment_bytes, 1), 1,
+                                               std::min<int64_t>(blocks, 64));
+  const int64_t blocks_per_segment = (blocks + segments - 1) / segments;
+  std::vector<std::vector<double>> partial(segments);
   std::atomic<int64_t> done{0};
-  parallel_for(d, kFeatureBlock, [&](int64_t begin, int64_t end, int thread) {
-    const int64_t len = end - begin, n = (len + 7) / 8 * 8;
-    std::vector<T> tail;
-    const T* base = x.data + begin;
-    int64_t stride = x.stride;
-    if (n != len) {
-      tail = padded_block(x, begin, end, n);
-      base = tail.data();
-      stride = n;
-    }
-    std::vector<double> mu(n, 0.0), qg(kGroup * n, 0.0);
-    for (int64_t p = 0; p < len; ++p) mu[p] = mean[begin + p];
-    for (int64_t g = 0; g < groups; ++g) {
-      std::fill(qg.begin(), qg.end(), 0.0);
-      for (int c = 0; c < kGroup && g * kGroup + c < l; ++c) {
-        for (int64_t p = 0; p < len; ++p) qg[c * n + p] = q(begin + p, g * kGroup + c);
+  parallel_for(segments, 1, [&](int64_t segment, int64_t, int thread) {
+    std::vector<double>& z = partial[segment];
+    z.assign(groups * t * kGroup, 0.0);
+    for (int64_t block = segment * blocks_per_segment;
+         block < std::min(blocks, (segment + 1) * blocks_per_segment); ++block) {
+      const int64_t begin = block * kFeatureBlock, end = std::min(d, begin + kFeatureBlock);
+      const int64_t len = end - begin, n = (len + 7) / 8 * 8;
+      std::vector<T> tail;
+      const T* base = x.data + begin;
+      int64_t stride = x.stride;
+      if (n != len) {
+        tail = padded_block(x, begin, end, n);
+        base = tail.data();
+        stride = n;
       }
-      transpose_times(base, stride, t, n, mu.data(), qg.data(), partial[thread].data() + g * t * kGroup);
+      std::vector<double> mu(n, 0.0), qg(kGroup * n, 0.0);
+      for (int64_t p = 0; p < len; ++p) mu[p] = mean[begin + p];
+      for (int64_t g = 0; g < groups; ++g) {
+        std::fill(qg.begin(), qg.end(), 0.0);
+        for (int c = 0; c < kGroup && g * kGroup + c < l; ++c) {
+          for (int64_t p = 0; p < len; ++p) qg[c * n + p] = q(begin + p, g * kGroup + c);
+        }
+        transpose_times(base, stride, t, n, mu.data(), qg.data(), z.data() + g * t * kGroup);
+      }
+      const int64_t finished = done.fetch_add(len) + len;
+      if (thread == 0) progress.report(static_cast<double>(finished) / static_cast<double>(d));
     }
-    const int64_t finished = done.fetch_add(len) + len;
-    if (thread == 0) progress.report(static_cast<double>(finished) / static_cast<double>(d));
   });
   Eigen::MatrixXd z = Eigen::MatrixXd::Zero(t, l);
   for (const auto& part : partial) {

@@ -1,0 +1,205 @@
+// Tests Preprocess (preprocess.h): validation messages, the image transform against
+// OpenCV and brute-force formulas, and the JSON form.
+#include "mlr/preprocess.h"
+
+#include <gtest/gtest.h>
+
+#include <opencv2/imgproc.hpp>
+#include <stdexcept>
+
+#include "test_data.h"
+
+namespace mlr {
+namespace {
+
+using testing::Rng;
+using testing::throws_with;
+
+std::vector<uint8_t> random_image(int height, int width, int channels, uint64_t seed) {
+  Rng rng(seed);
+  std::vector<uint8_t> pixels(static_cast<size_t>(height) * width * channels);
+  for (auto& p : pixels) p = static_cast<uint8_t>(rng.integer(0, 255));
+  return pixels;
+}
+
+// runs the transform into a buffer with guard bytes after the output, checks that
+// exactly output_size() bytes were written and the input was left alone
+std::vector<uint8_t> run_transform(const Preprocess& p, const std::vector<uint8_t>& image) {
+  const std::vector<uint8_t> before = image;
+  std::vector<uint8_t> out(static_cast<size_t>(p.output_size()) + 16, 0xCD);
+  p.apply(image.data(), p.source_height(), p.source_width(), p.source_channels(), out.data());
+  for (size_t i = static_cast<size_t>(p.output_size()); i < out.size(); ++i) {
+    EXPECT_EQ(out[i], 0xCD) << "byte " << i << " after the output was written";
+  }
+  EXPECT_EQ(image, before) << "the input image was changed";
+  out.resize(static_cast<size_t>(p.output_size()));
+  return out;
+}
+
+std::vector<uint8_t> bytes_of(const cv::Mat& m) {
+  EXPECT_TRUE(m.isContinuous());
+  return std::vector<uint8_t>(m.data, m.data + m.total() * m.elemSize());
+}
+
+// sizes, channels and the kinds
+TEST(Preprocess, SizesOfEachKind) {
+  const Preprocess v = Preprocess::vector(17);
+  EXPECT_EQ(v.kind(), Preprocess::Kind::kVector);
+  EXPECT_FALSE(v.is_image());
+  EXPECT_EQ(v.input_size(), 17);
+  EXPECT_EQ(v.output_size(), 17);
+  const Preprocess g = Preprocess::image(48, 64, 3, true, 12, 16);
+  EXPECT_TRUE(g.is_image());
+  EXPECT_EQ(g.input_size(), 48 * 64 * 3);
+  EXPECT_EQ(g.output_size(), 12 * 16);
+  EXPECT_EQ(g.channels(), 1);
+  const Preprocess c = Preprocess::image(48, 64, 3, false);
+  EXPECT_EQ(c.height(), 48);
+  EXPECT_EQ(c.width(), 64);
+  EXPECT_EQ(c.channels(), 3);
+  EXPECT_EQ(c.output_size(), 48 * 64 * 3);
+  EXPECT_EQ(Preprocess().output_size(), 0);
+}
+
+// every bad argument is an invalid_argument that names it
+TEST(Preprocess, ValidationMessages) {
+  EXPECT_TRUE(throws_with<std::invalid_argument>([] { Preprocess::vector(0); }, "at least 1 feature, got 0"));
+  EXPECT_TRUE(throws_with<std::invalid_argument>([] { Preprocess::vector(-3); }, "got -3"));
+  EXPECT_TRUE(throws_with<std::invalid_argument>([] { Preprocess::image(0, 10, 3, false); }, "got 0 x 10"));
+  EXPECT_TRUE(throws_with<std::invalid_argument>([] { Preprocess::image(10, -1, 3, false); }, "got 10 x -1"));
+  EXPECT_TRUE(
+      throws_with<std::invalid_argument>([] { Preprocess::image(40000, 10, 3, false); }, "got 40000 x 10"));
+  EXPECT_TRUE(throws_with<std::invalid_argument>([] { Preprocess::image(10, 10, 2, false); },
+                                                 "1 or 3 channels, got 2"));
+  EXPECT_TRUE(throws_with<std::invalid_argument>([] { Preprocess::image(10, 10, 4, false); }, "got 4"));
+  EXPECT_TRUE(throws_with<std::invalid_argument>([] { Preprocess::image(10, 10, 1, true); },
+                                                 "gray conversion needs 3 channels, got 1"));
+  EXPECT_TRUE(
+      throws_with<std::invalid_argument>([] { Preprocess::image(10, 10, 3, false, 5, 0); }, "got 5 x 0"));
+  EXPECT_TRUE(
+      throws_with<std::invalid_argument>([] { Preprocess::image(10, 10, 3, false, -5, 5); }, "got -5 x 5"));
+  EXPECT_TRUE(throws_with<std::invalid_argument>([] { Preprocess::image(10, 10, 3, false, 5, 40000); },
+                                                 "got 5 x 40000"));
+  // apply() checks the kind and the shape it is given
+  uint8_t buffer[64] = {};
+  EXPECT_TRUE(throws_with<std::invalid_argument>(
+      [&] { Preprocess::vector(4).apply(buffer, 2, 2, 1, buffer); }, "needs an image transform"));
+  const Preprocess p = Preprocess::image(4, 6, 3, false);
+  EXPECT_TRUE(throws_with<std::invalid_argument>([&] { p.apply(buffer, 4, 5, 3, buffer); },
+                                                 "expected an image of 4 x 6 x 3, got 4 x 5 x 3"));
+  EXPECT_TRUE(throws_with<std::invalid_argument>([&] { p.apply(buffer, 4, 6, 1, buffer); }, "got 4 x 6 x 1"));
+}
+
+// gray conversion: the same bytes as cv::cvtColor(RGB2GRAY), and within one level of
+// the luma formula 0.299 R + 0.587 G + 0.114 B
+TEST(Preprocess, GrayMatchesCvtColor) {
+  const int h = 37, w = 53;
+  const std::vector<uint8_t> rgb = random_image(h, w, 3, 1);
+  const std::vector<uint8_t> got = run_transform(Preprocess::image(h, w, 3, true), rgb);
+  cv::Mat gray;
+  cv::cvtColor(cv::Mat(h, w, CV_8UC3, const_cast<uint8_t*>(rgb.data())), gray, cv::COLOR_RGB2GRAY);
+  EXPECT_EQ(got, bytes_of(gray));
+  for (int i = 0; i < h * w; ++i) {
+    const double luma = 0.299 * rgb[3 * i] + 0.587 * rgb[3 * i + 1] + 0.114 * rgb[3 * i + 2];
+    ASSERT_NEAR(got[i], luma, 1.0) << "pixel " << i;
+  }
+}
+
+// area resize: the same bytes as cv::resize(INTER_AREA), gray and colour, shrinking
+// by integer and non-integer factors and growing; an integer factor is the block
+// mean (within rounding)
+TEST(Preprocess, ResizeMatchesInterArea) {
+  struct Case {
+    int h, w, channels;
+    bool gray;
+    int out_h, out_w;
+  };
+  const Case cases[] = {{40, 60, 1, false, 20, 30}, {37, 53, 3, false, 10, 14}, {37, 53, 3, true, 10, 14},
+                        {48, 64, 3, true, 12, 16},  {9, 7, 1, false, 20, 15},   {30, 40, 3, false, 30, 20}};
+  uint64_t seed = 2;
+  for (const Case& c : cases) {
+    SCOPED_TRACE(std::to_string(c.h) + " x " + std::to_string(c.w) + " x " + std::to_string(c.channels) +
+                 (c.gray ? " gray" : "") + " -> " + std::to_string(c.out_h) + " x " +
+                 std::to_string(c.out_w));
+    const std::vector<uint8_t> image = random_image(c.h, c.w, c.channels, seed++);
+    const Preprocess p = Preprocess::image(c.h, c.w, c.channels, c.gray, c.out_h, c.out_w);
+    const std::vector<uint8_t> got = run_transform(p, image);
+    cv::Mat in(c.h, c.w, CV_8UC(c.channels), const_cast<uint8_t*>(image.data())), converted = in, expected;
+    if (c.gray) cv::cvtColor(in, converted, cv::COLOR_RGB2GRAY);
+    cv::resize(converted, expected, cv::Size(c.out_w, c.out_h), 0, 0, cv::INTER_AREA);
+    EXPECT_EQ(got, bytes_of(expected));
+    if (!c.gray && c.h % c.out_h == 0 && c.w % c.out_w == 0) {
+      const int fy = c.h / c.out_h, fx = c.w / c.out_w, ch = c.channels;
+      for (int y = 0; y < c.out_h; ++y) {
+        for (int x = 0; x < c.out_w; ++x) {
+          for (int k = 0; k < ch; ++k) {
+            double sum = 0;
+            for (int dy = 0; dy < fy; ++dy) {
+              for (int dx = 0; dx < fx; ++dx) sum += image[((y * fy + dy) * c.w + x * fx + dx) * ch + k];
+            }
+            ASSERT_NEAR(got[(y * c.out_w + x) * ch + k], sum / (fx * fy), 0.5 + 1e-9)
+                << "(" << y << ", " << x << ", " << k << ")";
+          }
+        }
+      }
+    }
+  }
+}
+
+// the source size is kept when no output size is given: colour is copied as is
+TEST(Preprocess, KeepingTheSizeCopies) {
+  const std::vector<uint8_t> image = random_image(5, 7, 3, 9);
+  EXPECT_EQ(run_transform(Preprocess::image(5, 7, 3, false), image), image);
+  const std::vector<uint8_t> gray = random_image(5, 7, 1, 10);
+  EXPECT_EQ(run_transform(Preprocess::image(5, 7, 1, false, 5, 7), gray), gray);
+}
+
+// JSON: to_json is one line and from_json(to_json(p)) == p for every kind
+TEST(Preprocess, JsonRoundTrip) {
+  for (const Preprocess& p :
+       {Preprocess::vector(1), Preprocess::vector(630000), Preprocess::image(480, 640, 3, true, 60, 80),
+        Preprocess::image(480, 640, 3, false), Preprocess::image(7, 9, 1, false, 3, 2)}) {
+    const std::string json = p.to_json();
+    SCOPED_TRACE(json);
+    EXPECT_EQ(json.find('\n'), std::string::npos);
+    const Preprocess back = Preprocess::from_json(json);
+    EXPECT_EQ(back, p);
+    EXPECT_EQ(back.to_json(), json);
+  }
+  EXPECT_EQ(Preprocess::from_json(R"({"kind":"image","source":[480,640,3],"gray":true,"size":[60,80]})"),
+            Preprocess::image(480, 640, 3, true, 60, 80));
+  EXPECT_NE(Preprocess::image(4, 4, 3, true), Preprocess::image(4, 4, 3, false));
+}
+
+// anything that is not a valid description is an invalid_argument
+TEST(Preprocess, BadJsonIsInvalidArgument) {
+  const std::string image_ok = R"({"kind":"image","source":[4,4,3],"gray":false,"size":[2,2]})";
+  ASSERT_NO_THROW(Preprocess::from_json(image_ok));
+  const std::pair<std::string, std::string> cases[] = {
+      {"", "not valid JSON"},
+      {"{", "not valid JSON"},
+      {"[]", "not a preprocessing description"},
+      {"null", "not a preprocessing description"},
+      {"42", "not a preprocessing description"},
+      {R"({"kind":5})", "not a preprocessing description"},
+      {R"({"kind":"matrix"})", "unknown kind 'matrix'"},
+      {R"({"kind":"vector"})", "not a preprocessing description"},
+      {R"({"kind":"vector","features":0})", "got 0"},
+      {R"({"kind":"vector","features":"ten"})", "expected an integer, got \"ten\""},
+      {R"({"kind":"vector","features":10.7})", "expected an integer, got 10.7"},
+      {R"({"kind":"image","source":[4,4],"gray":false,"size":[2,2]})", "bad image shape"},
+      {R"({"kind":"image","source":"abc","gray":false,"size":[2,2]})", "bad image shape"},
+      {R"({"kind":"image","source":[4,4,3],"gray":"no","size":[2,2]})", "not a preprocessing description"},
+      {R"({"kind":"image","source":[4,4,1],"gray":true,"size":[2,2]})", "gray conversion needs 3 channels"},
+      {R"({"kind":"image","source":[4,4,3],"gray":false,"size":[0,2]})", "got 0 x 2"},
+      {R"({"kind":"image","source":[4,4,3],"gray":false})", "not a preprocessing description"},
+      {std::string(10, '[') + std::string(10, ']'), "nests deeper than 4"},
+      {image_ok + std::string(5000, ' '), "expected at most 4096"},
+  };
+  for (const auto& [json, problem] : cases) {
+    EXPECT_TRUE(throws_with<std::invalid_argument>([&] { Preprocess::from_json(json); }, problem)) << json;
+  }
+}
+
+}  // namespace
+}  // namespace mlr
