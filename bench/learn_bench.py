@@ -1,0 +1,822 @@
+#!/usr/bin/env python3
+"""Learning benchmark: mlr.learn against the seed's cv::PCA and scikit-learn's PCA.
+
+Runs the paper's workload (t = 600 uint8 samples of 900 x 700 values, 5 components) once per
+engine and repeat, each in a fresh child process so that its peak memory is its own.
+
+    python bench/learn_bench.py             # the paper's workload: about 8 minutes on 2 cores
+    python bench/learn_bench.py --quick     # t = 200 samples of 160 x 120: about 20 seconds
+
+Prints a markdown table to stdout, progress to stderr, and writes every measurement as JSON
+(--json, default bench/results/learn.json). Exits 1 when a run failed or the engines disagree;
+a missed speed or memory goal is printed as FAIL but is not an error (this is a benchmark).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import os
+import platform
+import shutil
+import signal
+import statistics
+import subprocess
+import sys
+import tempfile
+import threading
+import time
+from dataclasses import dataclass
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+DEFAULT_JSON = REPO / "bench" / "results" / "learn.json"
+DEFAULT_BUILD_DIR = REPO / "build" / "bench"
+SEED_TARGET = "mlr_seed_pca_learn"
+
+# the goals this benchmark checks (bench/README.md says where they come from)
+GOAL_VS_SEED = 10.0  # mlr at least this many times faster than cv::PCA
+GOAL_VS_SKLEARN = 4.0  # ... and than scikit-learn's fastest solver
+GOAL_MEMORY_X_INPUT = 1.5  # peak RSS <= this x the uint8 input + t^2 doubles
+AGREEMENT_RTOL = 1e-3  # top singular values, relative, between any two engines
+
+SKLEARN_SOLVERS = ("auto", "full", "randomized", "arpack", "covariance_eigh")
+ENGINES = ("mlr", "mlr-avx2", "cv", "sklearn")
+CHILD_TIMEOUT_S = 600
+MB = 1e6
+
+
+@dataclass(frozen=True)
+class Workload:
+    name: str
+    t: int
+    height: int
+    width: int
+    n_components: int = 5
+    seed: int = 20240601
+
+    @property
+    def d(self) -> int:
+        return self.height * self.width
+
+    @property
+    def input_bytes(self) -> int:
+        return self.t * self.d
+
+
+PAPER = Workload("paper", t=600, height=900, width=700)
+QUICK = Workload("quick", t=200, height=120, width=160)
+
+
+def log(message: str) -> None:
+    print(f"[learn_bench] {message}", file=sys.stderr, flush=True)
+
+
+# --------------------------------------------------------------------------------------------
+# children: each runs in its own process, prints one JSON line on stdout and exits
+
+
+def child_generate(path: str, workload: Workload) -> dict:
+    """Writes a (t, d) uint8 .npy: a smooth low-rank image model plus noise, quantised."""
+    import numpy as np
+
+    rng = np.random.default_rng(workload.seed)
+    h, w = workload.height, workload.width
+    y = np.arange(h, dtype=np.float64) / h
+    x = np.arange(w, dtype=np.float64) / w
+
+    # a smooth mean image (a lit blob on a gradient) and 8 smooth separable patterns;
+    # the first 5 carry well separated variances, the other 3 stay far below them
+    mean_image = (
+        100.0
+        + 30.0 * y[:, None]
+        + 25.0 * np.exp(-((y[:, None] - 0.45) ** 2 + (x[None, :] - 0.55) ** 2) / 0.05)
+    )
+    stds = np.array([32.0, 24.0, 18.0, 13.0, 10.0, 4.0, 3.0, 2.0])
+    basis = np.empty((len(stds), h * w), dtype=np.float32)
+    for k in range(len(stds)):
+        fy, fx = rng.uniform(0.5, 3.5, size=2)
+        py, px = rng.uniform(0.0, 2.0 * np.pi, size=2)
+        pattern = (
+            np.cos(2 * np.pi * fy * y + py)[:, None] * np.cos(2 * np.pi * fx * x + px)[None, :]
+        )
+        basis[k] = pattern.ravel()
+    coefficients = (rng.standard_normal((workload.t, len(stds))) * stds).astype(np.float32)
+    mean_flat = mean_image.ravel().astype(np.float32)
+
+    out = np.lib.format.open_memmap(path, mode="w+", dtype=np.uint8, shape=(workload.t, workload.d))
+    rows_per_chunk = 32
+    for start in range(0, workload.t, rows_per_chunk):
+        stop = min(start + rows_per_chunk, workload.t)
+        chunk = coefficients[start:stop] @ basis
+        chunk += mean_flat
+        chunk += rng.standard_normal(chunk.shape, dtype=np.float32) * np.float32(3.0)
+        np.rint(chunk, out=chunk)
+        np.clip(chunk, 0, 255, out=chunk)
+        out[start:stop] = chunk
+    clipped = int(np.count_nonzero((out == 0) | (out == 255)))
+    out.flush()
+    del out
+    return {"path": path, "clipped_fraction": clipped / workload.input_bytes}
+
+
+def _load(path: str):
+    import numpy as np
+
+    start = time.perf_counter()
+    X = np.load(path, mmap_mode=None)  # really in memory: the "uint8 input" of the memory goal
+    return X, time.perf_counter() - start
+
+
+def child_load_only(path: str) -> dict:
+    """The memory floor: interpreter, numpy, mlr and the data, no learning."""
+    import mlr
+
+    X, load_s = _load(path)
+    return {"load_seconds": load_s, "shape": list(X.shape), "cpu_info": mlr.cpu_info()}
+
+
+def child_mlr(path: str, workload: Workload, max_isa: str | None) -> dict:
+    import mlr
+
+    if max_isa is not None:
+        mlr._core.set_max_isa(max_isa)
+    X, load_s = _load(path)
+    start = time.perf_counter()
+    space = mlr.learn(X, n_components=workload.n_components, method="exact")
+    seconds = time.perf_counter() - start
+    return {
+        "seconds": seconds,
+        "load_seconds": load_s,
+        "singular_values": [float(v) for v in space.singular_values],
+        "cpu_info": mlr.cpu_info(),
+        "mlr_version": mlr.__version__,
+    }
+
+
+def child_sklearn(path: str, workload: Workload, solver: str, blas_threads: int | None) -> dict:
+    import numpy as np
+    import sklearn
+    from sklearn.decomposition import PCA
+    from threadpoolctl import threadpool_info, threadpool_limits
+
+    X, load_s = _load(path)
+    pca = PCA(n_components=workload.n_components, svd_solver=solver, random_state=0)
+    with threadpool_limits(limits=blas_threads, user_api="blas"):
+        start = time.perf_counter()
+        pca.fit(X)
+        seconds = time.perf_counter() - start
+    return {
+        "seconds": seconds,
+        "load_seconds": load_s,
+        "singular_values": [float(v) for v in pca.singular_values_],
+        "solver": solver,
+        "blas_threads_limit": blas_threads,
+        "resolved_solver": getattr(pca, "_fit_svd_solver", solver),
+        "sklearn_version": sklearn.__version__,
+        "numpy_version": np.__version__,
+        "blas": [
+            {k: info.get(k) for k in ("internal_api", "version", "num_threads", "architecture")}
+            for info in threadpool_info()
+        ],
+    }
+
+
+def run_as_child(args: argparse.Namespace) -> int:
+    workload = QUICK if args.quick else PAPER
+    kind = args.child
+    if kind == "generate":
+        result = child_generate(args.data, workload)
+    elif kind == "load-only":
+        result = child_load_only(args.data)
+    elif kind == "mlr":
+        result = child_mlr(args.data, workload, None)
+    elif kind.startswith("mlr:"):
+        result = child_mlr(args.data, workload, kind.split(":", 1)[1])
+    elif kind.startswith("sklearn:"):
+        _, solver, *threads = kind.split(":")
+        result = child_sklearn(args.data, workload, solver, int(threads[0]) if threads else None)
+    else:
+        raise ValueError(f"learn_bench: unknown child {kind!r}")
+    print(json.dumps(result), flush=True)
+    return 0
+
+
+# --------------------------------------------------------------------------------------------
+# parent: spawns the children and measures them; it never holds the data itself, because a
+# child's ru_maxrss starts from its parent's high-water mark (fork/vfork before exec)
+
+
+@dataclass
+class ChildRun:
+    ok: bool
+    result: dict
+    peak_rss_bytes: int
+    wall_seconds: float
+    error: str = ""
+
+
+def run_child(
+    argv: list[str], env: dict | None = None, timeout_s: int = CHILD_TIMEOUT_S
+) -> ChildRun:
+    """Runs argv, returns its JSON (last stdout line) and peak RSS from os.wait4."""
+    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
+        start = time.perf_counter()
+        proc = subprocess.Popen(argv, stdout=out, stderr=err, stdin=subprocess.DEVNULL, env=env)
+        timer = threading.Timer(timeout_s, proc.kill)
+        timer.start()
+        try:
+            _, status, usage = os.wait4(proc.pid, 0)
+        except BaseException:
+            # interrupted (Ctrl-C, SIGTERM): do not leave a 10 GB child behind
+            proc.kill()
+            proc.wait()
+            raise
+        finally:
+            timer.cancel()
+        wall = time.perf_counter() - start
+        proc.returncode = os.waitstatus_to_exitcode(status)  # so Popen does not wait again
+        out.seek(0)
+        err.seek(0)
+        stdout = out.read().decode(errors="replace")
+        stderr = err.read().decode(errors="replace")
+    peak = usage.ru_maxrss * 1024  # KiB on Linux
+    if proc.returncode != 0:
+        why = f"killed after {timeout_s} s" if wall >= timeout_s else f"exit {proc.returncode}"
+        tail = " | ".join(stderr.strip().splitlines()[-3:])
+        return ChildRun(False, {}, peak, wall, f"{why}: {tail}")
+    try:
+        result = json.loads(stdout.strip().splitlines()[-1])
+    except (IndexError, json.JSONDecodeError):
+        return ChildRun(False, {}, peak, wall, f"no JSON on stdout: {stdout[-300:]!r}")
+    return ChildRun(True, result, peak, wall)
+
+
+def python_child(kind: str, data: str, workload: Workload) -> list[str]:
+    argv = [sys.executable, str(Path(__file__).resolve()), "--child", kind, "--data", data]
+    return argv + (["--quick"] if workload is QUICK else [])
+
+
+def build_seed_binary(build_dir: Path) -> Path:
+    """Configures (once) and builds mlr_seed_pca_learn; make skips it when up to date."""
+    if not (build_dir / "CMakeCache.txt").exists():
+        log(f"configuring {build_dir}")
+        configure = ["cmake", "-S", str(REPO), "-B", str(build_dir)]
+        configure += ["-DMLR_BUILD_TESTS=OFF", "-DMLR_BUILD_BENCH=ON"]
+        subprocess.run(configure, check=True, stdout=subprocess.DEVNULL)
+    log(f"building {SEED_TARGET}")
+    build = ["cmake", "--build", str(build_dir), "--target", SEED_TARGET, "--parallel", "2"]
+    subprocess.run(build, check=True, stdout=subprocess.DEVNULL)
+    binary = build_dir / "bench" / "cpp" / SEED_TARGET
+    if not binary.exists():
+        raise FileNotFoundError(f"learn_bench: built {SEED_TARGET} but found no {binary}")
+    return binary
+
+
+# OpenCV's gemm (inside cv::PCA) runs in whichever libblas.so.3 the system resolves. Debian
+# defaults to the reference BLAS, about 20x slower than OpenBLAS; a libopenblas0-pthread
+# folder can stand in for it through LD_LIBRARY_PATH without changing the system.
+OPENBLAS_DIRS = ("openblas-pthread", "openblas-openmp", "openblas-serial")
+
+
+def find_openblas(build_dir: Path) -> Path | None:
+    roots = [Path("/usr/lib"), build_dir / "openblas" / "usr" / "lib"]
+    for root in roots:
+        for name in OPENBLAS_DIRS:
+            for folder in sorted(root.glob(f"*/{name}")):
+                if (folder / "libblas.so.3").exists():
+                    return folder
+    return None
+
+
+def fetch_openblas(build_dir: Path) -> Path:
+    """Unpacks Debian's libopenblas0-pthread under build_dir/openblas (no install, no root)."""
+    found = find_openblas(build_dir)
+    if found is not None:
+        return found
+    dest = build_dir / "openblas"
+    with tempfile.TemporaryDirectory() as tmp:
+        log("fetching libopenblas0-pthread with apt-get download")
+        subprocess.run(
+            ["apt-get", "download", "libopenblas0-pthread"], cwd=tmp, check=True, stdout=sys.stderr
+        )
+        deb = next(Path(tmp).glob("libopenblas0-pthread_*.deb"))
+        subprocess.run(["dpkg-deb", "-x", str(deb), str(dest)], check=True)
+    found = find_openblas(build_dir)
+    if found is None:
+        raise FileNotFoundError(
+            f"learn_bench: unpacked libopenblas0-pthread, no libblas.so.3 in {dest}"
+        )
+    return found
+
+
+def seed_blas_setups(choices: list[str], build_dir: Path, fetch: bool) -> list[Path | None]:
+    """Each --seed-blas choice as the LD_LIBRARY_PATH folder to use (None: the system's)."""
+    setups: list[Path | None] = []
+    for choice in choices:
+        if choice == "system":
+            folder = None
+        elif choice == "auto":
+            folder = find_openblas(build_dir)
+            if folder is None and fetch:
+                try:
+                    folder = fetch_openblas(build_dir)
+                except (OSError, subprocess.CalledProcessError, StopIteration) as error:
+                    log(f"no OpenBLAS ({error}): cv::PCA runs on the system's BLAS")
+        else:
+            folder = Path(choice).resolve()
+            if not (folder / "libblas.so.3").exists():
+                raise SystemExit(
+                    f"learn_bench: --seed-blas {choice}: expected a folder with libblas.so.3"
+                )
+        if folder not in setups:
+            setups.append(folder)
+    return setups
+
+
+def blas_label(libraries: list[str], folder: Path | None) -> str:
+    names = " ".join(libraries)
+    if "openblas" in names:
+        label = "OpenBLAS"
+    elif "/blas/libblas" in names:
+        label = "reference BLAS (Debian libblas3)"
+    else:
+        label = ", ".join(Path(p).name for p in libraries) or "no BLAS"
+    return label + (" via LD_LIBRARY_PATH" if folder is not None else ", the system's")
+
+
+@dataclass
+class Row:
+    """One engine configuration and its repeated runs."""
+
+    key: str
+    engine: str
+    config: str
+    runs: list  # ChildRun
+    timed: bool = True
+    note: str = ""
+
+    @property
+    def good(self) -> list:
+        return [r for r in self.runs if r.ok]
+
+    @property
+    def median_s(self) -> float | None:
+        seconds = [r.result["seconds"] for r in self.good if "seconds" in r.result]
+        return statistics.median(seconds) if seconds else None
+
+    @property
+    def peak_rss_bytes(self) -> int | None:
+        return max((r.peak_rss_bytes for r in self.good), default=None)
+
+
+def measure(
+    row: Row,
+    argv: list[str],
+    repeats: int,
+    slow_run_s: float = 0.0,
+    normalise=None,
+    env: dict | None = None,
+) -> Row:
+    for i in range(repeats):
+        run = run_child(argv, env=env)
+        if run.ok and normalise is not None:
+            normalise(run.result)
+        row.runs.append(run)
+        if not run.ok:
+            log(f"{row.key} run {i + 1}/{repeats} FAILED: {run.error}")
+            break  # a failing engine fails every time; do not spend the budget on it
+        seconds = run.result.get("seconds")
+        timing = f"{seconds:.3f} s, " if seconds is not None else ""
+        log(f"{row.key} run {i + 1}/{repeats}: {timing}peak RSS {run.peak_rss_bytes / MB:.0f} MB")
+        if slow_run_s and run.wall_seconds > slow_run_s and i + 1 < repeats:
+            row.note = f"not repeated: {run.wall_seconds:.0f} s a run > --slow-run-s {slow_run_s:g}"
+            log(f"{row.key}: {row.note}")
+            break
+    return row
+
+
+def normalise_seed(workload: Workload):
+    """cv::PCA reports covariance eigenvalues (Lambda^2 / t): turn them into Lambda."""
+
+    def fix(result: dict) -> None:
+        result["seconds"] = result["pca_seconds"]
+        result["singular_values"] = [
+            (max(v, 0.0) * workload.t) ** 0.5 for v in result["eigenvalues"]
+        ]
+
+    return fix
+
+
+def relative_difference(a: list, b: list) -> float:
+    return max(abs(x - y) / max(abs(x), abs(y), 1e-300) for x, y in zip(a, b))
+
+
+def agreement(rows: list) -> dict:
+    """The largest relative difference of the top singular values between any two runs."""
+    labelled = [
+        (f"{row.key}#{i + 1}", run.result["singular_values"])
+        for row in rows
+        for i, run in enumerate(row.good)
+        if "singular_values" in run.result
+    ]
+    worst = (0.0, "", "")
+    for i, (name_a, a) in enumerate(labelled):
+        for name_b, b in labelled[i + 1 :]:
+            diff = relative_difference(a, b)
+            if diff >= worst[0]:
+                worst = (diff, name_a, name_b)
+    return {
+        "max_relative_difference": worst[0],
+        "between": [worst[1], worst[2]],
+        "runs_compared": len(labelled),
+        "tolerance": AGREEMENT_RTOL,
+        "passed": len(labelled) >= 2 and worst[0] <= AGREEMENT_RTOL,
+    }
+
+
+def machine_info(cpu_info: dict | None) -> dict:
+    model = ""
+    try:
+        for line in Path("/proc/cpuinfo").read_text().splitlines():
+            if line.startswith("model name"):
+                model = line.split(":", 1)[1].strip()
+                break
+    except OSError:
+        pass
+    return {
+        "cpu_model": model,
+        "logical_cpus": os.cpu_count(),
+        "python": platform.python_version(),
+        "platform": platform.platform(),
+        "mlr_cpu_info": cpu_info,
+    }
+
+
+def fmt(value: float | None, spec: str, suffix: str = "") -> str:
+    return "—" if value is None else f"{value:{spec}}{suffix}"
+
+
+def table(rows: list, workload: Workload, mlr_s: float | None) -> str:
+    lines = [
+        "| engine | configuration | median s | runs | peak RSS MB | RSS / input "
+        "| time / mlr time |",
+        "|---|---|---:|---:|---:|---:|---:|",
+    ]
+    for row in rows:
+        median = row.median_s if row.timed else None
+        peak = row.peak_rss_bytes
+        ratio = median / mlr_s if (median is not None and mlr_s) else None
+        config = row.config + (f"; {row.note}" if row.note else "")
+        if not row.good:
+            config += f"; FAILED: {row.runs[-1].error[:100]}" if row.runs else "; not run"
+        lines.append(
+            f"| {row.engine} | {config} | {fmt(median, '.3f')} | {len(row.good)}/{len(row.runs)} | "
+            f"{fmt(peak and peak / MB, '.0f')} | "
+            f"{fmt(peak and peak / workload.input_bytes, '.2f')} | "
+            f"{fmt(ratio, '.1f', 'x')} |"
+        )
+    return "\n".join(lines)
+
+
+def measure_sklearn(data: str, workload: Workload, args: argparse.Namespace):
+    """One trial per applicable solver, then the fastest also with one BLAS thread; the
+    fastest of those gets fresh timed repeats."""
+    trials: dict = {}  # configuration -> what its trial run found
+    trial_rows: list[Row] = []
+
+    def trial(name: str, kind: str) -> None:
+        row = measure(Row(f"sklearn:{name}", "", "", []), python_child(kind, data, workload), 1)
+        trial_rows.append(row)
+        run = row.runs[0]
+        if run.ok:
+            trials[name] = {
+                "kind": kind,
+                "seconds": run.result["seconds"],
+                "resolved": run.result["resolved_solver"],
+                "peak_rss_bytes": run.peak_rss_bytes,
+            }
+        else:
+            trials[name] = {"kind": kind, "failed": run.error, "peak_rss_bytes": run.peak_rss_bytes}
+
+    for solver in args.sklearn_solvers.split(","):
+        if solver == "covariance_eigh" and workload.d > workload.t:
+            # it eigendecomposes the d x d feature covariance: O(d^3) work, d^2 doubles
+            why = f"not applicable: needs a d x d covariance ({workload.d**2 * 8 / 1e9:.1f} GB)"
+            trials[solver] = {"skipped": why}
+            log(f"sklearn {solver} {why}")
+        elif solver == trials.get("auto", {}).get("resolved"):
+            trials[solver] = {"skipped": "what auto chose here: measured as auto"}
+        else:
+            trial(solver, f"sklearn:{solver}")
+    timed = {name: v["seconds"] for name, v in trials.items() if "seconds" in v}
+    if not timed:
+        return Row("sklearn", "scikit-learn PCA", "every solver failed", []), trial_rows, trials
+    # two BLAS pools (numpy's and scipy's OpenBLAS) can contend for few cores: try one thread
+    best = min(timed, key=timed.get)
+    trial(f"{best}, 1 BLAS thread", f"{trials[best]['kind']}:1")
+    timed = {name: v["seconds"] for name, v in trials.items() if "seconds" in v}
+    best = min(timed, key=timed.get)
+
+    def shown(name: str) -> str:
+        resolved = trials[name]["resolved"]
+        solver = name.split(",")[0]
+        return name if resolved == solver else name.replace(solver, f"{solver} -> {resolved}", 1)
+
+    tried = ", ".join(f"{shown(n)} {t:.1f} s" for n, t in sorted(timed.items(), key=lambda i: i[1]))
+    log(f"sklearn fastest: {shown(best)} ({tried})")
+    row = Row(
+        "sklearn", "scikit-learn PCA", f"svd_solver={shown(best)} (one trial each: {tried})", []
+    )
+    measure(row, python_child(trials[best]["kind"], data, workload), args.repeats, args.slow_run_s)
+    return row, trial_rows, trials
+
+
+def run_benchmark(args: argparse.Namespace) -> int:
+    workload = QUICK if args.quick else PAPER
+    engines = [e.strip() for e in args.engines.split(",") if e.strip()]
+    unknown = sorted(set(engines) - set(ENGINES))
+    if unknown:
+        raise SystemExit(
+            f"learn_bench: unknown engines {unknown}, expected some of {list(ENGINES)}"
+        )
+    bad_solvers = sorted(set(args.sklearn_solvers.split(",")) - set(SKLEARN_SOLVERS))
+    if bad_solvers:
+        raise SystemExit(
+            f"learn_bench: unknown --sklearn-solvers {bad_solvers}, "
+            f"expected some of {list(SKLEARN_SOLVERS)}"
+        )
+    if args.repeats < 1:
+        raise SystemExit(f"learn_bench: --repeats must be >= 1, got {args.repeats}")
+    # SIGTERM unwinds like Ctrl-C, so that the child is killed and the temp folder removed
+    signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
+    started = time.perf_counter()
+    load_before = os.getloadavg()
+    if load_before[0] > 0.5 * (os.cpu_count() or 1):
+        log(
+            f"warning: load average {load_before[0]:.1f} on {os.cpu_count()} CPUs: "
+            "timings will be noisy"
+        )
+    log(
+        f"workload {workload.name}: t = {workload.t} samples of d = {workload.height} x "
+        f"{workload.width} = {workload.d} uint8 ({workload.input_bytes / MB:.1f} MB), "
+        f"n = {workload.n_components}, {args.repeats} repeats"
+    )
+
+    seed_binary = None
+    seed_setups: list[Path | None] = []
+    if "cv" in engines:
+        seed_binary = (
+            Path(args.seed_binary) if args.seed_binary else build_seed_binary(args.build_dir)
+        )
+        choices = args.seed_blas or ["auto"]
+        seed_setups = seed_blas_setups(choices, args.build_dir, not args.no_fetch_openblas)
+
+    tmp = Path(tempfile.mkdtemp(prefix="mlr-learn-bench-"))
+    try:
+        data = str(tmp / "samples.npy")
+        log(f"generating {data}")
+        gen = run_child(python_child("generate", data, workload))
+        if not gen.ok:
+            raise SystemExit(f"learn_bench: data generation failed: {gen.error}")
+        log(
+            f"generated in {gen.wall_seconds:.1f} s, "
+            f"{gen.result['clipped_fraction']:.2%} values clipped"
+        )
+
+        # the memory floor, so that each engine's own working memory can be read off
+        floor = Row(
+            "load-only", "(load only)", "python, numpy, import mlr, np.load", [], timed=False
+        )
+        measure(floor, python_child("load-only", data, workload), 1)
+        cpu_info = floor.good[0].result["cpu_info"] if floor.good else None
+
+        rows: list[Row] = []
+        mlr_row = None
+        if "mlr" in engines:
+            active = cpu_info["active"] if cpu_info else "default"
+            mlr_row = Row("mlr", "mlr", f'learn(method="exact"), {active} kernels', [])
+            rows.append(measure(mlr_row, python_child("mlr", data, workload), args.repeats))
+        if "mlr-avx2" in engines:
+            if cpu_info and "avx2" not in cpu_info["supported"]:
+                log("mlr-avx2 skipped: this CPU has no AVX2")
+            else:
+                row = Row("mlr-avx2", "mlr", 'learn(method="exact"), set_max_isa("avx2")', [])
+                rows.append(measure(row, python_child("mlr:avx2", data, workload), args.repeats))
+
+        for i, folder in enumerate(seed_setups):
+            env = None
+            if folder is not None:
+                env = dict(os.environ)
+                env["LD_LIBRARY_PATH"] = os.pathsep.join(
+                    p for p in (str(folder), env.get("LD_LIBRARY_PATH", "")) if p
+                )
+            row = Row("cv" if i == 0 else f"cv-{i + 1}", "cv::PCA (seed)", "", [])
+            argv = [str(seed_binary), data, str(workload.n_components)]
+            measure(row, argv, args.repeats, args.slow_run_s, normalise_seed(workload), env)
+            row.config = "DATA_AS_COL on a d x t CV_32F"
+            if row.good:
+                first = row.good[0].result
+                convert_s = statistics.median(r.result["convert_seconds"] for r in row.good)
+                row.config = (
+                    f"OpenCV {first['opencv_version']}, {row.config}, "
+                    f"{blas_label(first.get('blas_libraries', []), folder)} "
+                    f"(building the matrix, {convert_s:.2f} s, not timed)"
+                )
+            rows.append(row)
+
+        selection: dict = {}
+        trials: list[Row] = []
+        if "sklearn" in engines:
+            sklearn_row, trials, selection = measure_sklearn(data, workload, args)
+            rows.append(sklearn_row)
+    finally:
+        shutil.rmtree(tmp, ignore_errors=True)
+
+    # every run that produced singular values counts, sklearn's solver trials included
+    mlr_s = mlr_row.median_s if mlr_row else None
+    agree = agreement(rows + trials)
+    goals = []
+
+    def speed_goal(others: list[Row], name: str, target: float) -> None:
+        timed = [row for row in others if row.median_s]
+        if mlr_s and timed:
+            fastest = min(timed, key=lambda row: row.median_s)
+            ratio = fastest.median_s / mlr_s
+            goal = f"mlr >= {target:g}x faster than {name} ({fastest.key})"
+            goals.append(
+                {
+                    "goal": goal,
+                    "value": ratio,
+                    "display": f"{ratio:.1f}x",
+                    "passed": ratio >= target,
+                }
+            )
+
+    speed_goal([row for row in rows if row.key.startswith("cv")], "cv::PCA", GOAL_VS_SEED)
+    speed_goal([row for row in rows if row.key == "sklearn"], "scikit-learn", GOAL_VS_SKLEARN)
+    if mlr_row and mlr_row.peak_rss_bytes:
+        bound = GOAL_MEMORY_X_INPUT * workload.input_bytes + workload.t**2 * 8
+        peak = mlr_row.peak_rss_bytes
+        display = f"{peak / MB:.1f} MB"
+        if floor.peak_rss_bytes:
+            display += (
+                f" (python + numpy + mlr + data alone: {floor.peak_rss_bytes / MB:.1f} MB; "
+                f"learning added {(peak - floor.peak_rss_bytes) / MB:.1f} MB)"
+            )
+        goals.append(
+            {
+                "goal": f"mlr peak RSS <= {GOAL_MEMORY_X_INPUT:g} x uint8 input + t^2 doubles "
+                f"= {bound / MB:.1f} MB",
+                "value": peak,
+                "display": display,
+                "passed": peak <= bound,
+            }
+        )
+
+    print(
+        f"## mlr learning benchmark: {workload.name} workload, t = {workload.t}, "
+        f"d = {workload.height} x {workload.width} = {workload.d}, n = {workload.n_components}, "
+        f"uint8 input {workload.input_bytes / MB:.1f} MB\n"
+    )
+    print(table([floor] + rows, workload, mlr_s))
+    print()
+    machine = machine_info(cpu_info)
+    print(
+        f"machine: {machine['cpu_model']}, {machine['logical_cpus']} logical CPUs; "
+        f"mlr.cpu_info() = {cpu_info}"
+    )
+    between = " vs ".join(agree["between"]) or "fewer than 2 runs"
+    print(
+        f"agreement: top-{workload.n_components} singular values, max relative difference "
+        f"between engines {agree['max_relative_difference']:.2e} ({between}; "
+        f"tolerance {AGREEMENT_RTOL:g}): {'PASS' if agree['passed'] else 'FAIL'}"
+    )
+    for goal in goals:
+        print(f"goal: {goal['goal']}: {goal['display']}: {'PASS' if goal['passed'] else 'FAIL'}")
+    if workload is QUICK:
+        print(
+            "(quick workload: the goals are set for the paper workload; read these as a smoke run)"
+        )
+
+    def row_json(row: Row) -> dict:
+        peak = row.peak_rss_bytes
+        median = row.median_s if row.timed else None
+        return {
+            "key": row.key,
+            "engine": row.engine,
+            "configuration": row.config,
+            "note": row.note,
+            "median_seconds": median,
+            "peak_rss_bytes": peak,
+            "peak_rss_over_input": peak / workload.input_bytes if peak else None,
+            "time_over_mlr": median / mlr_s if (median and mlr_s) else None,
+            "runs": [
+                {
+                    "ok": r.ok,
+                    "peak_rss_bytes": r.peak_rss_bytes,
+                    "wall_seconds": r.wall_seconds,
+                    "error": r.error,
+                    **r.result,
+                }
+                for r in row.runs
+            ],
+        }
+
+    report = {
+        "workload": {
+            "name": workload.name,
+            "t": workload.t,
+            "height": workload.height,
+            "width": workload.width,
+            "d": workload.d,
+            "n_components": workload.n_components,
+            "seed": workload.seed,
+            "input_bytes": workload.input_bytes,
+            "clipped_fraction": gen.result["clipped_fraction"],
+        },
+        "repeats": args.repeats,
+        "machine": machine,
+        "rows": [row_json(row) for row in [floor] + rows],
+        "sklearn_solver_trials": selection,
+        "agreement": agree,
+        "goals": goals,
+        "total_seconds": time.perf_counter() - started,
+        "load_average_before_after": [load_before[0], os.getloadavg()[0]],
+    }
+    json_path = Path(args.json)
+    json_path.parent.mkdir(parents=True, exist_ok=True)
+    json_path.write_text(json.dumps(report, indent=2) + "\n")
+    log(f"wrote {json_path} after {report['total_seconds']:.0f} s")
+
+    # a solver trial that failed (say, out of memory) is reported, not an error of the benchmark
+    failed = [row.key for row in [floor] + rows if not row.runs or not all(r.ok for r in row.runs)]
+    if failed:
+        log(f"failed: {', '.join(failed)}")
+    return 1 if failed or not agree["passed"] else 0
+
+
+def main(argv: list | None = None) -> int:
+    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
+    parser.add_argument("--repeats", type=int, default=3, help="timed runs per engine (default 3)")
+    parser.add_argument(
+        "--quick",
+        action="store_true",
+        help="a small workload (t = 200, d = 160 x 120) for a smoke run",
+    )
+    parser.add_argument(
+        "--json",
+        default=str(DEFAULT_JSON),
+        help="where to write the results (default bench/results/learn.json)",
+    )
+    parser.add_argument(
+        "--engines",
+        default=",".join(ENGINES),
+        help=f"comma-separated subset of {','.join(ENGINES)} (default all)",
+    )
+    parser.add_argument(
+        "--slow-run-s",
+        type=float,
+        default=120.0,
+        help="a configuration whose first run takes longer is not repeated "
+        "(default 120; 0: always repeat)",
+    )
+    parser.add_argument(
+        "--build-dir",
+        type=Path,
+        default=DEFAULT_BUILD_DIR,
+        help="CMake build folder for the cv::PCA baseline (default build/bench)",
+    )
+    parser.add_argument(
+        "--sklearn-solvers",
+        default=",".join(SKLEARN_SOLVERS),
+        help=f"scikit-learn svd_solver values to try (default {','.join(SKLEARN_SOLVERS)})",
+    )
+    parser.add_argument(
+        "--seed-binary", default=None, help=f"use this {SEED_TARGET} instead of building one"
+    )
+    parser.add_argument(
+        "--seed-blas",
+        action="append",
+        metavar="auto|system|DIR",
+        help="BLAS under cv::PCA, one row each (repeatable): auto = an OpenBLAS libblas.so.3 "
+        "(Debian's openblas-* folders, else BUILD_DIR/openblas, fetched there if missing), else "
+        "the system's; system = "
+        "whatever libblas.so.3 resolves to; DIR = a folder holding libblas.so.3 (default auto)",
+    )
+    parser.add_argument(
+        "--no-fetch-openblas",
+        action="store_true",
+        help="where auto finds no OpenBLAS, do not unpack Debian's libopenblas0-pthread into "
+        "BUILD_DIR/openblas (apt-get download + dpkg-deb -x; installs nothing)",
+    )
+    parser.add_argument("--child", help=argparse.SUPPRESS)
+    parser.add_argument("--data", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if args.child:
+        return run_as_child(args)
+    return run_benchmark(args)
+
+
+if __name__ == "__main__":
+    sys.exit(main())

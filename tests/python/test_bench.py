@@ -1,0 +1,25 @@
+"""The learning benchmark still runs: a quick invocation of bench/learn_bench.py
+(every engine, one repeat) must finish and find the engines in agreement. Speed is
+the benchmark's business, not the test's."""
+
+import json
+import subprocess
+import sys
+from pathlib import Path
+
+ROOT = Path(__file__).resolve().parents[2]
+
+
+def test_quick_benchmark_runs_and_engines_agree(tmp_path):
+    command = [sys.executable, str(ROOT / "bench" / "learn_bench.py"), "--quick", "--repeats", "1",
+               "--no-fetch-openblas", "--sklearn-solvers", "auto,arpack", "--json", str(tmp_path / "r.json"),
+               "--build-dir", str(tmp_path / "build")]
+    built = ROOT / "build" / "cmake" / "bench" / "cpp" / "mlr_seed_pca_learn"
+    if built.exists():  # scripts/test.sh built it already
+        command += ["--seed-binary", str(built)]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=900)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "| mlr |" in result.stdout and "| cv::PCA (seed) |" in result.stdout
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["agreement"]["passed"]
+    assert all(row["runs"] and all(run["ok"] for run in row["runs"]) for row in report["rows"])
