@@ -14,6 +14,7 @@ add_library(mlr_core
   src/kernels/thin_avx512.cpp
   src/kernels/thin_scalar.cpp
   src/images.cpp
+  src/input_file.cpp
   src/learn.cpp
   src/model_file.cpp
   src/opencv_pca.cpp

@@ -2,7 +2,6 @@
 #include "archive.h"
 
 #include <fcntl.h>
-#include <sys/stat.h>
 #include <unistd.h>
 
 #include <cerrno>
@@ -11,6 +10,7 @@
 #include <limits>
 
 #include "crc32c.h"
+#include "input_file.h"
 #include "mlr/error.h"
 
 namespace mlr {
@@ -71,19 +71,6 @@ void write_all(int fd, const char* data, size_t n, const std::string& path) {
     }
     data += written;
     n -= static_cast<size_t>(written);
-  }
-}
-
-void read_all(int fd, char* data, size_t n, const std::string& path) {
-  while (n > 0) {
-    const ssize_t got = ::read(fd, data, n);
-    if (got < 0) {
-      if (errno == EINTR) continue;
-      throw IoError(path, "read", errno);
-    }
-    if (got == 0) throw FormatError(path, "the file shrank while it was being read");
-    data += got;
-    n -= static_cast<size_t>(got);
   }
 }
 
@@ -204,23 +191,15 @@ void ArchiveWriter::write(const std::string& path) const {
 void ArchiveReader::fail(const std::string& problem) const { throw FormatError(name_, problem); }
 
 ArchiveReader ArchiveReader::open(const std::string& path, const std::string& kind) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) throw IoError(path, "open", errno);
-  struct Closer {
-    int fd;
-    ~Closer() { ::close(fd); }
-  } closer{fd};
-  struct stat st;
-  if (::fstat(fd, &st) != 0) throw IoError(path, "stat", errno);
-  if (!S_ISREG(st.st_mode)) throw FormatError(path, "not a regular file");
-  const uint64_t size = static_cast<uint64_t>(st.st_size);
+  InputFile file(path);
+  const uint64_t size = file.size();
   if (size < kArchiveHeaderBytes + kArchiveTrailerBytes) {
     throw FormatError(path, "truncated: " + std::to_string(size) + " bytes, an mlr file has at least " +
                                 std::to_string(kArchiveHeaderBytes + kArchiveTrailerBytes));
   }
   // read and check the header before trusting the file with an allocation of its size
   std::string header(kArchiveHeaderBytes, '\0');
-  read_all(fd, header.data(), header.size(), path);
+  file.read(header.data(), header.size());
   if (std::memcmp(header.data(), kMagic, 8) != 0) {
     throw FormatError(path, "not an mlr file (it starts with \"" + printable(header.substr(0, 8)) + "\")");
   }
@@ -234,10 +213,7 @@ ArchiveReader ArchiveReader::open(const std::string& path, const std::string& ki
                                             : "has " + std::to_string(size - declared) +
                                                   " unexpected bytes after its end");
   }
-  std::string bytes(size, '\0');
-  std::memcpy(bytes.data(), header.data(), header.size());
-  read_all(fd, bytes.data() + header.size(), size - header.size(), path);
-  return ArchiveReader(std::move(bytes), path, kind);
+  return ArchiveReader(header + file.read_rest(size), path, kind);
 }
 
 ArchiveReader::ArchiveReader(std::string bytes, std::string name, const std::string& kind)

@@ -2,10 +2,6 @@
 // cv::imdecode as bytes, so a missing file is an IoError, not an empty matrix.
 #include "mlr/images.h"
 
-#include <fcntl.h>
-#include <sys/stat.h>
-#include <unistd.h>
-
 #include <atomic>
 #include <cerrno>
 #include <exception>
@@ -15,41 +11,22 @@
 #include <stdexcept>
 
 #include "mlr/error.h"
+#include "input_file.h"
 #include "parallel_for.h"
 
 namespace mlr {
 namespace {
 
-std::vector<uint8_t> read_bytes(const std::string& path) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) throw IoError(path, "open", errno);
-  struct Closer {
-    int fd;
-    ~Closer() { ::close(fd); }
-  } closer{fd};
-  struct stat st;
-  if (::fstat(fd, &st) != 0) throw IoError(path, "stat", errno);
-  if (!S_ISREG(st.st_mode)) throw FormatError(path, "not a regular file");
-  std::vector<uint8_t> bytes(static_cast<size_t>(st.st_size));
-  size_t done = 0;
-  while (done < bytes.size()) {
-    const ssize_t got = ::read(fd, bytes.data() + done, bytes.size() - done);
-    if (got < 0 && errno == EINTR) continue;
-    if (got < 0) throw IoError(path, "read", errno);
-    if (got == 0) break;
-    done += static_cast<size_t>(got);
-  }
-  bytes.resize(done);
-  return bytes;
-}
+constexpr uint64_t kMaxImageFileBytes = uint64_t{1} << 31;
 
 // Decodes to gray or RGB 8-bit.
 cv::Mat decode(const std::string& path) {
-  const std::vector<uint8_t> bytes = read_bytes(path);
+  const std::string bytes = detail::read_file(path, kMaxImageFileBytes);
   if (bytes.empty()) throw FormatError(path, "empty file, expected an image");
   cv::Mat raw;
   try {
-    raw = cv::imdecode(bytes, cv::IMREAD_UNCHANGED);
+    const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8U, const_cast<char*>(bytes.data()));
+    raw = cv::imdecode(buffer, cv::IMREAD_UNCHANGED);
   } catch (const cv::Exception& e) {
     throw FormatError(path, std::string("not a decodable image (") + e.what() + ")");
   }

@@ -2,44 +2,18 @@
 // strict XML reader (see opencv_xml.h).
 #include "mlr/opencv_pca.h"
 
-#include <fcntl.h>
-#include <sys/stat.h>
-#include <unistd.h>
-
 #include <cerrno>
 #include <cmath>
 #include <opencv2/core.hpp>
 
 #include "mlr/error.h"
+#include "input_file.h"
 #include "opencv_xml.h"
 
 namespace mlr {
 namespace {
 
 constexpr uint64_t kMaxFileBytes = uint64_t{8} << 30;
-
-std::string read_file(const std::string& path) {
-  const int fd = ::open(path.c_str(), O_RDONLY | O_CLOEXEC);
-  if (fd < 0) throw IoError(path, "open", errno);
-  struct Closer {
-    int fd;
-    ~Closer() { ::close(fd); }
-  } closer{fd};
-  struct stat st;
-  if (::fstat(fd, &st) != 0) throw IoError(path, "stat", errno);
-  if (!S_ISREG(st.st_mode)) throw FormatError(path, "not a regular file");
-  if (static_cast<uint64_t>(st.st_size) > kMaxFileBytes) throw FormatError(path, "larger than 8 GiB");
-  std::string bytes(static_cast<size_t>(st.st_size), '\0');
-  size_t done = 0;
-  while (done < bytes.size()) {
-    const ssize_t got = ::read(fd, bytes.data() + done, bytes.size() - done);
-    if (got < 0 && errno == EINTR) continue;
-    if (got < 0) throw IoError(path, "read", errno);
-    if (got == 0) throw FormatError(path, "the file shrank while it was being read");
-    done += static_cast<size_t>(got);
-  }
-  return bytes;
-}
 
 }  // namespace
 
@@ -81,7 +55,7 @@ void export_opencv_pca(const Eigenspace& e, const std::string& path) {
 }
 
 Eigenspace import_opencv_pca(const std::string& path, int64_t n_samples) {
-  const std::string bytes = read_file(path);
+  const std::string bytes = detail::read_file(path, kMaxFileBytes);
   auto fail = [&](const std::string& problem) { throw FormatError(path, problem); };
   if (bytes.rfind("\x1f\x8b", 0) == 0) fail("a compressed FileStorage file; decompress it first");
   if (bytes.rfind("%YAML", 0) == 0 || bytes.rfind("{", 0) == 0) {

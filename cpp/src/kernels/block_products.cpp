@@ -65,14 +65,24 @@ void transpose_times(const float* x, int64_t s, int64_t t, int64_t n, const doub
   thin_kernels(active_isa()).transpose_times_f32(x, s, t, n, m, q, z);
 }
 
-// Copies features [begin, end) of each sample into a buffer padded to a multiple of
-// 8 (only for the last, ragged block).
+// Features [begin, end) of every sample, as the kernels want them: n (the length
+// rounded up to 8) values a sample. Read in place, except the last, ragged block,
+// which is copied into zero-padded rows.
 template <typename T>
-std::vector<T> padded_block(SampleView<T> x, int64_t begin, int64_t end, int64_t n) {
-  std::vector<T> out(x.samples * n, T{});
-  for (int64_t j = 0; j < x.samples; ++j) std::memcpy(out.data() + j * n, x.sample(j) + begin, (end - begin) * sizeof(T));
-  return out;
-}
+struct FeatureBlock {
+  FeatureBlock(SampleView<T> x, int64_t begin, int64_t end)
+      : len(end - begin), n((len + 7) / 8 * 8), base(x.data + begin), stride(x.stride) {
+    if (n == len) return;
+    padded.assign(x.samples * n, T{});
+    for (int64_t j = 0; j < x.samples; ++j) std::memcpy(padded.data() + j * n, x.sample(j) + begin, len * sizeof(T));
+    base = padded.data();
+    stride = n;
+  }
+  int64_t len, n;
+  const T* base;
+  int64_t stride;
+  std::vector<T> padded;
+};
 
 }  // namespace
 
@@ -94,15 +104,8 @@ Eigen::MatrixXd centred_times(SampleView<T> x, const Eigen::MatrixXd& w, Eigen::
   Eigen::MatrixXd y(d, l);
   std::atomic<int64_t> done{0};
   parallel_for(d, kFeatureBlock, [&](int64_t begin, int64_t end, int thread) {
-    const int64_t len = end - begin, n = (len + 7) / 8 * 8;
-    std::vector<T> tail;
-    const T* base = x.data + begin;
-    int64_t stride = x.stride;
-    if (n != len) {
-      tail = padded_block(x, begin, end, n);
-      base = tail.data();
-      stride = n;
-    }
+    const FeatureBlock<T> block(x, begin, end);
+    const int64_t len = block.len, n = block.n;
     // centre by the mean when it is known, else by a constant: the exact mean's
     // share is added afterwards from sum_j w_jc
     std::vector<double> offset(n, 0.0), sums;
@@ -115,7 +118,7 @@ Eigen::MatrixXd centred_times(SampleView<T> x, const Eigen::MatrixXd& w, Eigen::
     std::vector<double> acc(kGroup * n);
     for (int64_t g = 0; g < groups; ++g) {
       std::fill(acc.begin(), acc.end(), 0.0);
-      times(base, stride, t, n, offset.data(), wg.data() + g * t * kGroup, acc.data(),
+      times(block.base, block.stride, t, n, offset.data(), wg.data() + g * t * kGroup, acc.data(),
             g == 0 && !mean_known ? sums.data() : nullptr);
       if (g == 0 && !mean_known) {
         for (int64_t p = 0; p < len; ++p) mean[begin + p] = sums[p] / static_cast<double>(t);
@@ -153,15 +156,8 @@ Eigen::MatrixXd centred_transpose_times(SampleView<T> x, const Eigen::VectorXd& 
     for (int64_t block = segment * blocks_per_segment;
          block < std::min(blocks, (segment + 1) * blocks_per_segment); ++block) {
       const int64_t begin = block * kFeatureBlock, end = std::min(d, begin + kFeatureBlock);
-      const int64_t len = end - begin, n = (len + 7) / 8 * 8;
-      std::vector<T> tail;
-      const T* base = x.data + begin;
-      int64_t stride = x.stride;
-      if (n != len) {
-        tail = padded_block(x, begin, end, n);
-        base = tail.data();
-        stride = n;
-      }
+      const FeatureBlock<T> features(x, begin, end);
+      const int64_t len = features.len, n = features.n;
       std::vector<double> mu(n, 0.0), qg(kGroup * n, 0.0);
       for (int64_t p = 0; p < len; ++p) mu[p] = mean[begin + p];
       for (int64_t g = 0; g < groups; ++g) {
@@ -169,7 +165,7 @@ Eigen::MatrixXd centred_transpose_times(SampleView<T> x, const Eigen::VectorXd& 
         for (int c = 0; c < kGroup && g * kGroup + c < l; ++c) {
           for (int64_t p = 0; p < len; ++p) qg[c * n + p] = q(begin + p, g * kGroup + c);
         }
-        transpose_times(base, stride, t, n, mu.data(), qg.data(), z.data() + g * t * kGroup);
+        transpose_times(features.base, features.stride, t, n, mu.data(), qg.data(), z.data() + g * t * kGroup);
       }
       const int64_t finished = done.fetch_add(len) + len;
       if (thread == 0) progress.report(static_cast<double>(finished) / static_cast<double>(d));
