@@ -9,6 +9,9 @@ add_library(mlr_core
   src/kernels/gram_avx2.cpp
   src/kernels/gram_avx512.cpp
   src/kernels/gram_scalar.cpp
+  src/kernels/scan_avx2.cpp
+  src/kernels/scan_avx512.cpp
+  src/kernels/scan_scalar.cpp
   src/kernels/block_products.cpp
   src/kernels/thin_avx2.cpp
   src/kernels/thin_avx512.cpp
@@ -21,6 +24,8 @@ add_library(mlr_core
   src/opencv_xml.cpp
   src/parallel.cpp
   src/preprocess.cpp
+  src/recognizer.cpp
+  src/recognizer_file.cpp
   src/symmetric_eigen.cpp
 )
 add_library(mlr::core ALIAS mlr_core)

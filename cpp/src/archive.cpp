@@ -156,8 +156,9 @@ std::string ArchiveWriter::bytes() const {
   return out;
 }
 
-void ArchiveWriter::write(const std::string& path) const {
-  const std::string data = bytes();
+void ArchiveWriter::write(const std::string& path) const { write_bytes_atomically(path, bytes()); }
+
+void write_bytes_atomically(const std::string& path, const std::string& data) {
   const std::string tmp = path + ".tmp-" + std::to_string(::getpid());
   const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
   if (fd < 0) throw IoError(path, "create", errno);

@@ -24,6 +24,10 @@ inline constexpr size_t kArchiveTrailerBytes = 8;
 inline constexpr size_t kArchiveNameBytes = 24;
 inline constexpr int kArchiveMaxDims = 3;
 
+/// Writes bytes to `path` atomically: a temporary file beside it, flushed to disk,
+/// renamed into place, and the folder flushed. Throws IoError.
+void write_bytes_atomically(const std::string& path, const std::string& bytes);
+
 class ArchiveWriter {
  public:
   /// kind: up to 8 ASCII characters naming what the file holds, e.g. "EIGSPACE".

@@ -4,6 +4,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <memory>
 #include <optional>
 
 #include "arrays.h"
@@ -75,7 +76,7 @@ py::object reconstruct(const Eigenspace& e, const py::array& w_in) {
 }  // namespace
 
 void BindEigenspace(py::module_& m) {
-  py::class_<Eigenspace>(m, "Eigenspace", R"doc(
+  py::class_<Eigenspace, std::shared_ptr<Eigenspace>>(m, "Eigenspace", R"doc(
 The eigenspace {mu, Lambda, nu} learned from t samples of d features (the
 paper's Learning): mean ``mean`` (d,), orthonormal ``components`` (n, d) (nu),
 and ``singular_values`` (n,) (Lambda) of the centred data matrix, decreasing.

@@ -10,6 +10,7 @@ void BindSystem(pybind11::module_& m);
 void BindPreprocess(pybind11::module_& m);
 void BindEigenspace(pybind11::module_& m);
 void BindLearn(pybind11::module_& m);
+void BindRecognizer(pybind11::module_& m);
 void BindImages(pybind11::module_& m);
 
 }  // namespace mlr::python

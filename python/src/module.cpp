@@ -12,5 +12,6 @@ PYBIND11_MODULE(_core, m) {
   mlr::python::BindPreprocess(m);
   mlr::python::BindEigenspace(m);
   mlr::python::BindLearn(m);
+  mlr::python::BindRecognizer(m);
   mlr::python::BindImages(m);
 }

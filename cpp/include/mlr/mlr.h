@@ -9,5 +9,6 @@
 #include "mlr/opencv_pca.h"
 #include "mlr/parallel.h"
 #include "mlr/preprocess.h"
+#include "mlr/recognizer.h"
 #include "mlr/samples.h"
 #include "mlr/version.h"

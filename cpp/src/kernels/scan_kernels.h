@@ -1,0 +1,75 @@
+// The one-pass four-metric scan over stored samples, one version per
+// instruction-set level. Samples are stored in blocks of 16, dimension-major within
+// a block, so that one vector load brings one coordinate of 16 samples; two dot
+// products per sample give all four metrics.
+#pragma once
+
+#include <cstdint>
+#include <limits>
+#include <vector>
+
+#include "mlr/cpu.h"
+
+namespace mlr::detail {
+
+inline constexpr int kScanBlock = 16;
+
+/// The k' smallest keys offered so far, sorted by (key, index). Offers come in
+/// increasing index order, so an equal key never displaces an earlier sample.
+class TopK {
+ public:
+  explicit TopK(int capacity = 1) : capacity_(capacity) { entries_.reserve(capacity); }
+  float worst() const noexcept {
+    return static_cast<int>(entries_.size()) < capacity_ ? std::numeric_limits<float>::infinity()
+                                                         : entries_.back().key;
+  }
+  void offer(float key, int64_t index);
+  int capacity() const noexcept { return capacity_; }
+  int size() const noexcept { return static_cast<int>(entries_.size()); }
+  struct Entry {
+    float key;
+    int64_t index;
+  };
+  const std::vector<Entry>& entries() const noexcept { return entries_; }
+  /// Adds another list's entries (for merging per-thread lists).
+  void merge(const TopK& other);
+
+ private:
+  int capacity_;
+  std::vector<Entry> entries_;
+};
+
+/// One query in the scan's terms: q = omega, q2 = omega / Lambda^2 (0 where Lambda = 0).
+struct ScanQuery {
+  const float* q;
+  const float* q2;
+};
+
+/// The stored side: `blocks` blocks of kScanBlock samples, n dims each
+/// (blocked[(b * n + j) * 16 + lane]), and per sample |omega|^2, |omega / Lambda|^2
+/// and 1 / |omega| (0 for a zero vector). `count` samples are real; the rest of the
+/// last block is padding.
+struct ScanIndex {
+  const float* blocked;
+  const float* norm2;
+  const float* scaled_norm2;
+  const float* inverse_norm;
+  int n;
+  int64_t count;
+};
+
+/// Offers each sample of blocks [begin, end) to lists[metric] for the metrics whose
+/// bit is set in `metrics`, under the keys (smaller is better; the query's own
+/// constant terms left out):
+///   msd  |w|^2 - 2 q.w          smsd |w / Lambda|^2 - 2 q2.w
+///   mncs -(q.w) / |w|           smcs -(q2.w)
+using ScanFunction = void (*)(const ScanIndex& index, const ScanQuery& query, int64_t begin, int64_t end,
+                              unsigned metrics, TopK* lists);
+
+ScanFunction scan_function(Isa isa);
+
+void scan_scalar(const ScanIndex&, const ScanQuery&, int64_t, int64_t, unsigned, TopK*);
+void scan_avx2(const ScanIndex&, const ScanQuery&, int64_t, int64_t, unsigned, TopK*);
+void scan_avx512(const ScanIndex&, const ScanQuery&, int64_t, int64_t, unsigned, TopK*);
+
+}  // namespace mlr::detail

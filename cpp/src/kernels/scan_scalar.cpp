@@ -1,0 +1,59 @@
+// Portable four-metric scan (the reference for the vector versions) and TopK.
+#include <algorithm>
+
+#include "kernels/scan_kernels.h"
+
+namespace mlr::detail {
+
+void TopK::offer(float key, int64_t index) {
+  if (!(key < worst())) return;
+  if (static_cast<int>(entries_.size()) == capacity_) entries_.pop_back();
+  auto at = std::upper_bound(entries_.begin(), entries_.end(), key,
+                             [](float k, const Entry& e) { return k < e.key; });
+  entries_.insert(at, Entry{key, index});
+}
+
+void TopK::merge(const TopK& other) {
+  std::vector<Entry> all = entries_;
+  all.insert(all.end(), other.entries_.begin(), other.entries_.end());
+  std::sort(all.begin(), all.end(), [](const Entry& a, const Entry& b) {
+    return a.key < b.key || (a.key == b.key && a.index < b.index);
+  });
+  if (static_cast<int>(all.size()) > capacity_) all.resize(capacity_);
+  entries_ = std::move(all);
+}
+
+void scan_scalar(const ScanIndex& index, const ScanQuery& query, int64_t begin, int64_t end, unsigned metrics,
+                 TopK* lists) {
+  const int n = index.n;
+  for (int64_t b = begin; b < end; ++b) {
+    const float* block = index.blocked + b * n * kScanBlock;
+    float a[kScanBlock] = {}, s[kScanBlock] = {};
+    for (int j = 0; j < n; ++j) {
+      for (int lane = 0; lane < kScanBlock; ++lane) {
+        a[lane] += query.q[j] * block[j * kScanBlock + lane];
+        s[lane] += query.q2[j] * block[j * kScanBlock + lane];
+      }
+    }
+    const int lanes = static_cast<int>(std::min<int64_t>(kScanBlock, index.count - b * kScanBlock));
+    for (int lane = 0; lane < lanes; ++lane) {
+      const int64_t i = b * kScanBlock + lane;
+      const float keys[4] = {index.norm2[i] - 2 * a[lane], index.scaled_norm2[i] - 2 * s[lane],
+                             -a[lane] * index.inverse_norm[i], -s[lane]};
+      for (int m = 0; m < 4; ++m) {
+        if (metrics & (1u << m)) lists[m].offer(keys[m], i);
+      }
+    }
+  }
+}
+
+ScanFunction scan_function(Isa isa) {
+#if defined(__x86_64__)
+  if (isa >= Isa::kAvx512) return scan_avx512;
+  if (isa >= Isa::kAvx2) return scan_avx2;
+#endif
+  (void)isa;
+  return scan_scalar;
+}
+
+}  // namespace mlr::detail

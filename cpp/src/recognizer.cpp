@@ -1,0 +1,546 @@
+// The Recognizer: its index of stored samples, the four-metric search (an
+// approximate one-pass scan, then an exact re-rank in double with a proven margin),
+// the consensus rules and the novelty gate.
+#include "mlr/recognizer.h"
+
+#include <algorithm>
+#include <cmath>
+#include <mutex>
+#include <sstream>
+#include <stdexcept>
+
+#include "crc32c.h"
+#include "kernels/scan_kernels.h"
+#include "parallel_for.h"
+
+namespace mlr {
+namespace {
+
+constexpr int kSlack = 16;           // candidates beyond k that the scan keeps
+constexpr int kMaxScanK = 256;       // above this, search scores every sample exactly
+constexpr int64_t kParallelBlocks = 4096;  // scans of more blocks than this use all threads
+
+[[noreturn]] void bad(const std::string& message) { throw std::invalid_argument("Recognizer: " + message); }
+
+template <typename T>
+void check_finite(const T* x, int64_t n, const char* what) {
+  if constexpr (std::is_floating_point_v<T>) {
+    for (int64_t i = 0; i < n; ++i) {
+      if (!std::isfinite(x[i])) {
+        std::ostringstream msg;
+        msg << what << ": expected finite values, got " << x[i] << " at position " << i;
+        bad(msg.str());
+      }
+    }
+  }
+}
+
+}  // namespace
+
+uint32_t eigenspace_fingerprint(const Eigenspace& e) {
+  uint32_t crc = detail::crc32c(e.mean().data(), e.mean().size() * sizeof(float));
+  crc = detail::crc32c(e.components().data(), e.components().size() * sizeof(float), crc);
+  return detail::crc32c(e.singular_values().data(), e.singular_values().size() * sizeof(double), crc);
+}
+
+const char* metric_name(Metric metric) {
+  switch (metric) {
+    case Metric::kMsd: return "msd";
+    case Metric::kSmsd: return "smsd";
+    case Metric::kMncs: return "mncs";
+    case Metric::kSmcs: return "smcs";
+  }
+  return "unknown";
+}
+
+Metric parse_metric(const std::string& name) {
+  for (int m = 0; m < kMetrics; ++m) {
+    if (name == metric_name(static_cast<Metric>(m))) return static_cast<Metric>(m);
+  }
+  throw std::invalid_argument("unknown metric '" + name + "': expected msd, smsd, mncs or smcs");
+}
+
+bool metric_maximises(Metric metric) { return metric == Metric::kMncs || metric == Metric::kSmcs; }
+
+ConsensusRule ConsensusRule::parse(const std::string& text) {
+  ConsensusRule rule;
+  if (text == "vote") return rule;
+  if (text == "agree") {
+    rule.kind = Kind::kAgree;
+    return rule;
+  }
+  if (text.rfind("agree:", 0) == 0) {
+    rule.kind = Kind::kAgree;
+    rule.metrics.clear();
+    std::stringstream names(text.substr(6));
+    std::string name;
+    while (std::getline(names, name, ',')) rule.metrics.push_back(parse_metric(name));
+    if (rule.metrics.empty()) throw std::invalid_argument("rule 'agree:' needs at least one metric");
+    return rule;
+  }
+  try {
+    rule.kind = Kind::kMetric;
+    rule.metric = parse_metric(text);
+    return rule;
+  } catch (const std::invalid_argument&) {
+    throw std::invalid_argument("unknown rule '" + text +
+                                "': expected vote, agree, agree:METRIC,... or a metric (msd, smsd, mncs, smcs)");
+  }
+}
+
+std::string ConsensusRule::to_string() const {
+  switch (kind) {
+    case Kind::kVote: return "vote";
+    case Kind::kMetric: return metric_name(metric);
+    case Kind::kAgree: {
+      std::string out = "agree:";
+      for (size_t i = 0; i < metrics.size(); ++i) {
+        if (i > 0) out.push_back(',');
+        out.append(metric_name(metrics[i]));
+      }
+      return out;
+    }
+  }
+  return "vote";
+}
+
+Recognizer::Recognizer(std::shared_ptr<const Eigenspace> eigenspace,
+                       const Eigen::Ref<const Eigen::MatrixXf>& projections,
+                       const Eigen::Ref<const Eigen::MatrixXf>& outputs, std::vector<Provenance> provenance,
+                       Eigen::VectorXf residuals, RecognizerOptions options)
+    : eigenspace_(std::move(eigenspace)),
+      count_(projections.cols()),
+      dims_(projections.rows()),
+      projections_(projections),
+      outputs_(outputs),
+      provenance_(std::move(provenance)),
+      residuals_(std::move(residuals)) {
+  if (!eigenspace_) bad("expected an eigenspace, got none");
+  if (count_ == 0) bad("expected at least 1 stored sample, got an empty memory");
+  if (dims_ != eigenspace_->n_components()) {
+    bad("expected projections of " + std::to_string(eigenspace_->n_components()) + " components, got " +
+        std::to_string(dims_));
+  }
+  if (outputs_.cols() != count_) {
+    bad("expected one output per stored sample (" + std::to_string(count_) + "), got " +
+        std::to_string(outputs_.cols()));
+  }
+  if (outputs_.rows() == 0) bad("expected outputs of at least 1 value per sample, got 0");
+  if (!provenance_.empty() && static_cast<int64_t>(provenance_.size()) != count_) {
+    bad("expected one provenance record per stored sample (" + std::to_string(count_) + "), got " +
+        std::to_string(provenance_.size()));
+  }
+  if (residuals_.size() != 0 && residuals_.size() != count_) {
+    bad("expected one residual per stored sample (" + std::to_string(count_) + "), got " +
+        std::to_string(residuals_.size()));
+  }
+  check_finite(projections_.data(), projections_.size(), "projections");
+  check_finite(outputs_.data(), outputs_.size(), "outputs");
+  check_finite(residuals_.data(), residuals_.size(), "residuals");
+  set_options(std::move(options));
+  build_index();
+}
+
+void Recognizer::set_options(RecognizerOptions options) {
+  if (!options.safe_output.empty() && static_cast<int64_t>(options.safe_output.size()) != outputs_.rows()) {
+    bad("expected a safe output of " + std::to_string(outputs_.rows()) + " values, got " +
+        std::to_string(options.safe_output.size()));
+  }
+  if (std::isnan(options.novelty_threshold) || options.novelty_threshold < 0) {
+    bad("expected a novelty threshold >= 0 (infinity disables it), got " +
+        std::to_string(options.novelty_threshold));
+  }
+  if (options.rule.kind == ConsensusRule::Kind::kAgree && options.rule.metrics.empty()) {
+    bad("the 'agree' rule needs at least one metric");
+  }
+  options_ = std::move(options);
+}
+
+void Recognizer::build_index() {
+  const int n = static_cast<int>(dims_);
+  const Eigen::VectorXd& lambda = eigenspace_->singular_values();
+  inverse_lambda2_.resize(n);
+  for (int j = 0; j < n; ++j) inverse_lambda2_[j] = lambda[j] > 0 ? 1.0 / (lambda[j] * lambda[j]) : 0.0;
+  const int64_t blocks = (count_ + detail::kScanBlock - 1) / detail::kScanBlock;
+  const int64_t padded = blocks * detail::kScanBlock;
+  max_norm_ = max_scaled_norm_ = 0;
+  eigenspace_fingerprint_ = eigenspace_fingerprint(*eigenspace_);
+  blocked_.assign(blocks * n * detail::kScanBlock, 0.0f);
+  norm2_.assign(padded, 0.0f);
+  scaled_norm2_.assign(padded, 0.0f);
+  inverse_norm_.assign(padded, 0.0f);
+  for (int64_t i = 0; i < count_; ++i) {
+    const int64_t b = i / detail::kScanBlock, lane = i % detail::kScanBlock;
+    double n2 = 0, s2 = 0;
+    for (int j = 0; j < n; ++j) {
+      const double w = projections_(j, i);
+      blocked_[(b * n + j) * detail::kScanBlock + lane] = static_cast<float>(w);
+      n2 += w * w;
+      s2 += w * w * inverse_lambda2_[j];
+    }
+    max_norm_ = std::max(max_norm_, std::sqrt(n2));
+    max_scaled_norm_ = std::max(max_scaled_norm_, std::sqrt(s2));
+    norm2_[i] = static_cast<float>(n2);
+    scaled_norm2_[i] = static_cast<float>(s2);
+    inverse_norm_[i] = n2 > 0 ? static_cast<float>(1.0 / std::sqrt(n2)) : 0.0f;
+  }
+  if (residuals_.size() == count_) {
+    std::vector<float> sorted(residuals_.data(), residuals_.data() + count_);
+    const size_t at = static_cast<size_t>(std::ceil(0.99 * static_cast<double>(count_))) - 1;
+    std::nth_element(sorted.begin(), sorted.begin() + at, sorted.end());
+    novelty_reference_ = sorted[at];
+  }
+}
+
+template <typename T>
+Recognizer Recognizer::from_inputs(std::shared_ptr<const Eigenspace> eigenspace, SampleView<T> inputs,
+                                   const Eigen::Ref<const Eigen::MatrixXf>& outputs,
+                                   std::vector<Provenance> provenance, RecognizerOptions options) {
+  if (!eigenspace) bad("expected an eigenspace, got none");
+  if (inputs.samples == 0) bad("expected at least 1 stored sample, got an empty memory");
+  if (inputs.features != eigenspace->n_features()) {
+    bad("expected inputs of " + std::to_string(eigenspace->n_features()) + " features, got " +
+        std::to_string(inputs.features));
+  }
+  if (outputs.cols() != inputs.samples) {
+    bad("expected one output per input (" + std::to_string(inputs.samples) + "), got " +
+        std::to_string(outputs.cols()));
+  }
+  for (int64_t j = 0; j < inputs.samples; ++j) check_finite(inputs.sample(j), inputs.features, "inputs");
+  Eigen::MatrixXf projections(eigenspace->n_components(), inputs.samples);
+  Eigen::VectorXf residuals(inputs.samples);
+  eigenspace->project(inputs, projections.data());
+  eigenspace->reconstruction_error(inputs, residuals.data());
+  return Recognizer(std::move(eigenspace), projections, outputs, std::move(provenance), std::move(residuals),
+                    std::move(options));
+}
+
+template Recognizer Recognizer::from_inputs(std::shared_ptr<const Eigenspace>, SampleView<uint8_t>,
+                                            const Eigen::Ref<const Eigen::MatrixXf>&, std::vector<Provenance>,
+                                            RecognizerOptions);
+template Recognizer Recognizer::from_inputs(std::shared_ptr<const Eigenspace>, SampleView<float>,
+                                            const Eigen::Ref<const Eigen::MatrixXf>&, std::vector<Provenance>,
+                                            RecognizerOptions);
+
+namespace {
+
+// Everything the search needs about one query, in double.
+struct Query {
+  std::vector<double> q, q2;  // omega and omega / Lambda^2
+  std::vector<float> qf, q2f;
+  double norm = 0, scaled_norm = 0;  // |omega|, |omega / Lambda|
+};
+
+Query make_query(const float* omega, int n, const Eigen::VectorXd& inverse_lambda2) {
+  Query query;
+  query.q.resize(n);
+  query.q2.resize(n);
+  query.qf.resize(n);
+  query.q2f.resize(n);
+  double n2 = 0, s2 = 0;
+  for (int j = 0; j < n; ++j) {
+    query.q[j] = omega[j];
+    query.q2[j] = omega[j] * inverse_lambda2[j];
+    query.qf[j] = omega[j];
+    query.q2f[j] = static_cast<float>(query.q2[j]);
+    n2 += query.q[j] * query.q[j];
+    s2 += query.q[j] * query.q2[j];
+  }
+  query.norm = std::sqrt(n2);
+  query.scaled_norm = std::sqrt(s2);
+  return query;
+}
+
+}  // namespace
+
+// The exact score of stored sample i, in double, as the oracle defines it.
+static double exact_score(Metric metric, const Query& query, const Eigen::MatrixXf& projections,
+                          const Eigen::VectorXd& inverse_lambda2, int64_t i) {
+  const int64_t n = projections.rows();
+  const float* w = projections.data() + i * n;
+  double sum = 0, norm2 = 0;
+  switch (metric) {
+    case Metric::kMsd:
+      for (int64_t j = 0; j < n; ++j) sum += (query.q[j] - w[j]) * (query.q[j] - w[j]);
+      return std::sqrt(sum);
+    case Metric::kSmsd:
+      for (int64_t j = 0; j < n; ++j) sum += (query.q[j] - w[j]) * (query.q[j] - w[j]) * inverse_lambda2[j];
+      return std::sqrt(sum);
+    case Metric::kMncs:
+      for (int64_t j = 0; j < n; ++j) {
+        sum += query.q[j] * w[j];
+        norm2 += static_cast<double>(w[j]) * w[j];
+      }
+      return (norm2 > 0 && query.norm > 0) ? sum / (std::sqrt(norm2) * query.norm) : 0.0;
+    case Metric::kSmcs:
+      for (int64_t j = 0; j < n; ++j) sum += query.q2[j] * w[j];
+      return sum;
+  }
+  return 0;
+}
+
+namespace {
+
+// Sorts (score, index) best first, ties to the lowest index.
+void sort_matches(std::vector<std::pair<double, int64_t>>& v, bool maximise) {
+  std::sort(v.begin(), v.end(), [maximise](const auto& a, const auto& b) {
+    if (a.first != b.first) return maximise ? a.first > b.first : a.first < b.first;
+    return a.second < b.second;
+  });
+}
+
+}  // namespace
+
+void Recognizer::search_one(const float* omega, int k, unsigned metrics,
+                            std::array<std::vector<Match>, kMetrics>& results) const {
+  const int n = static_cast<int>(dims_);
+  const int64_t count = count_;
+  const std::vector<float>& blocked = blocked_;
+  const std::vector<float>& norm2 = norm2_;
+  const std::vector<float>& scaled_norm2 = scaled_norm2_;
+  const std::vector<float>& inverse_norm = inverse_norm_;
+  const Eigen::VectorXd& inverse_lambda2 = inverse_lambda2_;
+  const Query query = make_query(omega, n, inverse_lambda2);
+  const int capacity = static_cast<int>(std::min<int64_t>(count, k + kSlack));
+  std::array<std::vector<std::pair<double, int64_t>>, kMetrics> exact;
+  unsigned need_full = 0;
+  if (k <= kMaxScanK) {
+    const detail::ScanIndex index{blocked.data(), norm2.data(), scaled_norm2.data(), inverse_norm.data(), n, count};
+    const detail::ScanQuery sq{query.qf.data(), query.q2f.data()};
+    const detail::ScanFunction scan = detail::scan_function(active_isa());
+    const int64_t blocks = (count + detail::kScanBlock - 1) / detail::kScanBlock;
+    std::array<detail::TopK, kMetrics> lists = {detail::TopK(capacity), detail::TopK(capacity),
+                                                detail::TopK(capacity), detail::TopK(capacity)};
+    if (blocks > kParallelBlocks && detail::team_size() > 1) {
+      std::mutex merge_mutex;
+      detail::parallel_for(blocks, std::max<int64_t>(1024, blocks / (8 * detail::team_size())),
+                           [&](int64_t begin, int64_t end, int) {
+                             std::array<detail::TopK, kMetrics> local = {detail::TopK(capacity), detail::TopK(capacity),
+                                                                         detail::TopK(capacity), detail::TopK(capacity)};
+                             scan(index, sq, begin, end, metrics, local.data());
+                             std::lock_guard lock(merge_mutex);
+                             for (int m = 0; m < kMetrics; ++m) {
+                               if (metrics & (1u << m)) lists[m].merge(local[m]);
+                             }
+                           });
+    } else {
+      scan(index, sq, 0, blocks, metrics, lists.data());
+    }
+    // exact re-rank; a sample outside the list could only win if the list's worst
+    // approximate key came within the rounding bound of the k-th exact one
+    const double max_norm = max_norm_, max_scaled = max_scaled_norm_;
+    const double gamma = (n + 8) * 0x1p-22;
+    for (int m = 0; m < kMetrics; ++m) {
+      if (!(metrics & (1u << m))) continue;
+      const Metric metric = static_cast<Metric>(m);
+      for (const auto& e : lists[m].entries()) {
+        exact[m].emplace_back(exact_score(metric, query, projections_, inverse_lambda2, e.index), e.index);
+      }
+      sort_matches(exact[m], metric_maximises(metric));
+      if (lists[m].size() < capacity || capacity == count) continue;
+      const double kth = exact[m][k - 1].first;
+      double kth_key = 0, bound = 0;
+      switch (metric) {
+        case Metric::kMsd:
+          kth_key = kth * kth - query.norm * query.norm;
+          bound = gamma * (query.norm + max_norm) * (query.norm + max_norm);
+          break;
+        case Metric::kSmsd:
+          kth_key = kth * kth - query.scaled_norm * query.scaled_norm;
+          bound = gamma * (query.scaled_norm + max_scaled) * (query.scaled_norm + max_scaled);
+          break;
+        case Metric::kMncs:
+          kth_key = -kth * query.norm;
+          bound = gamma * query.norm;
+          break;
+        case Metric::kSmcs:
+          kth_key = -kth;
+          bound = gamma * query.scaled_norm * max_scaled;
+          break;
+      }
+      if (!(lists[m].entries().back().key - 2 * bound > kth_key)) need_full |= 1u << m;
+    }
+  } else {
+    need_full = metrics;
+  }
+  // the rare uncertain case (many near-ties) and large k: score every sample exactly
+  for (int m = 0; m < kMetrics; ++m) {
+    if (!(need_full & (1u << m))) continue;
+    const Metric metric = static_cast<Metric>(m);
+    exact[m].clear();
+    exact[m].reserve(count);
+    for (int64_t i = 0; i < count; ++i) {
+      exact[m].emplace_back(exact_score(metric, query, projections_, inverse_lambda2, i), i);
+    }
+    const bool maximise = metric_maximises(metric);
+    std::partial_sort(exact[m].begin(), exact[m].begin() + k, exact[m].end(), [maximise](const auto& a, const auto& b) {
+      if (a.first != b.first) return maximise ? a.first > b.first : a.first < b.first;
+      return a.second < b.second;
+    });
+  }
+  for (int m = 0; m < kMetrics; ++m) {
+    if (!(metrics & (1u << m))) continue;
+    results[m].clear();
+    for (int i = 0; i < k; ++i) results[m].push_back(Match{exact[m][i].second, static_cast<float>(exact[m][i].first)});
+  }
+}
+
+Recognition Recognizer::decide(const float* omega, float residual) const {
+  std::array<std::vector<Match>, kMetrics> results;
+  search_one(omega, 1, 0xF, results);
+  Recognition out;
+  for (int m = 0; m < kMetrics; ++m) out.best[m] = results[m][0];
+  const ConsensusRule& rule = options_.rule;
+  switch (rule.kind) {
+    case ConsensusRule::Kind::kVote: {
+      // most votes; a tie goes to the index of the earliest metric
+      int best_votes = 0;
+      for (int m = 0; m < kMetrics; ++m) {
+        int votes = 0;
+        for (int o = 0; o < kMetrics; ++o) votes += out.best[o].index == out.best[m].index;
+        if (votes > best_votes) {
+          best_votes = votes;
+          out.consensus = out.best[m].index;
+        }
+      }
+      break;
+    }
+    case ConsensusRule::Kind::kAgree: {
+      out.consensus = out.best[static_cast<int>(rule.metrics[0])].index;
+      for (Metric m : rule.metrics) {
+        if (out.best[static_cast<int>(m)].index != out.consensus) out.consensus = -1;
+      }
+      break;
+    }
+    case ConsensusRule::Kind::kMetric: out.consensus = out.best[static_cast<int>(rule.metric)].index; break;
+  }
+  if (out.consensus >= 0) {
+    for (int m = 0; m < kMetrics; ++m) out.agreement += out.best[m].index == out.consensus;
+  }
+  if (std::isfinite(residual) && std::isfinite(novelty_reference_) && novelty_reference_ > 0) {
+    out.novelty = static_cast<float>(residual / novelty_reference_);
+  }
+  const bool novel = std::isfinite(out.novelty) && out.novelty > options_.novelty_threshold;
+  if (out.consensus < 0) {
+    out.reason = "no agreement";
+  } else if (novel) {
+    out.reason = "novel";
+  } else {
+    out.reason = "match";
+  }
+  if (out.reason == "match") {
+    const float* o = outputs_.data() + out.consensus * outputs_.rows();
+    out.output.assign(o, o + outputs_.rows());
+  } else if (!options_.safe_output.empty()) {
+    out.output = options_.safe_output;
+  } else {
+    out.output.assign(outputs_.rows(), 0.0f);
+  }
+  if (out.consensus >= 0 && !provenance_.empty()) out.provenance = provenance_[out.consensus];
+  return out;
+}
+
+Recognition Recognizer::recognize_projected(const float* omega, int64_t length, float residual) const {
+  if (length != dims_) {
+    bad("expected a query of " + std::to_string(dims_) + " coordinates, got " + std::to_string(length));
+  }
+  check_finite(omega, length, "query");
+  return decide(omega, residual);
+}
+
+namespace {
+
+template <typename T>
+Recognition recognize_raw(const Recognizer& r, const T* x, int64_t length,
+                          const std::function<Recognition(const float*, float)>& decide) {
+  const Eigenspace& e = r.eigenspace();
+  if (length != e.n_features()) {
+    throw std::invalid_argument("Recognizer: expected a query of " + std::to_string(e.n_features()) +
+                                " values, got " + std::to_string(length));
+  }
+  check_finite(x, length, "query");
+  std::vector<float> omega(e.n_components());
+  float residual = 0;
+  const SampleView<T> view{x, 1, length, length};
+  e.project(view, omega.data());
+  e.reconstruction_error(view, &residual);
+  return decide(omega.data(), residual);
+}
+
+}  // namespace
+
+Recognition Recognizer::recognize(const uint8_t* x, int64_t length) const {
+  return recognize_raw<uint8_t>(*this, x, length, [this](const float* o, float res) { return decide(o, res); });
+}
+
+Recognition Recognizer::recognize(const float* x, int64_t length) const {
+  return recognize_raw<float>(*this, x, length, [this](const float* o, float res) { return decide(o, res); });
+}
+
+void Recognizer::search_projected(const float* omega, int64_t m, int k, Metric metric, int64_t* indices,
+                                  float* scores) const {
+  if (k < 1 || k > count_) {
+    bad("expected k in [1, " + std::to_string(count_) + "] (the stored samples), got " + std::to_string(k));
+  }
+  check_finite(omega, m * dims_, "queries");
+  const unsigned bit = 1u << static_cast<int>(metric);
+  detail::parallel_for(m, 1, [&](int64_t begin, int64_t end, int) {
+    std::array<std::vector<Match>, kMetrics> results;
+    for (int64_t q = begin; q < end; ++q) {
+      search_one(omega + q * dims_, k, bit, results);
+      const auto& best = results[static_cast<int>(metric)];
+      for (int i = 0; i < k; ++i) {
+        indices[q * k + i] = best[i].index;
+        scores[q * k + i] = best[i].score;
+      }
+    }
+  });
+}
+
+template <typename T>
+void Recognizer::search(SampleView<T> queries, int k, Metric metric, int64_t* indices, float* scores) const {
+  if (queries.features != eigenspace_->n_features()) {
+    bad("expected queries of " + std::to_string(eigenspace_->n_features()) + " values, got " +
+        std::to_string(queries.features));
+  }
+  for (int64_t j = 0; j < queries.samples; ++j) check_finite(queries.sample(j), queries.features, "queries");
+  std::vector<float> omega(queries.samples * dims_);
+  eigenspace_->project(queries, omega.data());
+  search_projected(omega.data(), queries.samples, k, metric, indices, scores);
+}
+
+template void Recognizer::search(SampleView<uint8_t>, int, Metric, int64_t*, float*) const;
+template void Recognizer::search(SampleView<float>, int, Metric, int64_t*, float*) const;
+
+void Recognizer::predict_projected(const float* omega, int64_t m, int k, Metric metric, Weights weights,
+                                   double temperature, float* out) const {
+  if (weights == Weights::kSoftmax && !(temperature > 0 && std::isfinite(temperature))) {
+    bad("expected a softmax temperature > 0, got " + std::to_string(temperature));
+  }
+  std::vector<int64_t> indices(m * k);
+  std::vector<float> scores(m * k);
+  search_projected(omega, m, k, metric, indices.data(), scores.data());
+  const int64_t out_dim = outputs_.rows();
+  const bool maximise = metric_maximises(metric);
+  for (int64_t q = 0; q < m; ++q) {
+    std::vector<double> w(k, 1.0);
+    if (weights == Weights::kSoftmax) {
+      // exp((best - score) / T) for distances, exp((score - best) / T) for
+      // similarities: the best neighbour has weight 1, so nothing overflows
+      const double best = scores[q * k];
+      for (int i = 0; i < k; ++i) {
+        const double s = scores[q * k + i];
+        w[i] = std::exp((maximise ? s - best : best - s) / temperature);
+      }
+    }
+    double total = 0;
+    for (double v : w) total += v;
+    for (int64_t c = 0; c < out_dim; ++c) {
+      double sum = 0;
+      for (int i = 0; i < k; ++i) sum += w[i] * outputs_(c, indices[q * k + i]);
+      out[q * out_dim + c] = static_cast<float>(sum / total);
+    }
+  }
+}
+
+}  // namespace mlr

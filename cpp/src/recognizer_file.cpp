@@ -1,0 +1,159 @@
+// The memory index file: a "RECOGIDX" container with the stored samples'
+// projections, outputs, residuals and provenance, the options, and the fingerprint of
+// the eigenspace it belongs to. Validated on load like the model file.
+#include <cmath>
+#include <cstring>
+#include <nlohmann/json.hpp>
+#include <unordered_map>
+
+#include "archive.h"
+#include "json_text.h"
+#include "mlr/error.h"
+#include "mlr/recognizer.h"
+
+namespace mlr {
+namespace {
+
+constexpr const char* kKind = "RECOGIDX";
+
+nlohmann::json options_json(const RecognizerOptions& o) {
+  nlohmann::json j = {{"rule", o.rule.to_string()}, {"safe_output", o.safe_output}};
+  // JSON has no infinity: a disabled gate is null
+  j["novelty_threshold"] = std::isfinite(o.novelty_threshold) ? nlohmann::json(o.novelty_threshold) : nlohmann::json();
+  return j;
+}
+
+RecognizerOptions options_from(const nlohmann::json& j) {
+  RecognizerOptions o;
+  o.rule = ConsensusRule::parse(j.at("rule").get<std::string>());
+  o.safe_output = j.at("safe_output").get<std::vector<float>>();
+  const auto& t = j.at("novelty_threshold");
+  o.novelty_threshold = t.is_null() ? std::numeric_limits<double>::infinity() : t.get<double>();
+  return o;
+}
+
+}  // namespace
+
+std::string Recognizer::serialize() const {
+  const uint64_t n = dims_, count = count_, m = outputs_.rows();
+  std::vector<std::string> names;
+  std::vector<int32_t> recording(count, -1);
+  std::vector<int64_t> index(count, -1);
+  std::vector<double> time(count, std::nan(""));
+  if (!provenance_.empty()) {
+    std::unordered_map<std::string, int32_t> ids;
+    for (uint64_t i = 0; i < count; ++i) {
+      const Provenance& p = provenance_[i];
+      auto [it, added] = ids.emplace(p.recording, static_cast<int32_t>(names.size()));
+      if (added) names.push_back(p.recording);
+      recording[i] = it->second;
+      index[i] = p.index;
+      time[i] = p.time_stamp;
+    }
+  }
+  nlohmann::json meta = {{"n_samples", count_},
+                         {"n_components", dims_},
+                         {"output_size", m},
+                         {"eigenspace_fingerprint", eigenspace_fingerprint_},
+                         {"has_provenance", !provenance_.empty()},
+                         {"options", options_json(options_)},
+                         {"mlr_version", MLR_VERSION}};
+  const std::string meta_text = meta.dump();
+  const std::string names_text = nlohmann::json(names).dump();
+  detail::ArchiveWriter w(kKind);
+  w.add_text("meta", meta_text);
+  w.add_text("recordings", names_text);
+  w.add("projections", detail::DType::kF32, {count, n}, projections_.data());
+  w.add("outputs", detail::DType::kF32, {count, m}, outputs_.data());
+  w.add("residuals", detail::DType::kF32, {static_cast<uint64_t>(residuals_.size())}, residuals_.data());
+  w.add("recording", detail::DType::kI32, {count}, recording.data());
+  w.add("sample_index", detail::DType::kI64, {count}, index.data());
+  w.add("time_stamp", detail::DType::kF64, {count}, time.data());
+  return w.bytes();
+}
+
+void Recognizer::save(const std::string& path) const { detail::write_bytes_atomically(path, serialize()); }
+
+static Recognizer from_reader(const detail::ArchiveReader& r, std::shared_ptr<const Eigenspace> eigenspace) {
+  if (!eigenspace) throw std::invalid_argument("Recognizer.load: expected an eigenspace, got none");
+  nlohmann::json meta;
+  std::vector<std::string> names;
+  RecognizerOptions options;
+  int64_t count = 0, n = 0, m = 0;
+  uint32_t fingerprint = 0;
+  bool has_provenance = false;
+  try {
+    meta = detail::parse_json(r.text("meta"));
+    count = meta.at("n_samples").get<int64_t>();
+    n = meta.at("n_components").get<int64_t>();
+    m = meta.at("output_size").get<int64_t>();
+    fingerprint = meta.at("eigenspace_fingerprint").get<uint32_t>();
+    has_provenance = meta.at("has_provenance").get<bool>();
+    options = options_from(meta.at("options"));
+    names = detail::parse_json(r.text("recordings"), size_t{1} << 30, 2).get<std::vector<std::string>>();
+  } catch (const nlohmann::json::exception& e) {
+    r.fail(std::string("bad metadata (") + e.what() + ")");
+  } catch (const std::invalid_argument& e) {
+    r.fail(std::string("bad metadata (") + e.what() + ")");
+  }
+  const auto& proj = r.get("projections", detail::DType::kF32, 2);
+  const auto& outs = r.get("outputs", detail::DType::kF32, 2);
+  const auto& res = r.get("residuals", detail::DType::kF32, 1);
+  const auto& rec = r.get("recording", detail::DType::kI32, 1);
+  const auto& idx = r.get("sample_index", detail::DType::kI64, 1);
+  const auto& time = r.get("time_stamp", detail::DType::kF64, 1);
+  const uint64_t N = static_cast<uint64_t>(count);
+  if (count < 1 || n < 1 || m < 1 || proj.shape[0] != N || proj.shape[1] != static_cast<uint64_t>(n) ||
+      outs.shape[0] != N || outs.shape[1] != static_cast<uint64_t>(m) || (res.shape[0] != 0 && res.shape[0] != N) ||
+      rec.shape[0] != N || idx.shape[0] != N || time.shape[0] != N) {
+    r.fail("inconsistent shapes: " + std::to_string(count) + " samples of " + std::to_string(n) +
+           " components and " + std::to_string(m) + " outputs in the metadata, projections (" +
+           std::to_string(proj.shape[0]) + ", " + std::to_string(proj.shape[1]) + "), outputs (" +
+           std::to_string(outs.shape[0]) + ", " + std::to_string(outs.shape[1]) + ")");
+  }
+  if (n != eigenspace->n_components() || fingerprint != eigenspace_fingerprint(*eigenspace)) {
+    throw std::invalid_argument(r.name() + ": this memory index was built with another eigenspace (" +
+                                std::to_string(n) + " components, fingerprint " + std::to_string(fingerprint) +
+                                "; the model given has " + std::to_string(eigenspace->n_components()) +
+                                " components, fingerprint " + std::to_string(eigenspace_fingerprint(*eigenspace)) +
+                                ")");
+  }
+  Eigen::MatrixXf projections(n, count), outputs(m, count);
+  Eigen::VectorXf residuals(res.shape[0]);
+  std::memcpy(projections.data(), proj.data, proj.nbytes);
+  std::memcpy(outputs.data(), outs.data, outs.nbytes);
+  if (res.nbytes > 0) std::memcpy(residuals.data(), res.data, res.nbytes);
+  std::vector<Provenance> provenance;
+  if (has_provenance) {
+    provenance.resize(count);
+    const auto* rec_ids = reinterpret_cast<const int32_t*>(rec.data);
+    for (int64_t i = 0; i < count; ++i) {
+      int32_t id;
+      std::memcpy(&id, rec_ids + i, sizeof id);
+      if (id < 0 || static_cast<size_t>(id) >= names.size()) {
+        r.fail("sample " + std::to_string(i) + " names recording " + std::to_string(id) + " of " +
+               std::to_string(names.size()));
+      }
+      provenance[i].recording = names[id];
+      std::memcpy(&provenance[i].index, idx.data + i * sizeof(int64_t), sizeof(int64_t));
+      std::memcpy(&provenance[i].time_stamp, time.data + i * sizeof(double), sizeof(double));
+    }
+  }
+  try {
+    return Recognizer(std::move(eigenspace), projections, outputs, std::move(provenance), std::move(residuals),
+                      std::move(options));
+  } catch (const std::invalid_argument& e) {
+    r.fail(std::string("inconsistent memory index (") + e.what() + ")");
+  }
+}
+
+Recognizer Recognizer::deserialize(const std::string& bytes, const std::string& name,
+                                   std::shared_ptr<const Eigenspace> eigenspace) {
+  return from_reader(detail::ArchiveReader(bytes, name, kKind), std::move(eigenspace));
+}
+
+Recognizer Recognizer::load(const std::string& path, std::shared_ptr<const Eigenspace> eigenspace) {
+  return from_reader(detail::ArchiveReader::open(path, kKind), std::move(eigenspace));
+}
+
+}  // namespace mlr
