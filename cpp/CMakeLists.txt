@@ -46,3 +46,14 @@ install(TARGETS mlr_core EXPORT mlrTargets
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}
   ARCHIVE DESTINATION ${CMAKE_INSTALL_LIBDIR})
 install(DIRECTORY include/mlr DESTINATION ${CMAKE_INSTALL_INCLUDEDIR})
+
+# the standalone recognizer: plain CMake installs it in bin/, pip in the environment's scripts
+add_executable(mlr_recognize tools/mlr_recognize.cpp)
+set_target_properties(mlr_recognize PROPERTIES OUTPUT_NAME mlr-recognize)
+target_link_libraries(mlr_recognize PRIVATE mlr::core nlohmann_json::nlohmann_json)
+target_compile_options(mlr_recognize PRIVATE -Wall -Wextra)
+if(SKBUILD)
+  install(TARGETS mlr_recognize RUNTIME DESTINATION ${SKBUILD_SCRIPTS_DIR})
+else()
+  install(TARGETS mlr_recognize RUNTIME DESTINATION ${CMAKE_INSTALL_BINDIR})
+endif()

@@ -1,0 +1,228 @@
+// mlr-recognize: the standalone recognizer. Loads a model and a memory index,
+// recognises each query (image files, folders of images, or raw float32 vectors on
+// standard input) and prints one JSON line per query. No Python involved.
+#include <mlr/mlr.h>
+
+#include <algorithm>
+#include <cmath>
+#include <cstdio>
+#include <filesystem>
+#include <iostream>
+#include <memory>
+#include <nlohmann/json.hpp>
+#include <string>
+#include <vector>
+
+namespace {
+
+constexpr const char* kUsage = R"(usage: mlr-recognize --model MODEL --index INDEX [options] [QUERY ...]
+
+Recognises each query against a memory index and prints one JSON line per query:
+each metric's best stored sample and score, the consensus, how many metrics agree,
+the novelty, the command to give and where the matched sample came from.
+
+queries:
+  QUERY ...                image files, or folders of images (taken in name order);
+                           the model's preprocessing (gray, resize) is applied
+  --stdin                  read raw queries from standard input instead: float32
+                           vectors of the model's d values, back to back
+  --projected              with --stdin: the vectors are n coordinates, not d values
+
+options:
+  --model MODEL            the model file (.mlr, or a cv::PCA .xml with mlr_n_samples)
+  --index INDEX            the memory index written by Recognizer.save()
+  --rule RULE              vote, agree, agree:msd,mncs,..., or a metric name
+                           (default: the index's own)
+  --novelty-threshold X    a number, or "none" to disable the gate (default: the index's)
+  -h, --help               this text
+  --version                the version
+
+exit status: 0 if every query was recognised, 1 if any failed (its line holds
+"error"), 2 for a usage error or an unreadable model or index.
+)";
+
+struct Arguments {
+  std::string model, index, rule, threshold;
+  bool use_stdin = false, projected = false;
+  std::vector<std::string> queries;
+};
+
+[[noreturn]] void usage_error(const std::string& message) {
+  std::cerr << "mlr-recognize: " << message << "\n(see mlr-recognize --help)\n";
+  std::exit(2);
+}
+
+Arguments parse(int argc, char** argv) {
+  Arguments a;
+  for (int i = 1; i < argc; ++i) {
+    const std::string arg = argv[i];
+    auto value = [&](const char* name) -> std::string {
+      if (i + 1 >= argc) usage_error(std::string(name) + " needs a value");
+      return argv[++i];
+    };
+    if (arg == "-h" || arg == "--help") {
+      std::cout << kUsage;
+      std::exit(0);
+    } else if (arg == "--version") {
+      std::cout << "mlr-recognize " << mlr::version() << "\n";
+      std::exit(0);
+    } else if (arg == "--model") {
+      a.model = value("--model");
+    } else if (arg == "--index") {
+      a.index = value("--index");
+    } else if (arg == "--rule") {
+      a.rule = value("--rule");
+    } else if (arg == "--novelty-threshold") {
+      a.threshold = value("--novelty-threshold");
+    } else if (arg == "--stdin") {
+      a.use_stdin = true;
+    } else if (arg == "--projected") {
+      a.projected = true;
+    } else if (!arg.empty() && arg[0] == '-') {
+      usage_error("unknown option " + arg);
+    } else {
+      a.queries.push_back(arg);
+    }
+  }
+  if (a.model.empty() || a.index.empty()) usage_error("--model and --index are required");
+  if (a.use_stdin == !a.queries.empty()) usage_error("give query files or --stdin (one of them)");
+  if (a.projected && !a.use_stdin) usage_error("--projected goes with --stdin");
+  return a;
+}
+
+nlohmann::json to_json(const mlr::Recognition& r) {
+  nlohmann::json best = nlohmann::json::object();
+  for (int m = 0; m < mlr::kMetrics; ++m) {
+    best[mlr::metric_name(static_cast<mlr::Metric>(m))] = {{"index", r.best[m].index}, {"score", r.best[m].score}};
+  }
+  nlohmann::json out = {{"best", best},
+                        {"consensus", r.consensus >= 0 ? nlohmann::json(r.consensus) : nlohmann::json()},
+                        {"agreement", r.agreement},
+                        {"novelty", std::isfinite(r.novelty) ? nlohmann::json(r.novelty) : nlohmann::json()},
+                        {"reason", r.reason},
+                        {"output", r.output}};
+  if (r.consensus >= 0 && (!r.provenance.recording.empty() || r.provenance.index >= 0)) {
+    out["provenance"] = {{"recording", r.provenance.recording},
+                         {"index", r.provenance.index},
+                         {"time_stamp", std::isfinite(r.provenance.time_stamp) ? nlohmann::json(r.provenance.time_stamp)
+                                                                                : nlohmann::json()}};
+  } else {
+    out["provenance"] = nlohmann::json();
+  }
+  return out;
+}
+
+// The feature vector of an image file under the model's preprocessing.
+std::vector<uint8_t> image_query(const std::string& path, const mlr::Eigenspace& e) {
+  const mlr::Image image = mlr::read_image(path);
+  const mlr::Preprocess& pre = e.preprocess();
+  std::vector<uint8_t> x(e.n_features());
+  if (pre.is_image()) {
+    pre.apply(image.pixels.data(), image.height, image.width, image.channels, x.data());
+  } else {
+    if (static_cast<int64_t>(image.pixels.size()) != e.n_features()) {
+      throw std::invalid_argument("expected an image of " + std::to_string(e.n_features()) + " values, got " +
+                                  std::to_string(image.height) + " x " + std::to_string(image.width) + " x " +
+                                  std::to_string(image.channels));
+    }
+    x = image.pixels;
+  }
+  return x;
+}
+
+std::vector<std::string> expand(const std::vector<std::string>& queries) {
+  std::vector<std::string> files;
+  for (const std::string& q : queries) {
+    if (std::filesystem::is_directory(q)) {
+      std::vector<std::string> inside;
+      for (const auto& entry : std::filesystem::directory_iterator(q)) {
+        std::string ext = entry.path().extension().string();
+        std::transform(ext.begin(), ext.end(), ext.begin(), ::tolower);
+        if (entry.is_regular_file() && (ext == ".png" || ext == ".jpg" || ext == ".jpeg" || ext == ".bmp" ||
+                                        ext == ".pgm" || ext == ".ppm" || ext == ".tif" || ext == ".tiff")) {
+          inside.push_back(entry.path().string());
+        }
+      }
+      std::sort(inside.begin(), inside.end());
+      files.insert(files.end(), inside.begin(), inside.end());
+    } else {
+      files.push_back(q);
+    }
+  }
+  return files;
+}
+
+}  // namespace
+
+int main(int argc, char** argv) {
+  const Arguments args = parse(argc, argv);
+  std::shared_ptr<const mlr::Eigenspace> eigenspace;
+  std::unique_ptr<mlr::Recognizer> recognizer;
+  try {
+    const std::string ext = std::filesystem::path(args.model).extension().string();
+    eigenspace = std::make_shared<mlr::Eigenspace>(ext == ".xml" ? mlr::import_opencv_pca(args.model)
+                                                                 : mlr::Eigenspace::load(args.model));
+    recognizer = std::make_unique<mlr::Recognizer>(mlr::Recognizer::load(args.index, eigenspace));
+    mlr::RecognizerOptions options = recognizer->options();
+    if (!args.rule.empty()) options.rule = mlr::ConsensusRule::parse(args.rule);
+    if (!args.threshold.empty()) {
+      if (args.threshold == "none") {
+        options.novelty_threshold = INFINITY;
+      } else {
+        size_t used = 0;
+        options.novelty_threshold = std::stod(args.threshold, &used);
+        if (used != args.threshold.size()) throw std::invalid_argument("--novelty-threshold: not a number");
+      }
+    }
+    recognizer->set_options(options);
+  } catch (const std::exception& e) {
+    std::cerr << "mlr-recognize: " << e.what() << "\n";
+    return 2;
+  }
+  bool failed = false;
+  auto emit = [&](nlohmann::json line) { std::cout << line.dump() << "\n"; };
+  if (args.use_stdin) {
+    const int64_t length = args.projected ? eigenspace->n_components() : eigenspace->n_features();
+    std::vector<float> x(length);
+    for (int64_t q = 0;; ++q) {
+      const size_t got = std::fread(x.data(), sizeof(float), x.size(), stdin);
+      if (got == 0 && std::feof(stdin)) break;
+      nlohmann::json line = {{"query", q}};
+      if (got != x.size()) {
+        line["error"] = "standard input ended inside query " + std::to_string(q) + " (" + std::to_string(got) + " of " +
+                        std::to_string(x.size()) + " float32 values)";
+        emit(line);
+        failed = true;
+        break;
+      }
+      try {
+        const mlr::Recognition r = args.projected ? recognizer->recognize_projected(x.data(), length)
+                                                  : recognizer->recognize(x.data(), length);
+        line.update(to_json(r));
+      } catch (const std::exception& e) {
+        line["error"] = e.what();
+        failed = true;
+      }
+      emit(line);
+    }
+  } else {
+    const std::vector<std::string> files = expand(args.queries);
+    if (files.empty()) {
+      std::cerr << "mlr-recognize: no image files in the given folders\n";
+      return 2;
+    }
+    for (const std::string& file : files) {
+      nlohmann::json line = {{"query", file}};
+      try {
+        const std::vector<uint8_t> x = image_query(file, *eigenspace);
+        line.update(to_json(recognizer->recognize(x.data(), static_cast<int64_t>(x.size()))));
+      } catch (const std::exception& e) {
+        line["error"] = e.what();
+        failed = true;
+      }
+      emit(line);
+    }
+  }
+  std::cout.flush();
+  return failed ? 1 : 0;
+}
