@@ -17,21 +17,38 @@ from __future__ import annotations
 import argparse
 import json
 import os
-import platform
 import shutil
 import signal
 import statistics
-import subprocess
 import sys
 import tempfile
-import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
 
-REPO = Path(__file__).resolve().parent.parent
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/_common.py, however run
+from _common import (
+    DEFAULT_BUILD_DIR,
+    MB,
+    PAPER,
+    QUICK,
+    REPO,
+    Workload,
+    blas_label,
+    build_targets,
+    fmt,
+    generate_samples,
+    log,
+    machine_info,
+    run_child,
+    seed_blas_setups,
+    set_log_name,
+    warn_if_busy,
+    with_library_path,
+)
+
+set_log_name("learn_bench")
 DEFAULT_JSON = REPO / "bench" / "results" / "learn.json"
-DEFAULT_BUILD_DIR = REPO / "build" / "bench"
 SEED_TARGET = "mlr_seed_pca_learn"
 
 # the goals this benchmark checks (bench/README.md says where they come from)
@@ -42,82 +59,10 @@ AGREEMENT_RTOL = 1e-3  # top singular values, relative, between any two engines
 
 SKLEARN_SOLVERS = ("auto", "full", "randomized", "arpack", "covariance_eigh")
 ENGINES = ("mlr", "mlr-avx2", "cv", "sklearn")
-CHILD_TIMEOUT_S = 600
-MB = 1e6
-
-
-@dataclass(frozen=True)
-class Workload:
-    name: str
-    t: int
-    height: int
-    width: int
-    n_components: int = 5
-    seed: int = 20240601
-
-    @property
-    def d(self) -> int:
-        return self.height * self.width
-
-    @property
-    def input_bytes(self) -> int:
-        return self.t * self.d
-
-
-PAPER = Workload("paper", t=600, height=900, width=700)
-QUICK = Workload("quick", t=200, height=120, width=160)
-
-
-def log(message: str) -> None:
-    print(f"[learn_bench] {message}", file=sys.stderr, flush=True)
 
 
 # --------------------------------------------------------------------------------------------
 # children: each runs in its own process, prints one JSON line on stdout and exits
-
-
-def child_generate(path: str, workload: Workload) -> dict:
-    """Writes a (t, d) uint8 .npy: a smooth low-rank image model plus noise, quantised."""
-    import numpy as np
-
-    rng = np.random.default_rng(workload.seed)
-    h, w = workload.height, workload.width
-    y = np.arange(h, dtype=np.float64) / h
-    x = np.arange(w, dtype=np.float64) / w
-
-    # a smooth mean image (a lit blob on a gradient) and 8 smooth separable patterns;
-    # the first 5 carry well separated variances, the other 3 stay far below them
-    mean_image = (
-        100.0
-        + 30.0 * y[:, None]
-        + 25.0 * np.exp(-((y[:, None] - 0.45) ** 2 + (x[None, :] - 0.55) ** 2) / 0.05)
-    )
-    stds = np.array([32.0, 24.0, 18.0, 13.0, 10.0, 4.0, 3.0, 2.0])
-    basis = np.empty((len(stds), h * w), dtype=np.float32)
-    for k in range(len(stds)):
-        fy, fx = rng.uniform(0.5, 3.5, size=2)
-        py, px = rng.uniform(0.0, 2.0 * np.pi, size=2)
-        pattern = (
-            np.cos(2 * np.pi * fy * y + py)[:, None] * np.cos(2 * np.pi * fx * x + px)[None, :]
-        )
-        basis[k] = pattern.ravel()
-    coefficients = (rng.standard_normal((workload.t, len(stds))) * stds).astype(np.float32)
-    mean_flat = mean_image.ravel().astype(np.float32)
-
-    out = np.lib.format.open_memmap(path, mode="w+", dtype=np.uint8, shape=(workload.t, workload.d))
-    rows_per_chunk = 32
-    for start in range(0, workload.t, rows_per_chunk):
-        stop = min(start + rows_per_chunk, workload.t)
-        chunk = coefficients[start:stop] @ basis
-        chunk += mean_flat
-        chunk += rng.standard_normal(chunk.shape, dtype=np.float32) * np.float32(3.0)
-        np.rint(chunk, out=chunk)
-        np.clip(chunk, 0, 255, out=chunk)
-        out[start:stop] = chunk
-    clipped = int(np.count_nonzero((out == 0) | (out == 255)))
-    out.flush()
-    del out
-    return {"path": path, "clipped_fraction": clipped / workload.input_bytes}
 
 
 def _load(path: str):
@@ -186,7 +131,7 @@ def run_as_child(args: argparse.Namespace) -> int:
     workload = QUICK if args.quick else PAPER
     kind = args.child
     if kind == "generate":
-        result = child_generate(args.data, workload)
+        result = generate_samples(args.data, workload)
     elif kind == "load-only":
         result = child_load_only(args.data)
     elif kind == "mlr":
@@ -207,142 +152,9 @@ def run_as_child(args: argparse.Namespace) -> int:
 # child's ru_maxrss starts from its parent's high-water mark (fork/vfork before exec)
 
 
-@dataclass
-class ChildRun:
-    ok: bool
-    result: dict
-    peak_rss_bytes: int
-    wall_seconds: float
-    error: str = ""
-
-
-def run_child(
-    argv: list[str], env: dict | None = None, timeout_s: int = CHILD_TIMEOUT_S
-) -> ChildRun:
-    """Runs argv, returns its JSON (last stdout line) and peak RSS from os.wait4."""
-    with tempfile.TemporaryFile() as out, tempfile.TemporaryFile() as err:
-        start = time.perf_counter()
-        proc = subprocess.Popen(argv, stdout=out, stderr=err, stdin=subprocess.DEVNULL, env=env)
-        timer = threading.Timer(timeout_s, proc.kill)
-        timer.start()
-        try:
-            _, status, usage = os.wait4(proc.pid, 0)
-        except BaseException:
-            # interrupted (Ctrl-C, SIGTERM): do not leave a 10 GB child behind
-            proc.kill()
-            proc.wait()
-            raise
-        finally:
-            timer.cancel()
-        wall = time.perf_counter() - start
-        proc.returncode = os.waitstatus_to_exitcode(status)  # so Popen does not wait again
-        out.seek(0)
-        err.seek(0)
-        stdout = out.read().decode(errors="replace")
-        stderr = err.read().decode(errors="replace")
-    peak = usage.ru_maxrss * 1024  # KiB on Linux
-    if proc.returncode != 0:
-        why = f"killed after {timeout_s} s" if wall >= timeout_s else f"exit {proc.returncode}"
-        tail = " | ".join(stderr.strip().splitlines()[-3:])
-        return ChildRun(False, {}, peak, wall, f"{why}: {tail}")
-    try:
-        result = json.loads(stdout.strip().splitlines()[-1])
-    except (IndexError, json.JSONDecodeError):
-        return ChildRun(False, {}, peak, wall, f"no JSON on stdout: {stdout[-300:]!r}")
-    return ChildRun(True, result, peak, wall)
-
-
 def python_child(kind: str, data: str, workload: Workload) -> list[str]:
     argv = [sys.executable, str(Path(__file__).resolve()), "--child", kind, "--data", data]
     return argv + (["--quick"] if workload is QUICK else [])
-
-
-def build_seed_binary(build_dir: Path) -> Path:
-    """Configures (once) and builds mlr_seed_pca_learn; make skips it when up to date."""
-    if not (build_dir / "CMakeCache.txt").exists():
-        log(f"configuring {build_dir}")
-        configure = ["cmake", "-S", str(REPO), "-B", str(build_dir)]
-        configure += ["-DMLR_BUILD_TESTS=OFF", "-DMLR_BUILD_BENCH=ON"]
-        subprocess.run(configure, check=True, stdout=subprocess.DEVNULL)
-    log(f"building {SEED_TARGET}")
-    build = ["cmake", "--build", str(build_dir), "--target", SEED_TARGET, "--parallel", "2"]
-    subprocess.run(build, check=True, stdout=subprocess.DEVNULL)
-    binary = build_dir / "bench" / "cpp" / SEED_TARGET
-    if not binary.exists():
-        raise FileNotFoundError(f"learn_bench: built {SEED_TARGET} but found no {binary}")
-    return binary
-
-
-# OpenCV's gemm (inside cv::PCA) runs in whichever libblas.so.3 the system resolves. Debian
-# defaults to the reference BLAS, about 20x slower than OpenBLAS; a libopenblas0-pthread
-# folder can stand in for it through LD_LIBRARY_PATH without changing the system.
-OPENBLAS_DIRS = ("openblas-pthread", "openblas-openmp", "openblas-serial")
-
-
-def find_openblas(build_dir: Path) -> Path | None:
-    roots = [Path("/usr/lib"), build_dir / "openblas" / "usr" / "lib"]
-    for root in roots:
-        for name in OPENBLAS_DIRS:
-            for folder in sorted(root.glob(f"*/{name}")):
-                if (folder / "libblas.so.3").exists():
-                    return folder
-    return None
-
-
-def fetch_openblas(build_dir: Path) -> Path:
-    """Unpacks Debian's libopenblas0-pthread under build_dir/openblas (no install, no root)."""
-    found = find_openblas(build_dir)
-    if found is not None:
-        return found
-    dest = build_dir / "openblas"
-    with tempfile.TemporaryDirectory() as tmp:
-        log("fetching libopenblas0-pthread with apt-get download")
-        subprocess.run(
-            ["apt-get", "download", "libopenblas0-pthread"], cwd=tmp, check=True, stdout=sys.stderr
-        )
-        deb = next(Path(tmp).glob("libopenblas0-pthread_*.deb"))
-        subprocess.run(["dpkg-deb", "-x", str(deb), str(dest)], check=True)
-    found = find_openblas(build_dir)
-    if found is None:
-        raise FileNotFoundError(
-            f"learn_bench: unpacked libopenblas0-pthread, no libblas.so.3 in {dest}"
-        )
-    return found
-
-
-def seed_blas_setups(choices: list[str], build_dir: Path, fetch: bool) -> list[Path | None]:
-    """Each --seed-blas choice as the LD_LIBRARY_PATH folder to use (None: the system's)."""
-    setups: list[Path | None] = []
-    for choice in choices:
-        if choice == "system":
-            folder = None
-        elif choice == "auto":
-            folder = find_openblas(build_dir)
-            if folder is None and fetch:
-                try:
-                    folder = fetch_openblas(build_dir)
-                except (OSError, subprocess.CalledProcessError, StopIteration) as error:
-                    log(f"no OpenBLAS ({error}): cv::PCA runs on the system's BLAS")
-        else:
-            folder = Path(choice).resolve()
-            if not (folder / "libblas.so.3").exists():
-                raise SystemExit(
-                    f"learn_bench: --seed-blas {choice}: expected a folder with libblas.so.3"
-                )
-        if folder not in setups:
-            setups.append(folder)
-    return setups
-
-
-def blas_label(libraries: list[str], folder: Path | None) -> str:
-    names = " ".join(libraries)
-    if "openblas" in names:
-        label = "OpenBLAS"
-    elif "/blas/libblas" in names:
-        label = "reference BLAS (Debian libblas3)"
-    else:
-        label = ", ".join(Path(p).name for p in libraries) or "no BLAS"
-    return label + (" via LD_LIBRARY_PATH" if folder is not None else ", the system's")
 
 
 @dataclass
@@ -433,28 +245,6 @@ def agreement(rows: list) -> dict:
         "tolerance": AGREEMENT_RTOL,
         "passed": len(labelled) >= 2 and worst[0] <= AGREEMENT_RTOL,
     }
-
-
-def machine_info(cpu_info: dict | None) -> dict:
-    model = ""
-    try:
-        for line in Path("/proc/cpuinfo").read_text().splitlines():
-            if line.startswith("model name"):
-                model = line.split(":", 1)[1].strip()
-                break
-    except OSError:
-        pass
-    return {
-        "cpu_model": model,
-        "logical_cpus": os.cpu_count(),
-        "python": platform.python_version(),
-        "platform": platform.platform(),
-        "mlr_cpu_info": cpu_info,
-    }
-
-
-def fmt(value: float | None, spec: str, suffix: str = "") -> str:
-    return "—" if value is None else f"{value:{spec}}{suffix}"
 
 
 def table(rows: list, workload: Workload, mlr_s: float | None) -> str:
@@ -551,12 +341,7 @@ def run_benchmark(args: argparse.Namespace) -> int:
     # SIGTERM unwinds like Ctrl-C, so that the child is killed and the temp folder removed
     signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
     started = time.perf_counter()
-    load_before = os.getloadavg()
-    if load_before[0] > 0.5 * (os.cpu_count() or 1):
-        log(
-            f"warning: load average {load_before[0]:.1f} on {os.cpu_count()} CPUs: "
-            "timings will be noisy"
-        )
+    load_before = warn_if_busy()
     log(
         f"workload {workload.name}: t = {workload.t} samples of d = {workload.height} x "
         f"{workload.width} = {workload.d} uint8 ({workload.input_bytes / MB:.1f} MB), "
@@ -567,7 +352,9 @@ def run_benchmark(args: argparse.Namespace) -> int:
     seed_setups: list[Path | None] = []
     if "cv" in engines:
         seed_binary = (
-            Path(args.seed_binary) if args.seed_binary else build_seed_binary(args.build_dir)
+            Path(args.seed_binary)
+            if args.seed_binary
+            else build_targets(args.build_dir, [SEED_TARGET])[SEED_TARGET]
         )
         choices = args.seed_blas or ["auto"]
         seed_setups = seed_blas_setups(choices, args.build_dir, not args.no_fetch_openblas)
@@ -605,12 +392,7 @@ def run_benchmark(args: argparse.Namespace) -> int:
                 rows.append(measure(row, python_child("mlr:avx2", data, workload), args.repeats))
 
         for i, folder in enumerate(seed_setups):
-            env = None
-            if folder is not None:
-                env = dict(os.environ)
-                env["LD_LIBRARY_PATH"] = os.pathsep.join(
-                    p for p in (str(folder), env.get("LD_LIBRARY_PATH", "")) if p
-                )
+            env = with_library_path(folder)
             row = Row("cv" if i == 0 else f"cv-{i + 1}", "cv::PCA (seed)", "", [])
             argv = [str(seed_binary), data, str(workload.n_components)]
             measure(row, argv, args.repeats, args.slow_run_s, normalise_seed(workload), env)

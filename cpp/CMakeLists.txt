@@ -9,6 +9,9 @@ add_library(mlr_core
   src/kernels/gram_avx2.cpp
   src/kernels/gram_avx512.cpp
   src/kernels/gram_scalar.cpp
+  src/kernels/project_avx2.cpp
+  src/kernels/project_avx512.cpp
+  src/kernels/project_scalar.cpp
   src/kernels/scan_avx2.cpp
   src/kernels/scan_avx512.cpp
   src/kernels/scan_scalar.cpp
@@ -24,6 +27,7 @@ add_library(mlr_core
   src/opencv_xml.cpp
   src/parallel.cpp
   src/preprocess.cpp
+  src/projector.cpp
   src/recognizer.cpp
   src/recognizer_file.cpp
   src/symmetric_eigen.cpp

@@ -64,6 +64,9 @@ inline void cpu_relax() {
 
 thread_local bool t_in_team = false;
 
+// Workers wait for a job by spinning for a fraction of a millisecond, then sleep on a
+// condition variable; the caller spins until they finish. Short jobs (a query's
+// projection) then start in about a microsecond instead of a wake-up's tens.
 class Pool {
  public:
   static Pool& instance() {
@@ -75,52 +78,64 @@ class Pool {
   bool try_run(int n, const std::function<void(int)>& body) {
     std::unique_lock busy(busy_, std::try_to_lock);
     if (!busy.owns_lock()) return false;
+    while (static_cast<int>(workers_.size()) < n - 1) {
+      const int id = static_cast<int>(workers_.size()) + 1;
+      workers_.emplace_back([this, id] { work(id); });
+      workers_.back().detach();
+    }
+    body_ = &body;
+    remaining_.store(n - 1, std::memory_order_relaxed);
     {
-      std::lock_guard lock(mutex_);
-      while (static_cast<int>(workers_.size()) < n - 1) {
-        const int id = static_cast<int>(workers_.size()) + 1;
-        workers_.emplace_back([this, id] { work(id); });
-        workers_.back().detach();
-      }
-      body_ = &body;
-      team_ = n;
-      remaining_ = n - 1;
-      ++job_;
+      // the job word carries its team size, so that a worker reads both at once
+      std::lock_guard lock(mutex_);  // sleepers check job_ under this lock
+      sequence_ += 1;
+      job_.store((sequence_ << 8) | static_cast<uint64_t>(n), std::memory_order_release);
     }
     start_.notify_all();
     body(0);
-    std::unique_lock lock(mutex_);
-    done_.wait(lock, [this] { return remaining_ == 0; });
+    for (int spin = 0; remaining_.load(std::memory_order_acquire) != 0; ++spin) {
+      if (spin < kSpins) {
+        cpu_relax();
+      } else {
+        std::this_thread::yield();
+      }
+    }
     body_ = nullptr;
     return true;
   }
 
  private:
+  static constexpr int kSpins = 1 << 12;
+
   void work(int id) {
     uint64_t seen = 0;
     for (;;) {
-      const std::function<void(int)>* body;
-      {
-        std::unique_lock lock(mutex_);
-        start_.wait(lock, [&] { return job_ != seen; });
-        seen = job_;
-        if (id >= team_) continue;
-        body = body_;
+      uint64_t job = job_.load(std::memory_order_acquire);
+      for (int spin = 0; job == seen && spin < kSpins; ++spin) {
+        cpu_relax();
+        job = job_.load(std::memory_order_acquire);
       }
-      (*body)(id);
-      std::lock_guard lock(mutex_);
-      if (--remaining_ == 0) done_.notify_one();
+      if (job == seen) {
+        std::unique_lock lock(mutex_);
+        start_.wait(lock, [&] { return job_.load(std::memory_order_acquire) != seen; });
+        job = job_.load(std::memory_order_acquire);
+      }
+      seen = job;
+      if (id < static_cast<int>(job & 0xFF)) {
+        (*body_)(id);
+        remaining_.fetch_sub(1, std::memory_order_release);
+      }
     }
   }
 
   std::mutex busy_;
   std::mutex mutex_;
-  std::condition_variable start_, done_;
+  std::condition_variable start_;
   std::vector<std::thread> workers_;
   const std::function<void(int)>* body_ = nullptr;
-  int team_ = 0;
-  int remaining_ = 0;
-  uint64_t job_ = 0;
+  uint64_t sequence_ = 0;
+  std::atomic<int> remaining_{0};
+  std::atomic<uint64_t> job_{0};
 };
 
 }  // namespace
@@ -153,7 +168,7 @@ void Team::cancel() noexcept {
 
 int team_size(int n_threads) {
   if (t_in_team) return 1;
-  return n_threads > 0 ? n_threads : num_threads();
+  return std::min(n_threads > 0 ? n_threads : num_threads(), 255);
 }
 
 void run_team(int n_threads, const std::function<void(Team&, int)>& body) {

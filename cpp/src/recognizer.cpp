@@ -5,6 +5,7 @@
 
 #include <algorithm>
 #include <cmath>
+#include <functional>
 #include <mutex>
 #include <sstream>
 #include <stdexcept>
@@ -12,6 +13,7 @@
 #include "crc32c.h"
 #include "kernels/scan_kernels.h"
 #include "parallel_for.h"
+#include "projector.h"
 
 namespace mlr {
 namespace {
@@ -165,6 +167,7 @@ void Recognizer::build_index() {
   const int64_t padded = blocks * detail::kScanBlock;
   max_norm_ = max_scaled_norm_ = 0;
   eigenspace_fingerprint_ = eigenspace_fingerprint(*eigenspace_);
+  projector_ = std::make_shared<detail::Projector>(*eigenspace_);
   blocked_.assign(blocks * n * detail::kScanBlock, 0.0f);
   norm2_.assign(padded, 0.0f);
   scaled_norm2_.assign(padded, 0.0f);
@@ -207,10 +210,10 @@ Recognizer Recognizer::from_inputs(std::shared_ptr<const Eigenspace> eigenspace,
         std::to_string(outputs.cols()));
   }
   for (int64_t j = 0; j < inputs.samples; ++j) check_finite(inputs.sample(j), inputs.features, "inputs");
+  // the same projection as the queries' (see projector.h), so that both sides agree
   Eigen::MatrixXf projections(eigenspace->n_components(), inputs.samples);
   Eigen::VectorXf residuals(inputs.samples);
-  eigenspace->project(inputs, projections.data());
-  eigenspace->reconstruction_error(inputs, residuals.data());
+  detail::Projector(*eigenspace).project(inputs, projections.data(), residuals.data());
   return Recognizer(std::move(eigenspace), projections, outputs, std::move(provenance), std::move(residuals),
                     std::move(options));
 }
@@ -448,33 +451,26 @@ Recognition Recognizer::recognize_projected(const float* omega, int64_t length, 
   return decide(omega, residual);
 }
 
-namespace {
-
 template <typename T>
-Recognition recognize_raw(const Recognizer& r, const T* x, int64_t length,
-                          const std::function<Recognition(const float*, float)>& decide) {
-  const Eigenspace& e = r.eigenspace();
-  if (length != e.n_features()) {
-    throw std::invalid_argument("Recognizer: expected a query of " + std::to_string(e.n_features()) +
+static Recognition recognize_raw(const Recognizer& r, const detail::Projector& projector, const T* x,
+                                 int64_t length, const std::function<Recognition(const float*, float)>& decide) {
+  if (length != projector.n_features()) {
+    throw std::invalid_argument("Recognizer: expected a query of " + std::to_string(projector.n_features()) +
                                 " values, got " + std::to_string(length));
   }
   check_finite(x, length, "query");
-  std::vector<float> omega(e.n_components());
+  std::vector<float> omega(r.n_components());
   float residual = 0;
-  const SampleView<T> view{x, 1, length, length};
-  e.project(view, omega.data());
-  e.reconstruction_error(view, &residual);
+  projector.project(x, omega.data(), &residual);
   return decide(omega.data(), residual);
 }
 
-}  // namespace
-
 Recognition Recognizer::recognize(const uint8_t* x, int64_t length) const {
-  return recognize_raw<uint8_t>(*this, x, length, [this](const float* o, float res) { return decide(o, res); });
+  return recognize_raw<uint8_t>(*this, *projector_, x, length, [this](const float* o, float res) { return decide(o, res); });
 }
 
 Recognition Recognizer::recognize(const float* x, int64_t length) const {
-  return recognize_raw<float>(*this, x, length, [this](const float* o, float res) { return decide(o, res); });
+  return recognize_raw<float>(*this, *projector_, x, length, [this](const float* o, float res) { return decide(o, res); });
 }
 
 void Recognizer::search_projected(const float* omega, int64_t m, int k, Metric metric, int64_t* indices,
@@ -505,11 +501,24 @@ void Recognizer::search(SampleView<T> queries, int k, Metric metric, int64_t* in
   }
   for (int64_t j = 0; j < queries.samples; ++j) check_finite(queries.sample(j), queries.features, "queries");
   std::vector<float> omega(queries.samples * dims_);
-  eigenspace_->project(queries, omega.data());
+  projector_->project(queries, omega.data(), nullptr);
   search_projected(omega.data(), queries.samples, k, metric, indices, scores);
 }
 
 template void Recognizer::search(SampleView<uint8_t>, int, Metric, int64_t*, float*) const;
+
+template <typename T>
+void Recognizer::project(SampleView<T> queries, float* omega, float* residuals) const {
+  if (queries.features != eigenspace_->n_features()) {
+    bad("expected queries of " + std::to_string(eigenspace_->n_features()) + " values, got " +
+        std::to_string(queries.features));
+  }
+  for (int64_t j = 0; j < queries.samples; ++j) check_finite(queries.sample(j), queries.features, "queries");
+  projector_->project(queries, omega, residuals);
+}
+
+template void Recognizer::project(SampleView<uint8_t>, float*, float*) const;
+template void Recognizer::project(SampleView<float>, float*, float*) const;
 template void Recognizer::search(SampleView<float>, int, Metric, int64_t*, float*) const;
 
 void Recognizer::predict_projected(const float* omega, int64_t m, int k, Metric metric, Weights weights,

@@ -1,4 +1,4 @@
-"""The mlr command line: `mlr learn`, `mlr example`, `mlr info`, `mlr convert`."""
+"""The mlr command line: `mlr example`, `mlr learn`, `mlr index`, `mlr info`, `mlr convert`."""
 
 from __future__ import annotations
 
@@ -160,6 +160,55 @@ def cmd_example(args: argparse.Namespace) -> int:
     return 0
 
 
+def _read_commands(path: Path, count: int) -> np.ndarray:
+    """A CSV of commands, one row per frame: a header, then numbers; a first column
+    named 'frame' (or 'index') is the frame number and is dropped."""
+    import csv
+
+    with open(path, newline="") as f:
+        rows = list(csv.reader(f))
+    if len(rows) < 2:
+        raise CliError(f"{path}: expected a header and one row per frame, got {len(rows)} lines")
+    header, body = rows[0], rows[1:]
+    drop = 1 if header and header[0].strip().lower() in ("frame", "index") else 0
+    try:
+        values = np.array([[float(v) for v in row[drop:]] for row in body], dtype=np.float32)
+    except ValueError as e:
+        raise CliError(f"{path}: expected numbers after the header ({e})") from None
+    if values.ndim != 2 or values.shape[0] != count:
+        raise CliError(f"{path}: expected {count} rows of commands (one per image), got {len(body)}")
+    return values
+
+
+def cmd_index(args: argparse.Namespace) -> int:
+    model_path, images = Path(args.model), Path(args.images)
+    e = _load_model(model_path)
+    if not images.is_dir():
+        raise CliError(f"{images}: expected a folder of images")
+    files = _image_files(images)
+    pre = e.preprocess
+    if pre.kind != "image":
+        raise CliError(f"{model_path}: the model was not learned from images (its preprocessing is {pre.to_json()})")
+    bar = None if args.quiet else ProgressBar("reading")
+    try:
+        X = _core.load_images([str(f) for f in files], pre, bar.update if bar else None)
+    finally:
+        if bar:
+            bar.close()
+    commands = _read_commands(Path(args.commands), len(files))
+    provenance = [(images.name, i) for i in range(len(files))]
+    t0 = time.perf_counter()
+    r = mlr.Recognizer(e, inputs=X, outputs=commands, provenance=provenance, rule=args.rule,
+                       novelty_threshold=None if args.novelty_threshold < 0 else args.novelty_threshold)
+    out = Path(args.out) if args.out else model_path.with_name("memory.idx")
+    r.save(str(out))
+    print(f"indexed {len(files)} frames with {commands.shape[1]} command values each in "
+          f"{time.perf_counter() - t0:.2f} s (rule {r.rule}, novelty reference {r.novelty_reference:.4g})")
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB)")
+    print(f"next: mlr-recognize --model {model_path} --index {out} {files[len(files) // 2]}")
+    return 0
+
+
 def _load_model(path: Path, n_samples: Optional[int] = None) -> mlr.Eigenspace:
     if path.suffix == ".xml":
         return mlr.Eigenspace.from_opencv(str(path), n_samples=n_samples)
@@ -220,6 +269,18 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("--n-samples", type=int, help="for cv::PCA files that do not record it")
     info.add_argument("--limit", type=int, default=8, help="components to list")
     info.set_defaults(run=cmd_info)
+
+    index = sub.add_parser("index", help="build the memory index of a folder of frames and their commands")
+    index.add_argument("model", help="the model the frames are projected with")
+    index.add_argument("images", help="the folder of frames (sorted by name)")
+    index.add_argument("--commands", required=True,
+                       help="CSV with a header and one row of commands per frame (a first 'frame' column is dropped)")
+    index.add_argument("-o", "--out", help="index file to write (default: memory.idx beside the model)")
+    index.add_argument("--rule", default="vote", help="consensus rule: vote, agree, agree:..., or a metric")
+    index.add_argument("--novelty-threshold", type=float, default=3.0,
+                       help="novelty above which the safe command is given (negative: no gate)")
+    index.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    index.set_defaults(run=cmd_index)
 
     convert = sub.add_parser("convert", help="convert a model between .mlr and cv::PCA FileStorage (.xml)")
     convert.add_argument("input")

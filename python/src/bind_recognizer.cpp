@@ -80,31 +80,13 @@ RecognizerOptions make_options(const std::string& rule, const py::object& thresh
   return o;
 }
 
-// project raw queries, then run `fn` on their coordinates (GIL released)
+// project raw queries as the recognizer does, then run `fn` on their coordinates
+// (GIL released)
 template <typename Fn>
 void with_projected(const Recognizer& r, const Samples& s, Fn fn) {
-  const Eigenspace& e = r.eigenspace();
-  if (s.features() != e.n_features()) {
-    throw std::invalid_argument("Recognizer: expected queries of " + std::to_string(e.n_features()) +
-                                " values, got " + std::to_string(s.features()));
-  }
-  std::vector<float> omega(s.count() * e.n_components());
+  std::vector<float> omega(s.count() * r.n_components());
   py::gil_scoped_release release;
-  std::visit([&](const auto& v) {
-    for (int64_t j = 0; j < v.samples; ++j) {
-      using T = std::remove_cv_t<std::remove_pointer_t<decltype(v.data)>>;
-      if constexpr (std::is_floating_point_v<T>) {
-        for (int64_t p = 0; p < v.features; ++p) {
-          if (!std::isfinite(v.sample(j)[p])) {
-            throw std::invalid_argument("Recognizer: expected finite query values, got " +
-                                        std::to_string(v.sample(j)[p]) + " in query " + std::to_string(j) +
-                                        " at position " + std::to_string(p));
-          }
-        }
-      }
-    }
-    e.project(v, omega.data());
-  }, s.view);
+  std::visit([&](const auto& v) { r.project(v, omega.data(), nullptr); }, s.view);
   fn(omega.data(), s.count());
 }
 
@@ -228,6 +210,24 @@ chooses nothing gets ``safe_output`` (zeros by default).
            py::arg("eigenspace"), py::arg("inputs") = py::none(), py::arg("outputs") = py::none(),
            py::arg("projections") = py::none(), py::arg("provenance") = py::none(), py::kw_only(),
            py::arg("rule") = "vote", py::arg("novelty_threshold") = 3.0, py::arg("safe_output") = py::none())
+      .def("project", [](const Recognizer& r, const py::handle& x) {
+        const Samples s = as_samples(x, "Recognizer.project: X");
+        const int64_t n = r.n_components();
+        py::array_t<float> omega(s.single ? std::vector<py::ssize_t>{n} : std::vector<py::ssize_t>{s.count(), n});
+        py::array_t<float> residuals(s.count());
+        float* op = omega.mutable_data();
+        float* rp = residuals.mutable_data();
+        {
+          py::gil_scoped_release release;
+          std::visit([&](const auto& v) { r.project(v, op, rp); }, s.view);
+        }
+        if (s.single) return py::tuple(py::make_tuple(omega, py::float_(rp[0])));
+        return py::tuple(py::make_tuple(omega, residuals));
+      }, py::arg("X"), R"doc(
+The coordinates and distances from the eigenspace of raw queries as recognition
+computes them (a blocked copy of the components read in one pass; it agrees with
+Eigenspace.project to about 1e-6 relative). Returns (omega, residuals).
+)doc")
       .def("__len__", &Recognizer::size)
       .def_property_readonly("size", &Recognizer::size)
       .def_property_readonly("eigenspace", [](const Recognizer& r) {

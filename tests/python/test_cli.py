@@ -69,3 +69,28 @@ def test_errors_are_one_line_without_traceback(tmp_path, args, code, message):
 
 def test_version():
     assert run("--version").stdout.strip() == f"mlr {mlr.__version__}"
+
+
+def test_index_then_recognize(tmp_path):
+    import json
+    import shutil
+
+    run("example", tmp_path / "ex", "--frames", 40, "--size", "24x32")
+    images = tmp_path / "ex" / "images"
+    run("learn", images, "-n", 6, "-q")
+    out = run("index", tmp_path / "ex" / "model.mlr", images, "--commands", tmp_path / "ex" / "commands.csv", "-q")
+    assert "indexed 40 frames with 2 command values" in out.stdout
+    r = mlr.Recognizer.load(tmp_path / "ex" / "memory.idx", mlr.Eigenspace.load(tmp_path / "ex" / "model.mlr"))
+    assert len(r) == 40 and r.outputs.shape == (40, 2)
+    answer = subprocess.run([shutil.which("mlr-recognize"), "--model", tmp_path / "ex" / "model.mlr", "--index",
+                             tmp_path / "ex" / "memory.idx", images / "frame_0007.png"], capture_output=True, text=True)
+    assert json.loads(answer.stdout)["consensus"] == 7
+
+
+def test_index_checks_the_commands(tmp_path):
+    run("example", tmp_path / "ex", "--frames", 10, "--size", "16x16")
+    run("learn", tmp_path / "ex" / "images", "-n", 3, "-q")
+    short = tmp_path / "short.csv"
+    short.write_text("frame,v\n0,1\n1,2\n")
+    result = run("index", tmp_path / "ex" / "model.mlr", tmp_path / "ex" / "images", "--commands", short, check=False)
+    assert result.returncode == 2 and "expected 10 rows of commands (one per image), got 2" in result.stderr

@@ -114,16 +114,21 @@ def test_large_memory_uses_the_parallel_scan(model, rng):
     check(r, W, Q, e.singular_values, 5)
 
 
-def test_raw_queries_match_projected_ones(model, rng):
+def test_raw_queries_match_projected_ones(model, rng, isa):
     e, X = model
     r = mlr.Recognizer(e, inputs=X[:200], outputs=rng.random((200, 2)))
     Q = X[200:210]
+    omega, residuals = r.project(Q)
+    # recognition's own projection agrees with the eigenspace's reference one
+    np.testing.assert_allclose(omega, e.project(Q), rtol=1e-5, atol=1e-3)
+    np.testing.assert_allclose(residuals, e.reconstruction_error(Q), rtol=1e-4)
+    np.testing.assert_allclose(r.projections, e.project(X[:200]), rtol=1e-5, atol=1e-3)
+    np.testing.assert_allclose(r.residuals, e.reconstruction_error(X[:200]), rtol=1e-4)
     for metric in METRICS:
         a = r.search(Q, k=3, metric=metric)
-        b = r.search_projected(e.project(Q), k=3, metric=metric)
+        b = r.search_projected(omega, k=3, metric=metric)
         np.testing.assert_array_equal(a[0], b[0])
         np.testing.assert_array_equal(a[1], b[1])
-    np.testing.assert_array_equal(r.projections, e.project(X[:200]))
 
 
 def test_recognize_returns_the_recorded_command(model, rng):

@@ -15,6 +15,10 @@
 
 namespace mlr {
 
+namespace detail {
+class Projector;
+}
+
 /// The paper's four similarity measures between a query omega_q and a stored
 /// omega_i (n coordinates each; Lambda the singular values):
 ///   kMsd  |omega_q - omega_i|                     minimise (Euclidean distance)
@@ -128,6 +132,14 @@ class Recognizer {
   Recognition recognize_projected(const float* omega, int64_t length,
                                   float residual = std::numeric_limits<float>::quiet_NaN()) const;
 
+  /// The coordinates (m x n row-major) and, if residuals is not null, the distances
+  /// from the eigenspace of m raw queries, by the projection recognition uses: nu in
+  /// a feature-blocked copy, float products summed in double (it agrees with
+  /// Eigenspace::project to about 1e-6 relative, and is the same for stored samples
+  /// given as inputs and for queries).
+  template <typename T>
+  void project(SampleView<T> queries, float* omega, float* residuals) const;
+
   /// The k best stored samples under `metric` for each of m queries given by their
   /// coordinates (omega: m x n row-major); indices and scores are m x k row-major,
   /// best first, ties to the lowest index. Throws std::invalid_argument for k outside
@@ -173,6 +185,7 @@ class Recognizer {
   std::vector<float> norm2_, scaled_norm2_, inverse_norm_;
   Eigen::VectorXd inverse_lambda2_;  // 1 / Lambda^2, 0 where Lambda is 0
   double max_norm_ = 0, max_scaled_norm_ = 0;  // for the re-rank's rounding bound
+  std::shared_ptr<const detail::Projector> projector_;  // the queries' fast projection
   uint32_t eigenspace_fingerprint_ = 0;
 };
 
