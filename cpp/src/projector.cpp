@@ -4,6 +4,7 @@
 #include <algorithm>
 #include <cmath>
 
+#include "block_products.h"
 #include "kernels/project_kernels.h"
 #include "parallel_for.h"
 
@@ -18,7 +19,7 @@ constexpr int64_t kParallelWork = int64_t{1} << 19;
 
 }  // namespace
 
-Projector::Projector(const Eigenspace& e) : d_(e.n_features()), n_(e.n_components()) {
+Projector::Projector(const Eigenspace& e) : eigenspace_(&e), d_(e.n_features()), n_(e.n_components()) {
   blocks_ = (d_ + kProjectBlock - 1) / kProjectBlock;
   segments_ = (blocks_ + kSegmentBlocks - 1) / kSegmentBlocks;
   // pass 0 holds the mean and up to kProjectRows - 1 components, later passes the rest
@@ -86,18 +87,26 @@ void Projector::project_one(const T* x, float* omega, float* residual, bool para
   }
   // pass 0: [|x - mu|^2, x . nu_0, ...], then [x . nu_k, ...] for the others
   double omega2 = 0;
+  std::vector<double> w(n_);
   int at = 0;
   for (size_t p = 0; p < passes_.size(); ++p) {
     const Pass& pass = passes_[p];
     for (int r = (p == 0 ? 1 : 0); r < pass.rows; ++r) {
       const int component = pass.first_component + r - (p == 0 ? 1 : 0);
-      const double w = total[at + r] - components_dot_mean_[component];
-      omega[component] = static_cast<float>(w);
-      omega2 += w * w;
+      w[component] = total[at + r] - components_dot_mean_[component];
+      omega[component] = static_cast<float>(w[component]);
+      omega2 += w[component] * w[component];
     }
     at += pass.rows;
   }
-  if (residual != nullptr) *residual = static_cast<float>(std::sqrt(std::max(0.0, total[0] - omega2)));
+  if (residual == nullptr) return;
+  const double centred2 = total[0], residual2 = centred2 - omega2;
+  if (residual2 >= 1e-2 * centred2) {
+    *residual = static_cast<float>(std::sqrt(residual2));
+  } else {
+    *residual = static_cast<float>(residual_one(x, eigenspace_->mean().data(), eigenspace_->components().data(), d_,
+                                                n_, w.data()));
+  }
 }
 
 void Projector::project(const uint8_t* x, float* omega, float* residual) const {

@@ -15,6 +15,7 @@ namespace mlr::detail {
 
 class Projector {
  public:
+  /// Keeps a reference to e, which must outlive the projector.
   explicit Projector(const Eigenspace& e);
 
   int64_t n_features() const noexcept { return d_; }
@@ -22,7 +23,9 @@ class Projector {
 
   /// omega (n values) and, if residual is not null, |x - mu - nu omega| for one
   /// sample of n_features() values. Large inputs use all threads; the result is the
-  /// same bits on any number of threads.
+  /// same bits on any number of threads. The residual comes from |x - mu|^2 -
+  /// |omega|^2, which loses digits when it is small: below a tenth of |x - mu| a
+  /// second, exact pass computes it instead.
   void project(const uint8_t* x, float* omega, float* residual) const;
   void project(const float* x, float* omega, float* residual) const;
   /// The same for each sample of a batch (parallel over samples).
@@ -38,6 +41,7 @@ class Projector {
   template <typename T>
   void project_one(const T* x, float* omega, float* residual, bool parallel) const;
 
+  const Eigenspace* eigenspace_;  // for the exact residual of queries near the eigenspace
   int64_t d_, n_, blocks_, segments_;
   std::vector<Pass> passes_;
   std::vector<float> blocked_;

@@ -148,6 +148,9 @@ void Recognizer::set_options(RecognizerOptions options) {
     bad("expected a safe output of " + std::to_string(outputs_.rows()) + " values, got " +
         std::to_string(options.safe_output.size()));
   }
+  for (float v : options.safe_output) {
+    if (!std::isfinite(v)) bad("expected a finite safe output, got " + std::to_string(v));
+  }
   if (std::isnan(options.novelty_threshold) || options.novelty_threshold < 0) {
     bad("expected a novelty threshold >= 0 (infinity disables it), got " +
         std::to_string(options.novelty_threshold));
@@ -420,10 +423,10 @@ Recognition Recognizer::decide(const float* omega, float residual) const {
   if (out.consensus >= 0) {
     for (int m = 0; m < kMetrics; ++m) out.agreement += out.best[m].index == out.consensus;
   }
-  if (std::isfinite(residual) && std::isfinite(novelty_reference_) && novelty_reference_ > 0) {
+  if (!std::isnan(residual) && std::isfinite(novelty_reference_) && novelty_reference_ > 0) {
     out.novelty = static_cast<float>(residual / novelty_reference_);
   }
-  const bool novel = std::isfinite(out.novelty) && out.novelty > options_.novelty_threshold;
+  const bool novel = !std::isnan(out.novelty) && out.novelty > options_.novelty_threshold;
   if (out.consensus < 0) {
     out.reason = "no agreement";
   } else if (novel) {
@@ -462,6 +465,11 @@ static Recognition recognize_raw(const Recognizer& r, const detail::Projector& p
   std::vector<float> omega(r.n_components());
   float residual = 0;
   projector.project(x, omega.data(), &residual);
+  for (float w : omega) {
+    if (!std::isfinite(w)) {
+      throw std::invalid_argument("Recognizer: the query's values are too large: its coordinates overflow float");
+    }
+  }
   return decide(omega.data(), residual);
 }
 
@@ -480,6 +488,15 @@ void Recognizer::search_projected(const float* omega, int64_t m, int k, Metric m
   }
   check_finite(omega, m * dims_, "queries");
   const unsigned bit = 1u << static_cast<int>(metric);
+  if (m == 1) {  // one query: let the scan itself use the threads
+    std::array<std::vector<Match>, kMetrics> results;
+    search_one(omega, k, bit, results);
+    for (int i = 0; i < k; ++i) {
+      indices[i] = results[static_cast<int>(metric)][i].index;
+      scores[i] = results[static_cast<int>(metric)][i].score;
+    }
+    return;
+  }
   detail::parallel_for(m, 1, [&](int64_t begin, int64_t end, int) {
     std::array<std::vector<Match>, kMetrics> results;
     for (int64_t q = begin; q < end; ++q) {
@@ -523,6 +540,9 @@ template void Recognizer::search(SampleView<float>, int, Metric, int64_t*, float
 
 void Recognizer::predict_projected(const float* omega, int64_t m, int k, Metric metric, Weights weights,
                                    double temperature, float* out) const {
+  if (k < 1 || k > count_) {
+    bad("expected k in [1, " + std::to_string(count_) + "] (the stored samples), got " + std::to_string(k));
+  }
   if (weights == Weights::kSoftmax && !(temperature > 0 && std::isfinite(temperature))) {
     bad("expected a softmax temperature > 0, got " + std::to_string(temperature));
   }

@@ -59,10 +59,17 @@ std::string Recognizer::serialize() const {
                          {"options", options_json(options_)},
                          {"mlr_version", MLR_VERSION}};
   const std::string meta_text = meta.dump();
-  const std::string names_text = nlohmann::json(names).dump();
+  // recording names as raw bytes and lengths: any bytes a file name may hold
+  std::string name_bytes;
+  std::vector<int64_t> name_lengths;
+  for (const std::string& name : names) {
+    name_bytes += name;
+    name_lengths.push_back(static_cast<int64_t>(name.size()));
+  }
   detail::ArchiveWriter w(kKind);
   w.add_text("meta", meta_text);
-  w.add_text("recordings", names_text);
+  w.add("recording_names", detail::DType::kU8, {name_bytes.size()}, name_bytes.data());
+  w.add("recording_lengths", detail::DType::kI64, {name_lengths.size()}, name_lengths.data());
   w.add("projections", detail::DType::kF32, {count, n}, projections_.data());
   w.add("outputs", detail::DType::kF32, {count, m}, outputs_.data());
   w.add("residuals", detail::DType::kF32, {static_cast<uint64_t>(residuals_.size())}, residuals_.data());
@@ -90,12 +97,24 @@ static Recognizer from_reader(const detail::ArchiveReader& r, std::shared_ptr<co
     fingerprint = meta.at("eigenspace_fingerprint").get<uint32_t>();
     has_provenance = meta.at("has_provenance").get<bool>();
     options = options_from(meta.at("options"));
-    names = detail::parse_json(r.text("recordings"), size_t{1} << 30, 2).get<std::vector<std::string>>();
   } catch (const nlohmann::json::exception& e) {
     r.fail(std::string("bad metadata (") + e.what() + ")");
   } catch (const std::invalid_argument& e) {
     r.fail(std::string("bad metadata (") + e.what() + ")");
   }
+  const auto& name_bytes = r.get("recording_names", detail::DType::kU8, 1);
+  const auto& name_lengths = r.get("recording_lengths", detail::DType::kI64, 1);
+  uint64_t used = 0;
+  for (uint64_t i = 0; i < name_lengths.shape[0]; ++i) {
+    int64_t length;
+    std::memcpy(&length, name_lengths.data + i * sizeof(int64_t), sizeof length);
+    if (length < 0 || static_cast<uint64_t>(length) > name_bytes.nbytes - used) {
+      r.fail("the recording names do not fit their " + std::to_string(name_bytes.nbytes) + " bytes");
+    }
+    names.emplace_back(reinterpret_cast<const char*>(name_bytes.data) + used, static_cast<size_t>(length));
+    used += static_cast<uint64_t>(length);
+  }
+  if (used != name_bytes.nbytes) r.fail("the recording names do not fill their bytes");
   const auto& proj = r.get("projections", detail::DType::kF32, 2);
   const auto& outs = r.get("outputs", detail::DType::kF32, 2);
   const auto& res = r.get("residuals", detail::DType::kF32, 1);

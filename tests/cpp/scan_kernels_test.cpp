@@ -90,8 +90,8 @@ std::array<float, 4> naive_keys(const Stored& s, const Query& query, int64_t i) 
 }
 
 // the best `capacity` (key, index) pairs of samples [first, last) by key, then index
-std::vector<TopK::Entry> naive_best(const Stored& s, const Query& query, int metric, int64_t first, int64_t last,
-                                    int capacity) {
+std::vector<TopK::Entry> naive_best(const Stored& s, const Query& query, int metric, int64_t first,
+                                    int64_t last, int capacity) {
   std::vector<TopK::Entry> all;
   for (int64_t i = first; i < last; ++i) all.push_back({naive_keys(s, query, i)[metric], i});
   std::sort(all.begin(), all.end(), [](const TopK::Entry& x, const TopK::Entry& y) {
@@ -209,7 +209,8 @@ TEST(ScanKernels, BlockRangesSplitTheScan) {
             scan(s.index(), query.view(), split, s.blocks, kAllMetrics, chained.data());
             for (int m = 0; m < 4; ++m) {
               // the part before the split alone
-              expect_entries(first[m], naive_best(s, query, m, 0, std::min(count, split * kScanBlock), capacity),
+              expect_entries(first[m],
+                             naive_best(s, query, m, 0, std::min(count, split * kScanBlock), capacity),
                              what + ", first part, metric " + std::to_string(m));
               first[m].merge(second[m]);
               expect_entries(first[m], whole[m], what + ", merged, metric " + std::to_string(m));
@@ -222,10 +223,11 @@ TEST(ScanKernels, BlockRangesSplitTheScan) {
             Lists lists = make_lists(capacity);
             scan(s.index(), query.view(), begin, end, kAllMetrics, lists.data());
             for (int m = 0; m < 4; ++m) {
-              expect_entries(lists[m],
-                             naive_best(s, query, m, begin * kScanBlock, std::min(count, end * kScanBlock), capacity),
-                             isa_label(isa) + ", blocks [" + std::to_string(begin) + ", " + std::to_string(end) +
-                                 "), count " + std::to_string(count) + ", metric " + std::to_string(m));
+              expect_entries(
+                  lists[m],
+                  naive_best(s, query, m, begin * kScanBlock, std::min(count, end * kScanBlock), capacity),
+                  isa_label(isa) + ", blocks [" + std::to_string(begin) + ", " + std::to_string(end) +
+                      "), count " + std::to_string(count) + ", metric " + std::to_string(m));
             }
           }
         }
@@ -283,7 +285,9 @@ TEST(ScanKernels, RoundedKeysKeepAValidBestList) {
               kept[entry.index] = true;
               EXPECT_NEAR(entry.key, exact[entry.index][m], tolerance[entry.index][m])
                   << "metric " << m << ", sample " << entry.index;
-              if (e > 0) EXPECT_LE(list.entries()[e - 1].key, entry.key) << "metric " << m << ": not sorted";
+              if (e > 0) {
+                EXPECT_LE(list.entries()[e - 1].key, entry.key) << "metric " << m << ": not sorted";
+              }
               worst_kept = std::max(worst_kept, exact[entry.index][m]);
               worst_tolerance = std::max(worst_tolerance, tolerance[entry.index][m]);
             }
@@ -327,7 +331,9 @@ TEST(TopK, KeepsTheSmallestUpToCapacity) {
   const float keys[] = {5, 1, 4, 2, 3, 0.5f, 9};
   for (int i = 0; i < 7; ++i) {
     list.offer(keys[i], i);
-    if (i < 2) EXPECT_EQ(list.worst(), std::numeric_limits<float>::infinity()) << "after " << i + 1 << " offers";
+    if (i < 2) {
+      EXPECT_EQ(list.worst(), std::numeric_limits<float>::infinity()) << "after " << i + 1 << " offers";
+    }
   }
   ASSERT_EQ(list.size(), 3);
   EXPECT_EQ(list.entries()[0].index, 5);
@@ -382,7 +388,8 @@ TEST(TopK, MergeEqualsOneListOfEverything) {
       for (int p : order) merged.merge(parts[p]);
       ASSERT_EQ(merged.size(), all.size()) << "capacity " << capacity;
       for (int e = 0; e < all.size(); ++e) {
-        EXPECT_EQ(merged.entries()[e].index, all.entries()[e].index) << "capacity " << capacity << ", entry " << e;
+        EXPECT_EQ(merged.entries()[e].index, all.entries()[e].index)
+            << "capacity " << capacity << ", entry " << e;
         EXPECT_EQ(merged.entries()[e].key, all.entries()[e].key);
       }
     }

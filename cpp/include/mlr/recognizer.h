@@ -80,7 +80,8 @@ struct Recognition {
   int64_t consensus = -1;            ///< the chosen stored sample, or -1 for none
   int agreement = 0;                 ///< how many metrics chose `consensus`
   /// The query's distance from the eigenspace divided by the stored samples' own
-  /// 99th percentile (NaN if the recognizer was built without those).
+  /// 99th percentile (NaN if the recognizer was built without those, or if they are
+  /// all zero: then the gate is off).
   float novelty = std::numeric_limits<float>::quiet_NaN();
   std::vector<float> output;  ///< the command recorded with `consensus`, or the safe command
   /// "match", "no agreement" (the rule chose no sample) or "novel" (novelty above
@@ -157,7 +158,7 @@ class Recognizer {
   void predict_projected(const float* omega, int64_t m, int k, Metric metric, Weights weights,
                          double temperature, float* out) const;
 
-  /// The memory index file (an "RECOGIDX" container, docs/file-format.md). The
+  /// The memory index file (a "RECOGIDX" container, docs/file-format.md). The
   /// eigenspace is not in it: load() takes it and checks that it fits.
   void save(const std::string& path) const;
   static Recognizer load(const std::string& path, std::shared_ptr<const Eigenspace> eigenspace);

@@ -15,14 +15,16 @@ namespace mlr::detail {
 inline constexpr int kScanBlock = 16;
 
 /// The k' smallest keys offered so far, sorted by (key, index). Offers come in
-/// increasing index order, so an equal key never displaces an earlier sample.
+/// increasing index order, so an equal key never displaces an earlier sample. Until
+/// the list is full every offer is taken, whatever its key (an overflowed, infinite
+/// or NaN key included: NaN counts as +infinity), so the list always holds
+/// min(k', offered) samples and the exact re-rank decides.
 class TopK {
  public:
   explicit TopK(int capacity = 1) : capacity_(capacity) { entries_.reserve(capacity); }
-  float worst() const noexcept {
-    return static_cast<int>(entries_.size()) < capacity_ ? std::numeric_limits<float>::infinity()
-                                                         : entries_.back().key;
-  }
+  bool full() const noexcept { return static_cast<int>(entries_.size()) >= capacity_; }
+  /// The key an offer must beat once the list is full.
+  float worst() const noexcept { return full() ? entries_.back().key : std::numeric_limits<float>::infinity(); }
   void offer(float key, int64_t index);
   int capacity() const noexcept { return capacity_; }
   int size() const noexcept { return static_cast<int>(entries_.size()); }

@@ -1,13 +1,17 @@
 // Portable four-metric scan (the reference for the vector versions) and TopK.
 #include <algorithm>
+#include <cmath>
 
 #include "kernels/scan_kernels.h"
 
 namespace mlr::detail {
 
 void TopK::offer(float key, int64_t index) {
-  if (!(key < worst())) return;
-  if (static_cast<int>(entries_.size()) == capacity_) entries_.pop_back();
+  if (std::isnan(key)) key = std::numeric_limits<float>::infinity();
+  if (full()) {
+    if (!(key < entries_.back().key)) return;
+    entries_.pop_back();
+  }
   auto at = std::upper_bound(entries_.begin(), entries_.end(), key,
                              [](float k, const Entry& e) { return k < e.key; });
   entries_.insert(at, Entry{key, index});
