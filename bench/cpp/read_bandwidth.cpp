@@ -97,7 +97,11 @@ double RunSeconds(const float* data, std::size_t count, int threads, int passes,
       while (!go.load(std::memory_order_acquire)) {
       }
       float total = 0.0f;
-      for (int pass = 0; pass < passes; ++pass) total += Sum(begin, len);
+      for (int pass = 0; pass < passes; ++pass) {
+        // Sum is pure: without this barrier the compiler sums once and reuses the result
+        asm volatile("" : : "r"(begin) : "memory");
+        total += Sum(begin, len);
+      }
       partial[static_cast<std::size_t>(w)] = total;
     });
   }
@@ -137,12 +141,14 @@ int main(int argc, char** argv) {
         thread_counts = ParseThreads(argv[++i]);
       } else if (arg == "--repeats" && i + 1 < argc) {
         repeats = std::stoi(argv[++i]);
-        if (repeats < 1) throw std::invalid_argument("--repeats: expected >= 1, got " + std::to_string(repeats));
+        if (repeats < 1)
+          throw std::invalid_argument("--repeats: expected >= 1, got " + std::to_string(repeats));
       } else if (!arg.empty() && arg[0] != '-') {
         const auto bytes = static_cast<std::size_t>(std::stoull(arg));
         const std::size_t min_bytes = kAlignFloats * sizeof(float) * 256;
         if (bytes < min_bytes || bytes > (std::size_t{64} << 30)) {
-          throw std::invalid_argument("BYTES: expected " + std::to_string(min_bytes) + " to 64 GiB, got " + arg);
+          throw std::invalid_argument("BYTES: expected " + std::to_string(min_bytes) + " to 64 GiB, got " +
+                                      arg);
         }
         sizes.push_back(bytes);
       } else {
@@ -157,7 +163,8 @@ int main(int argc, char** argv) {
     const std::size_t alloc_floats = (max_floats + kAlignFloats - 1) / kAlignFloats * kAlignFloats;
     std::unique_ptr<float, AlignedFree> buffer(
         static_cast<float*>(std::aligned_alloc(64, alloc_floats * sizeof(float))));
-    if (!buffer) throw std::runtime_error("could not allocate " + std::to_string(alloc_floats * 4) + " bytes");
+    if (!buffer)
+      throw std::runtime_error("could not allocate " + std::to_string(alloc_floats * 4) + " bytes");
     std::fill(buffer.get(), buffer.get() + alloc_floats, 1.0f);
 
     float sink = 0.0f;
@@ -165,7 +172,8 @@ int main(int argc, char** argv) {
     for (const std::size_t bytes : sizes) {
       const std::size_t count = bytes / sizeof(float) / kAlignFloats * kAlignFloats;
       const std::size_t read_bytes = count * sizeof(float);
-      const int passes = static_cast<int>(std::max<std::size_t>(1, (kMinBytesPerRun + read_bytes - 1) / read_bytes));
+      const int passes =
+          static_cast<int>(std::max<std::size_t>(1, (kMinBytesPerRun + read_bytes - 1) / read_bytes));
       for (const int threads : thread_counts) {
         RunSeconds(buffer.get(), count, threads, 1, &sink);  // warm: caches, pages, frequency
         std::vector<double> rates;

@@ -36,7 +36,8 @@ int main(int argc, char** argv) {
     const int n_components = argc == 3 ? std::stoi(argv[2]) : 5;
     mlr_bench::NpyMatrix<std::uint8_t> samples = mlr_bench::ReadNpyMatrix<std::uint8_t>(path);
     if (samples.rows < 2) {
-      throw std::invalid_argument(path + ": cv::PCA needs t >= 2 samples, got " + std::to_string(samples.rows));
+      throw std::invalid_argument(path + ": cv::PCA needs t >= 2 samples, got " +
+                                  std::to_string(samples.rows));
     }
     const int t = static_cast<int>(samples.rows);
     const int d = static_cast<int>(samples.cols);

@@ -13,6 +13,7 @@
 #include <cmath>
 #include <cstddef>
 #include <cstdint>
+#include <ctime>
 #include <exception>
 #include <fstream>
 #include <iostream>
@@ -58,7 +59,8 @@ void CheckOpenCvXml(const std::string& path) {
   const std::string closing = "</opencv_storage>";
   if (head.rfind("<?xml", 0) != 0 || last == std::string::npos || last + 1 < closing.size() ||
       tail.compare(last + 1 - closing.size(), closing.size(), closing) != 0) {
-    throw std::runtime_error(path + ": expected an OpenCV XML file (<?xml ... </opencv_storage>): "
+    throw std::runtime_error(path +
+                             ": expected an OpenCV XML file (<?xml ... </opencv_storage>): "
                              "not one, or truncated");
   }
 }
@@ -154,7 +156,8 @@ int main(int argc, char** argv) {
     const int d = static_cast<int>(samples.cols);
     if (outputs_file.rows != samples.rows) {
       throw std::invalid_argument(std::string(argv[3]) + ": expected " + std::to_string(t) +
-                                  " commands (one per stored sample), got " + std::to_string(outputs_file.rows));
+                                  " commands (one per stored sample), got " +
+                                  std::to_string(outputs_file.rows));
     }
     if (queries.cols != samples.cols) {
       throw std::invalid_argument(std::string(argv[4]) + ": queries have " + std::to_string(queries.cols) +
@@ -186,33 +189,46 @@ int main(int argc, char** argv) {
     const cv::Mat outputs(t, static_cast<int>(outputs_file.cols), CV_32F,
                           const_cast<float*>(outputs_file.values.data()));
 
-    const auto recognize = [&](std::size_t i) {
+    // one query; `projected` gets the time at which its projection was done
+    const auto recognize = [&](std::size_t i, Clock::time_point* projected) {
       const cv::Mat x(d, 1, CV_8U, const_cast<std::uint8_t*>(queries.row(i)));
       cv::Mat xf;
       x.convertTo(xf, CV_32F);
       const cv::Mat q = pca.project(xf);
+      *projected = Clock::now();
       const Match match = Search(q, stored, lambda);
       return std::make_pair(match, Command(match, outputs));
     };
 
-    for (int i = 0; i < warmup; ++i) recognize(static_cast<std::size_t>(i) % queries.rows);
+    Clock::time_point projected;
+    for (int i = 0; i < warmup; ++i) recognize(static_cast<std::size_t>(i) % queries.rows, &projected);
 
     std::vector<double> latencies;
+    std::vector<double> project_latencies;  // the share of each latency spent projecting
     std::vector<int> indices[4];
     std::vector<std::vector<float>> commands;
     latencies.reserve(queries.rows);
+    const auto loop_start = Clock::now();
+    const std::clock_t cpu_start = std::clock();
     for (std::size_t i = 0; i < queries.rows; ++i) {
       const auto start = Clock::now();
-      const auto [match, command] = recognize(i);
+      const auto [match, command] = recognize(i, &projected);
       latencies.push_back(SecondsSince(start));
+      project_latencies.push_back(std::chrono::duration<double>(projected - start).count());
       for (int k = 0; k < 4; ++k) indices[k].push_back(match.index[k]);
       commands.emplace_back(command.ptr<float>(), command.ptr<float>() + command.cols);
     }
+    // about the cores kept busy, OpenCV's own threads included (not over a loop too short
+    // for the CPU clock's granularity)
+    const double loop_seconds = SecondsSince(loop_start);
+    const double cpu_seconds = static_cast<double>(std::clock() - cpu_start) / CLOCKS_PER_SEC;
+    const nlohmann::json cpu_per_wall =
+        loop_seconds >= 0.1 ? nlohmann::json(cpu_seconds / loop_seconds) : nlohmann::json(nullptr);
 
     nlohmann::json out;
     out["engine"] = "cv::PCA + cv::Mat loop";
     out["opencv_version"] = CV_VERSION;
-    out["opencv_threads"] = cv::getNumThreads();
+    out["threads"] = cv::getNumThreads();
     out["t"] = t;
     out["d"] = d;
     out["n_components"] = n;
@@ -220,7 +236,10 @@ int main(int argc, char** argv) {
     out["warmup"] = warmup;
     out["load_model_seconds"] = load_model_seconds;
     out["project_stored_seconds"] = project_stored_seconds;
+    out["setup_seconds"] = load_model_seconds + project_stored_seconds;
     out["latencies_s"] = latencies;
+    out["part_latencies_s"] = project_latencies;
+    out["cpu_per_wall"] = cpu_per_wall;
     out["indices"] = {{"msd", indices[0]}, {"smsd", indices[1]}, {"mncs", indices[2]}, {"smcs", indices[3]}};
     out["commands"] = commands;
     out["blas_libraries"] = mlr_bench::LoadedBlasLibraries();

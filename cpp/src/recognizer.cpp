@@ -10,12 +10,22 @@
 #include <sstream>
 #include <stdexcept>
 
+#include "aligned_buffer.h"
 #include "crc32c.h"
 #include "kernels/scan_kernels.h"
 #include "parallel_for.h"
 #include "projector.h"
 
 namespace mlr {
+
+namespace detail {
+// the scan's one stream (see ScanIndex); huge pages where the memory is large
+struct ScanStore {
+  explicit ScanStore(size_t floats) : blocked(floats) {}
+  AlignedBuffer<float> blocked;
+};
+}  // namespace detail
+
 namespace {
 
 constexpr int kSlack = 16;           // candidates beyond k that the scan keeps
@@ -167,29 +177,30 @@ void Recognizer::build_index() {
   inverse_lambda2_.resize(n);
   for (int j = 0; j < n; ++j) inverse_lambda2_[j] = lambda[j] > 0 ? 1.0 / (lambda[j] * lambda[j]) : 0.0;
   const int64_t blocks = (count_ + detail::kScanBlock - 1) / detail::kScanBlock;
-  const int64_t padded = blocks * detail::kScanBlock;
+  const int64_t rows = n + detail::kScanNormRows;
   max_norm_ = max_scaled_norm_ = 0;
   eigenspace_fingerprint_ = eigenspace_fingerprint(*eigenspace_);
   projector_ = std::make_shared<detail::Projector>(*eigenspace_);
-  blocked_.assign(blocks * n * detail::kScanBlock, 0.0f);
-  norm2_.assign(padded, 0.0f);
-  scaled_norm2_.assign(padded, 0.0f);
-  inverse_norm_.assign(padded, 0.0f);
+  auto store = std::make_shared<detail::ScanStore>(blocks * rows * detail::kScanBlock);
+  float* blocked = store->blocked.data();
+  std::fill(blocked, blocked + store->blocked.size(), 0.0f);
   for (int64_t i = 0; i < count_; ++i) {
     const int64_t b = i / detail::kScanBlock, lane = i % detail::kScanBlock;
+    float* block = blocked + b * rows * detail::kScanBlock;
     double n2 = 0, s2 = 0;
     for (int j = 0; j < n; ++j) {
       const double w = projections_(j, i);
-      blocked_[(b * n + j) * detail::kScanBlock + lane] = static_cast<float>(w);
+      block[j * detail::kScanBlock + lane] = static_cast<float>(w);
       n2 += w * w;
       s2 += w * w * inverse_lambda2_[j];
     }
     max_norm_ = std::max(max_norm_, std::sqrt(n2));
     max_scaled_norm_ = std::max(max_scaled_norm_, std::sqrt(s2));
-    norm2_[i] = static_cast<float>(n2);
-    scaled_norm2_[i] = static_cast<float>(s2);
-    inverse_norm_[i] = n2 > 0 ? static_cast<float>(1.0 / std::sqrt(n2)) : 0.0f;
+    block[n * detail::kScanBlock + lane] = static_cast<float>(n2);
+    block[(n + 1) * detail::kScanBlock + lane] = static_cast<float>(s2);
+    block[(n + 2) * detail::kScanBlock + lane] = n2 > 0 ? static_cast<float>(1.0 / std::sqrt(n2)) : 0.0f;
   }
+  scan_ = std::move(store);
   if (residuals_.size() == count_) {
     std::vector<float> sorted(residuals_.data(), residuals_.data() + count_);
     const size_t at = static_cast<size_t>(std::ceil(0.99 * static_cast<double>(count_))) - 1;
@@ -301,17 +312,13 @@ void Recognizer::search_one(const float* omega, int k, unsigned metrics,
                             std::array<std::vector<Match>, kMetrics>& results) const {
   const int n = static_cast<int>(dims_);
   const int64_t count = count_;
-  const std::vector<float>& blocked = blocked_;
-  const std::vector<float>& norm2 = norm2_;
-  const std::vector<float>& scaled_norm2 = scaled_norm2_;
-  const std::vector<float>& inverse_norm = inverse_norm_;
   const Eigen::VectorXd& inverse_lambda2 = inverse_lambda2_;
   const Query query = make_query(omega, n, inverse_lambda2);
   const int capacity = static_cast<int>(std::min<int64_t>(count, k + kSlack));
   std::array<std::vector<std::pair<double, int64_t>>, kMetrics> exact;
   unsigned need_full = 0;
   if (k <= kMaxScanK) {
-    const detail::ScanIndex index{blocked.data(), norm2.data(), scaled_norm2.data(), inverse_norm.data(), n, count};
+    const detail::ScanIndex index{scan_->blocked.data(), n, count};
     const detail::ScanQuery sq{query.qf.data(), query.q2f.data()};
     const detail::ScanFunction scan = detail::scan_function(active_isa());
     const int64_t blocks = (count + detail::kScanBlock - 1) / detail::kScanBlock;

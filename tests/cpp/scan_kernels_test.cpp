@@ -24,18 +24,18 @@ using testing::Rng;
 
 constexpr int kAllMetrics = 0xF;
 
-// samples stored as the Recognizer stores them (blocks of 16, dimension-major), with
-// the padding of the last block poisoned so that a kernel offering it is caught
+// samples stored as the Recognizer stores them (blocks of 16: n coordinate rows, then
+// the norm rows), with the padding of the last block poisoned so that a kernel
+// offering it is caught
 struct Stored {
   int n = 0;
   int64_t count = 0, blocks = 0;
   std::vector<float> w;  // sample i's coordinates at w[i * n]
-  std::vector<float> blocked, norm2, scaled_norm2, inverse_norm;
+  std::vector<float> blocked;
+  std::vector<float> norm2, scaled_norm2, inverse_norm;  // per sample, for the naive keys
   std::vector<float> inverse_lambda2;
 
-  ScanIndex index() const {
-    return ScanIndex{blocked.data(), norm2.data(), scaled_norm2.data(), inverse_norm.data(), n, count};
-  }
+  ScanIndex index() const { return ScanIndex{blocked.data(), n, count}; }
 };
 
 Stored make_stored(std::vector<float> w, int n, std::vector<float> inverse_lambda2) {
@@ -46,8 +46,16 @@ Stored make_stored(std::vector<float> w, int n, std::vector<float> inverse_lambd
   s.w = std::move(w);
   s.inverse_lambda2 = std::move(inverse_lambda2);
   const int64_t padded = s.blocks * kScanBlock;
+  const int rows = n + kScanNormRows;
   // a padding lane that leaked into a list would have the best key of all
-  s.blocked.assign(static_cast<size_t>(padded * n), 1e6f);
+  s.blocked.assign(static_cast<size_t>(s.blocks * rows * kScanBlock), 1e6f);
+  for (int64_t b = 0; b < s.blocks; ++b) {
+    for (int lane = 0; lane < kScanBlock; ++lane) {
+      s.blocked[(b * rows + n) * kScanBlock + lane] = -1e30f;
+      s.blocked[(b * rows + n + 1) * kScanBlock + lane] = -1e30f;
+      s.blocked[(b * rows + n + 2) * kScanBlock + lane] = 1e30f;
+    }
+  }
   s.norm2.assign(padded, -1e30f);
   s.scaled_norm2.assign(padded, -1e30f);
   s.inverse_norm.assign(padded, 1e30f);
@@ -56,13 +64,16 @@ Stored make_stored(std::vector<float> w, int n, std::vector<float> inverse_lambd
     double n2 = 0, s2 = 0;
     for (int j = 0; j < n; ++j) {
       const double v = s.w[i * n + j];
-      s.blocked[(b * n + j) * kScanBlock + lane] = static_cast<float>(v);
+      s.blocked[(b * rows + j) * kScanBlock + lane] = static_cast<float>(v);
       n2 += v * v;
       s2 += v * v * s.inverse_lambda2[j];
     }
     s.norm2[i] = static_cast<float>(n2);
     s.scaled_norm2[i] = static_cast<float>(s2);
     s.inverse_norm[i] = n2 > 0 ? static_cast<float>(1.0 / std::sqrt(n2)) : 0.0f;
+    s.blocked[(b * rows + n) * kScanBlock + lane] = s.norm2[i];
+    s.blocked[(b * rows + n + 1) * kScanBlock + lane] = s.scaled_norm2[i];
+    s.blocked[(b * rows + n + 2) * kScanBlock + lane] = s.inverse_norm[i];
   }
   return s;
 }

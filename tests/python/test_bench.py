@@ -23,3 +23,15 @@ def test_quick_benchmark_runs_and_engines_agree(tmp_path):
     report = json.loads((tmp_path / "r.json").read_text())
     assert report["agreement"]["passed"]
     assert all(row["runs"] and all(run["ok"] for run in row["runs"]) for row in report["rows"])
+
+
+def test_quick_recognition_benchmark_runs_and_engines_agree(tmp_path):
+    command = [sys.executable, str(ROOT / "bench" / "recognize_bench.py"), "--quick", "--no-fetch-openblas",
+               "--json", str(tmp_path / "r.json"), "--build-dir", str(tmp_path / "build")]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=900)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "| mlr |" in result.stdout and "seed: cv::PCA" in result.stdout and "faiss" in result.stdout
+    report = json.loads((tmp_path / "r.json").read_text())
+    for part in ("paper", "scale"):
+        assert not report[part]["failed"], report[part]["failed"]
+        assert report[part]["agreement"] and all(check["passed"] for check in report[part]["agreement"])

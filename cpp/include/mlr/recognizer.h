@@ -17,6 +17,7 @@ namespace mlr {
 
 namespace detail {
 class Projector;
+struct ScanStore;
 }
 
 /// The paper's four similarity measures between a query omega_q and a stored
@@ -181,9 +182,8 @@ class Recognizer {
   Eigen::VectorXf residuals_;
   double novelty_reference_ = std::numeric_limits<double>::quiet_NaN();
   RecognizerOptions options_;
-  // the scan index: blocks of 16 samples, coordinates dimension-major within a block
-  std::vector<float> blocked_;
-  std::vector<float> norm2_, scaled_norm2_, inverse_norm_;
+  // the scan index: blocks of 16 samples, coordinates then norms dimension-major
+  std::shared_ptr<const detail::ScanStore> scan_;
   Eigen::VectorXd inverse_lambda2_;  // 1 / Lambda^2, 0 where Lambda is 0
   double max_norm_ = 0, max_scaled_norm_ = 0;  // for the re-rank's rounding bound
   std::shared_ptr<const detail::Projector> projector_;  // the queries' fast projection

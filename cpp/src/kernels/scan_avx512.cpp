@@ -19,13 +19,14 @@ namespace {
 MLR_AVX512 inline void offer_block(const ScanIndex& index, int64_t b, __m512 a, __m512 s, unsigned metrics,
                                    TopK* lists) {
   const int64_t first = b * kScanBlock;
+  const float* norms = index.block(b) + index.n * kScanBlock;
   const int lanes = static_cast<int>(std::min<int64_t>(kScanBlock, index.count - first));
   const __mmask16 valid = lanes == kScanBlock ? 0xFFFF : static_cast<__mmask16>((1u << lanes) - 1);
   const __m512 two = _mm512_set1_ps(2.0f);
   const __m512 keys[4] = {
-      _mm512_fnmadd_ps(two, a, _mm512_loadu_ps(index.norm2 + first)),
-      _mm512_fnmadd_ps(two, s, _mm512_loadu_ps(index.scaled_norm2 + first)),
-      _mm512_sub_ps(_mm512_setzero_ps(), _mm512_mul_ps(a, _mm512_loadu_ps(index.inverse_norm + first))),
+      _mm512_fnmadd_ps(two, a, _mm512_loadu_ps(norms)),
+      _mm512_fnmadd_ps(two, s, _mm512_loadu_ps(norms + kScanBlock)),
+      _mm512_sub_ps(_mm512_setzero_ps(), _mm512_mul_ps(a, _mm512_loadu_ps(norms + 2 * kScanBlock))),
       _mm512_sub_ps(_mm512_setzero_ps(), s)};
   for (int m = 0; m < 4; ++m) {
     if (!(metrics & (1u << m))) continue;
@@ -51,8 +52,8 @@ MLR_AVX512 void scan_avx512(const ScanIndex& index, const ScanQuery& query, int6
   const int n = index.n;
   int64_t b = begin;
   for (; b + 1 < end; b += 2) {
-    const float* b0 = index.blocked + b * n * kScanBlock;
-    const float* b1 = b0 + n * kScanBlock;
+    const float* b0 = index.block(b);
+    const float* b1 = index.block(b + 1);
     __m512 a0 = _mm512_setzero_ps(), s0 = a0, a1 = a0, s1 = a0;
     for (int j = 0; j < n; ++j) {
       const __m512 qj = _mm512_set1_ps(query.q[j]), q2j = _mm512_set1_ps(query.q2[j]);
@@ -66,7 +67,7 @@ MLR_AVX512 void scan_avx512(const ScanIndex& index, const ScanQuery& query, int6
     offer_block(index, b + 1, a1, s1, metrics, lists);
   }
   for (; b < end; ++b) {
-    const float* b0 = index.blocked + b * n * kScanBlock;
+    const float* b0 = index.block(b);
     __m512 a0 = _mm512_setzero_ps(), s0 = a0;
     for (int j = 0; j < n; ++j) {
       const __m512 w0 = _mm512_loadu_ps(b0 + j * kScanBlock);

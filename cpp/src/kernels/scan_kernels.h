@@ -47,17 +47,19 @@ struct ScanQuery {
   const float* q2;
 };
 
-/// The stored side: `blocks` blocks of kScanBlock samples, n dims each
-/// (blocked[(b * n + j) * 16 + lane]), and per sample |omega|^2, |omega / Lambda|^2
-/// and 1 / |omega| (0 for a zero vector). `count` samples are real; the rest of the
-/// last block is padding.
+/// Rows of a block beyond the n coordinates: |omega|^2, |omega / Lambda|^2 and
+/// 1 / |omega| (0 for a zero vector) of its 16 samples.
+inline constexpr int kScanNormRows = 3;
+
+/// The stored side, one stream for the scan to read: blocks of kScanBlock samples,
+/// each n coordinate rows then the kScanNormRows norm rows, 16 values a row (value
+/// of row r, lane l of block b at blocked[(b * (n + 3) + r) * 16 + l]). `count`
+/// samples are real; the rest of the last block is padding.
 struct ScanIndex {
   const float* blocked;
-  const float* norm2;
-  const float* scaled_norm2;
-  const float* inverse_norm;
   int n;
   int64_t count;
+  const float* block(int64_t b) const { return blocked + b * (n + kScanNormRows) * kScanBlock; }
 };
 
 /// Offers each sample of blocks [begin, end) to lists[metric] for the metrics whose

@@ -31,7 +31,8 @@ void scan_scalar(const ScanIndex& index, const ScanQuery& query, int64_t begin, 
                  TopK* lists) {
   const int n = index.n;
   for (int64_t b = begin; b < end; ++b) {
-    const float* block = index.blocked + b * n * kScanBlock;
+    const float* block = index.block(b);
+    const float* norms = block + n * kScanBlock;
     float a[kScanBlock] = {}, s[kScanBlock] = {};
     for (int j = 0; j < n; ++j) {
       for (int lane = 0; lane < kScanBlock; ++lane) {
@@ -42,8 +43,8 @@ void scan_scalar(const ScanIndex& index, const ScanQuery& query, int64_t begin, 
     const int lanes = static_cast<int>(std::min<int64_t>(kScanBlock, index.count - b * kScanBlock));
     for (int lane = 0; lane < lanes; ++lane) {
       const int64_t i = b * kScanBlock + lane;
-      const float keys[4] = {index.norm2[i] - 2 * a[lane], index.scaled_norm2[i] - 2 * s[lane],
-                             -a[lane] * index.inverse_norm[i], -s[lane]};
+      const float keys[4] = {norms[lane] - 2 * a[lane], norms[kScanBlock + lane] - 2 * s[lane],
+                             -a[lane] * norms[2 * kScanBlock + lane], -s[lane]};
       for (int m = 0; m < 4; ++m) {
         if (metrics & (1u << m)) lists[m].offer(keys[m], i);
       }
