@@ -1004,7 +1004,7 @@ def run_scale(args, engines, bandwidth: Bandwidth) -> dict:
         f"Per-query latency of one projected query against N stored samples, over "
         f"{spec.queries} queries ({spec.near_fraction:.0%} near a stored sample) x "
         f"{args.repeats} runs, each a fresh process after {spec.warmup} untimed queries. "
-        "GB/s = bytes read (N x n x 4 per scan) / p50, compared with the read bandwidth "
+        "GB/s = bytes read (faiss: N x n x 4 per scan; mlr: N x (n + 3) x 4, its norms ride along) / p50, compared with the read bandwidth "
         "above on the row's own thread count (CPU/wall: cores kept busy over the timed "
         "loop).\n"
     )

@@ -42,5 +42,10 @@ double residual_one(const uint8_t* x, const float* mean, const float* components
                     int64_t n, const double* omega);
 double residual_one(const float* x, const float* mean, const float* components, int64_t d,
                     int64_t n, const double* omega);
+/// The part of |x - mu - nu omega|^2 over features [p0, p1).
+double residual_squared(const uint8_t* x, const float* mean, const float* components, int64_t d, int64_t n,
+                        const double* omega, int64_t p0, int64_t p1);
+double residual_squared(const float* x, const float* mean, const float* components, int64_t d, int64_t n,
+                        const double* omega, int64_t p0, int64_t p1);
 
 }  // namespace mlr::detail

@@ -86,7 +86,7 @@ void Projector::project_one(const T* x, float* omega, float* residual, bool para
     for (int i = 0; i < stride; ++i) total[i] += partial[s * stride + i];
   }
   // pass 0: [|x - mu|^2, x . nu_0, ...], then [x . nu_k, ...] for the others
-  double omega2 = 0;
+  double omega2 = 0, cross = 0;  // cross: sum |omega_k| |x . nu_k|, for the rounding bound
   std::vector<double> w(n_);
   int at = 0;
   for (size_t p = 0; p < passes_.size(); ++p) {
@@ -96,17 +96,36 @@ void Projector::project_one(const T* x, float* omega, float* residual, bool para
       w[component] = total[at + r] - components_dot_mean_[component];
       omega[component] = static_cast<float>(w[component]);
       omega2 += w[component] * w[component];
+      cross += std::abs(w[component]) * std::abs(total[at + r]);
     }
     at += pass.rows;
   }
   if (residual == nullptr) return;
+  // |x - mu|^2 and each x . nu_k carry float rounding of about 1e-6 of their size
+  // (sums of 64 products a lane, then double); when that bound is not well below
+  // the difference, a second pass computes the residual exactly
   const double centred2 = total[0], residual2 = centred2 - omega2;
-  if (residual2 >= 1e-2 * centred2) {
+  const double rounding = 1e-6 * (centred2 + 2 * cross);
+  if (residual2 >= 100 * rounding) {
     *residual = static_cast<float>(std::sqrt(residual2));
-  } else {
-    *residual = static_cast<float>(residual_one(x, eigenspace_->mean().data(), eigenspace_->components().data(), d_,
-                                                n_, w.data()));
+    return;
   }
+  std::vector<double> part(segments_, 0.0);
+  const int64_t features = kSegmentBlocks * kProjectBlock;
+  auto exact = [&](int64_t s) {
+    part[s] = residual_squared(x, eigenspace_->mean().data(), eigenspace_->components().data(), d_, n_, w.data(),
+                               s * features, std::min(d_, (s + 1) * features));
+  };
+  if (parallel && segments_ > 1 && d_ * n_ >= kParallelWork) {
+    parallel_for(segments_, 1, [&](int64_t begin, int64_t end, int) {
+      for (int64_t s = begin; s < end; ++s) exact(s);
+    });
+  } else {
+    for (int64_t s = 0; s < segments_; ++s) exact(s);
+  }
+  double sum = 0;
+  for (double v : part) sum += v;
+  *residual = static_cast<float>(std::sqrt(sum));
 }
 
 void Projector::project(const uint8_t* x, float* omega, float* residual) const {

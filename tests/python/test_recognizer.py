@@ -276,3 +276,17 @@ def test_bad_construction(model, rng):
     with pytest.raises(ValueError, match="provenance record per stored sample \\(3\\), got 2"):
         mlr.Recognizer(e, projections=np.zeros((3, 8), np.float32), outputs=np.zeros(3),
                        provenance=[("a", 0), ("a", 1)])
+
+
+@pytest.mark.parametrize("noise", [0.01, 1.0, 30.0])
+def test_residuals_near_and_far_from_the_eigenspace(rng, isa, noise):
+    # samples almost inside a 4-dimensional eigenspace, then queries off it by `noise`
+    t, d = 50, 200
+    basis = np.linalg.qr(rng.standard_normal((d, 4)))[0].T
+    X = (100 + rng.standard_normal((t, 4)) @ basis * 300 + rng.normal(0, 0.01, (t, d))).astype(np.float32)
+    e = mlr.learn(X, n_components=4)
+    r = mlr.Recognizer(e, inputs=X, outputs=np.zeros(t))
+    Q = (X[:10] + rng.normal(0, noise, (10, d))).astype(np.float32)
+    _, residuals = r.project(Q)
+    np.testing.assert_allclose(residuals, e.reconstruction_error(Q), rtol=1e-3)
+    np.testing.assert_allclose(r.residuals, e.reconstruction_error(X), rtol=1e-3)

@@ -233,17 +233,17 @@ void project_chunked(const T* x, const float* mean, const float* components, int
 }
 
 template <typename T>
-double residual_chunked(const T* x, const float* mean, const float* components, int64_t d,
-                        int64_t n, const double* omega) {
+double residual_squared_range(const T* x, const float* mean, const float* components, int64_t d, int64_t n,
+                              const double* omega, int64_t p0, int64_t p1) {
   double buffer[kChunk];
   double sum = 0;
-  for (int64_t p0 = 0; p0 < d; p0 += kChunk) {
-    const int64_t len = std::min(kChunk, d - p0);
-    centre_chunk(x + p0, mean + p0, len, buffer);
-    for (int64_t k = 0; k < n; ++k) axpy_mixed(-omega[k], components + k * d + p0, buffer, len);
+  for (int64_t c0 = p0; c0 < p1; c0 += kChunk) {
+    const int64_t len = std::min(kChunk, p1 - c0);
+    centre_chunk(x + c0, mean + c0, len, buffer);
+    for (int64_t k = 0; k < n; ++k) axpy_mixed(-omega[k], components + k * d + c0, buffer, len);
     sum += dot(buffer, buffer, len);
   }
-  return std::sqrt(sum);
+  return sum;
 }
 
 }  // namespace
@@ -258,11 +258,19 @@ void project_one(const float* x, const float* mean, const float* components, int
 }
 double residual_one(const uint8_t* x, const float* mean, const float* components, int64_t d,
                     int64_t n, const double* omega) {
-  return residual_chunked(x, mean, components, d, n, omega);
+  return std::sqrt(residual_squared_range(x, mean, components, d, n, omega, 0, d));
 }
 double residual_one(const float* x, const float* mean, const float* components, int64_t d,
                     int64_t n, const double* omega) {
-  return residual_chunked(x, mean, components, d, n, omega);
+  return std::sqrt(residual_squared_range(x, mean, components, d, n, omega, 0, d));
+}
+double residual_squared(const uint8_t* x, const float* mean, const float* components, int64_t d, int64_t n,
+                        const double* omega, int64_t p0, int64_t p1) {
+  return residual_squared_range(x, mean, components, d, n, omega, p0, p1);
+}
+double residual_squared(const float* x, const float* mean, const float* components, int64_t d, int64_t n,
+                        const double* omega, int64_t p0, int64_t p1) {
+  return residual_squared_range(x, mean, components, d, n, omega, p0, p1);
 }
 
 }  // namespace mlr::detail
