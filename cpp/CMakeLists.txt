@@ -22,13 +22,16 @@ add_library(mlr_core
   src/images.cpp
   src/input_file.cpp
   src/learn.cpp
+  src/memory.cpp
   src/model_file.cpp
   src/opencv_pca.cpp
   src/opencv_xml.cpp
   src/parallel.cpp
   src/preprocess.cpp
+  src/schema.cpp
   src/projector.cpp
   src/recognizer.cpp
+  src/recording.cpp
   src/recognizer_file.cpp
   src/symmetric_eigen.cpp
 )

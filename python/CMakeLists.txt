@@ -9,6 +9,7 @@ pybind11_add_module(_core MODULE
   src/bind_errors.cpp
   src/bind_images.cpp
   src/bind_learn.cpp
+  src/bind_memory.cpp
   src/bind_preprocess.cpp
   src/bind_recognizer.cpp
   src/bind_system.cpp

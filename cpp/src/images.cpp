@@ -2,6 +2,7 @@
 // cv::imdecode as bytes, so a missing file is an IoError, not an empty matrix.
 #include "mlr/images.h"
 
+#include <algorithm>
 #include <atomic>
 #include <cerrno>
 #include <exception>
@@ -20,8 +21,7 @@ namespace {
 constexpr uint64_t kMaxImageFileBytes = uint64_t{1} << 31;
 
 // Decodes to gray or RGB 8-bit.
-cv::Mat decode(const std::string& path) {
-  const std::string bytes = detail::read_file(path, kMaxImageFileBytes);
+cv::Mat decode_bytes(const std::string& bytes, const std::string& path) {
   if (bytes.empty()) throw FormatError(path, "empty file, expected an image");
   cv::Mat raw;
   try {
@@ -42,7 +42,40 @@ cv::Mat decode(const std::string& path) {
   return out.isContinuous() ? out : out.clone();
 }
 
+cv::Mat decode(const std::string& path) { return decode_bytes(detail::read_file(path, kMaxImageFileBytes), path); }
+
+void check_shape(const char* what, int height, int width, int channels) {
+  if (height < 1 || width < 1 || (channels != 1 && channels != 3)) {
+    throw std::invalid_argument(std::string(what) + ": expected height x width x 1 or 3 with positive sizes, got " +
+                                std::to_string(height) + " x " + std::to_string(width) + " x " +
+                                std::to_string(channels));
+  }
+}
+
 }  // namespace
+
+Image decode_image(const std::string& bytes, const std::string& name) {
+  const cv::Mat m = decode_bytes(bytes, name);
+  Image image{m.rows, m.cols, m.channels(), {}};
+  image.pixels.assign(m.data, m.data + m.total() * m.elemSize());
+  return image;
+}
+
+std::string encode_png(const uint8_t* pixels, int height, int width, int channels, int level) {
+  check_shape("encode_png", height, width, channels);
+  const cv::Mat in(height, width, CV_8UC(channels), const_cast<uint8_t*>(pixels));
+  cv::Mat bgr;
+  if (channels == 3) {
+    cv::cvtColor(in, bgr, cv::COLOR_RGB2BGR);
+  } else {
+    bgr = in;
+  }
+  std::vector<uint8_t> buffer;
+  if (!cv::imencode(".png", bgr, buffer, {cv::IMWRITE_PNG_COMPRESSION, std::clamp(level, 0, 9)})) {
+    throw std::runtime_error("encode_png: OpenCV could not encode the image");
+  }
+  return std::string(buffer.begin(), buffer.end());
+}
 
 Image read_image(const std::string& path) {
   const cv::Mat m = decode(path);
@@ -52,11 +85,7 @@ Image read_image(const std::string& path) {
 }
 
 void write_image(const std::string& path, const uint8_t* pixels, int height, int width, int channels) {
-  if (height < 1 || width < 1 || (channels != 1 && channels != 3)) {
-    throw std::invalid_argument("write_image: expected height x width x 1 or 3 with positive sizes, got " +
-                                std::to_string(height) + " x " + std::to_string(width) + " x " +
-                                std::to_string(channels));
-  }
+  check_shape("write_image", height, width, channels);
   const cv::Mat in(height, width, CV_8UC(channels), const_cast<uint8_t*>(pixels));
   cv::Mat bgr;  // a new matrix: converting into `in` would overwrite the caller's pixels
   if (channels == 3) {

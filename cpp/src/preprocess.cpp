@@ -1,6 +1,8 @@
-// Preprocess: validation, the image transform (gray, area resize) and its JSON form.
+// Preprocess: validation, the image transform (gray, area resize), fusion of
+// channels, and the JSON form saved in models.
 #include "mlr/preprocess.h"
 
+#include <cmath>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
@@ -11,24 +13,11 @@
 namespace mlr {
 namespace {
 
-[[noreturn]] void fail(const std::string& message) {
-  throw std::invalid_argument("Preprocess: " + message);
-}
+[[noreturn]] void fail(const std::string& message) { throw std::invalid_argument("Preprocess: " + message); }
 
 constexpr int kMaxSide = 1 << 15;
 
-}  // namespace
-
-Preprocess Preprocess::vector(int64_t n_features) {
-  if (n_features < 1) fail("expected a vector of at least 1 feature, got " + std::to_string(n_features));
-  Preprocess p;
-  p.kind_ = Kind::kVector;
-  p.n_features_ = n_features;
-  return p;
-}
-
-Preprocess Preprocess::image(int source_height, int source_width, int source_channels, bool gray,
-                             int height, int width) {
+void check_image(int source_height, int source_width, int source_channels, bool gray, int height, int width) {
   if (source_height < 1 || source_width < 1 || source_height > kMaxSide || source_width > kMaxSide) {
     fail("expected an image size in [1, 32768], got " + std::to_string(source_height) + " x " +
          std::to_string(source_width));
@@ -38,44 +27,23 @@ Preprocess Preprocess::image(int source_height, int source_width, int source_cha
   }
   if (gray && source_channels != 3) fail("gray conversion needs 3 channels, got 1");
   if (height < 0 || width < 0 || height > kMaxSide || width > kMaxSide || (height == 0) != (width == 0)) {
-    fail("expected an output size in [1, 32768] (or 0 x 0 for the source size), got " +
-         std::to_string(height) + " x " + std::to_string(width));
+    fail("expected an output size in [1, 32768] (or 0 x 0 for the source size), got " + std::to_string(height) +
+         " x " + std::to_string(width));
   }
-  Preprocess p;
-  p.kind_ = Kind::kImage;
-  p.source_height_ = source_height;
-  p.source_width_ = source_width;
-  p.source_channels_ = source_channels;
-  p.gray_ = gray;
-  p.height_ = height == 0 ? source_height : height;
-  p.width_ = width == 0 ? source_width : width;
-  p.n_features_ = int64_t{p.height_} * p.width_ * p.channels();
-  return p;
 }
 
-int64_t Preprocess::input_size() const noexcept {
-  return kind_ == Kind::kVector ? n_features_
-                                : int64_t{source_height_} * source_width_ * source_channels_;
-}
-
-int64_t Preprocess::output_size() const noexcept { return n_features_; }
-
-void Preprocess::apply(const uint8_t* image, int height, int width, int channels, uint8_t* out) const {
-  if (kind_ != Kind::kImage) fail("apply() needs an image transform, this one is a plain vector");
-  if (height != source_height_ || width != source_width_ || channels != source_channels_) {
-    fail("expected an image of " + std::to_string(source_height_) + " x " + std::to_string(source_width_) +
-         " x " + std::to_string(source_channels_) + ", got " + std::to_string(height) + " x " +
-         std::to_string(width) + " x " + std::to_string(channels));
-  }
-  const cv::Mat in(height, width, CV_8UC(channels), const_cast<uint8_t*>(image));
+// gray and resize one image into out (height x width x out-channels uint8)
+void transform_image(const PreprocessPart& p, const uint8_t* image, uint8_t* out) {
+  const cv::Mat in(p.source_height, p.source_width, CV_8UC(p.source_channels), const_cast<uint8_t*>(image));
   cv::Mat converted;  // never convert into `in`: it is the caller's image
-  if (gray_) {
+  if (p.gray) {
     cv::cvtColor(in, converted, cv::COLOR_RGB2GRAY);
   } else {
     converted = in;
   }
-  cv::Mat result(height_, width_, CV_8UC(this->channels()), out);
-  if (height_ == height && width_ == width) {
+  const int channels = p.gray ? 1 : p.source_channels;
+  cv::Mat result(p.height, p.width, CV_8UC(channels), out);
+  if (p.height == p.source_height && p.width == p.source_width) {
     converted.copyTo(result);
   } else {
     cv::resize(converted, result, result.size(), 0, 0, cv::INTER_AREA);
@@ -83,46 +51,238 @@ void Preprocess::apply(const uint8_t* image, int height, int width, int channels
   if (result.data != out) fail("internal error: the transform did not write in place");
 }
 
-std::string Preprocess::to_json() const {
-  nlohmann::json j;
-  if (kind_ == Kind::kVector) {
-    j = {{"kind", "vector"}, {"features", n_features_}};
-  } else {
-    j = {{"kind", "image"},
-         {"source", {source_height_, source_width_, source_channels_}},
-         {"gray", gray_},
-         {"size", {height_, width_}}};
+void check_weights(const PreprocessPart& p) {
+  if (!std::isfinite(p.offset) || !std::isfinite(p.scale) || p.scale == 0 || !std::isfinite(p.weight) ||
+      p.weight < 0) {
+    fail("part '" + p.channel + "': expected a finite offset, a finite non-zero scale and a finite weight >= 0");
   }
-  return j.dump();
+}
+
+}  // namespace
+
+int64_t PreprocessPart::output_size() const noexcept {
+  return image ? int64_t{height} * width * (gray ? 1 : source_channels) : size;
+}
+
+Preprocess Preprocess::vector(int64_t n_features, std::string channel) {
+  if (n_features < 1) fail("expected a vector of at least 1 feature, got " + std::to_string(n_features));
+  Preprocess p;
+  p.kind_ = Kind::kVector;
+  PreprocessPart part;
+  part.channel = std::move(channel);
+  part.size = n_features;
+  p.parts_ = {part};
+  return p;
+}
+
+PreprocessPart Preprocess::image_part(std::string channel, int source_height, int source_width, int source_channels,
+                                      bool gray, int height, int width, double scale, double weight, double offset) {
+  check_image(source_height, source_width, source_channels, gray, height, width);
+  PreprocessPart part;
+  part.channel = std::move(channel);
+  part.image = true;
+  part.source_height = source_height;
+  part.source_width = source_width;
+  part.source_channels = source_channels;
+  part.gray = gray;
+  part.height = height == 0 ? source_height : height;
+  part.width = width == 0 ? source_width : width;
+  part.scale = scale;
+  part.weight = weight;
+  part.offset = offset;
+  check_weights(part);
+  return part;
+}
+
+PreprocessPart Preprocess::vector_part(std::string channel, int64_t size, double scale, double weight, double offset) {
+  if (size < 1) fail("part '" + channel + "': expected at least 1 value, got " + std::to_string(size));
+  PreprocessPart part;
+  part.channel = std::move(channel);
+  part.size = size;
+  part.scale = scale;
+  part.weight = weight;
+  part.offset = offset;
+  check_weights(part);
+  return part;
+}
+
+Preprocess Preprocess::image(int source_height, int source_width, int source_channels, bool gray, int height,
+                             int width, std::string channel) {
+  Preprocess p;
+  p.kind_ = Kind::kImage;
+  p.parts_ = {image_part(std::move(channel), source_height, source_width, source_channels, gray, height, width)};
+  return p;
+}
+
+Preprocess Preprocess::fused(std::vector<PreprocessPart> parts) {
+  if (parts.empty()) fail("a fused transform needs at least one part, got none");
+  for (size_t i = 0; i < parts.size(); ++i) {
+    if (parts[i].channel.empty()) fail("every part of a fused transform names its channel");
+    if (parts[i].output_size() < 1) fail("part '" + parts[i].channel + "' produces no values");
+    check_weights(parts[i]);
+    if (parts[i].image) {
+      check_image(parts[i].source_height, parts[i].source_width, parts[i].source_channels, parts[i].gray,
+                  parts[i].height, parts[i].width);
+    }
+    for (size_t j = 0; j < i; ++j) {
+      if (parts[i].channel == parts[j].channel) fail("channel '" + parts[i].channel + "' appears in two parts");
+    }
+  }
+  Preprocess p;
+  p.kind_ = Kind::kFused;
+  p.parts_ = std::move(parts);
+  return p;
+}
+
+const PreprocessPart& Preprocess::first() const noexcept {
+  static const PreprocessPart empty;
+  return parts_.empty() ? empty : parts_[0];
+}
+
+const std::string& Preprocess::channel() const noexcept { return first().channel; }
+
+int64_t Preprocess::input_size() const noexcept {
+  int64_t n = 0;
+  for (const PreprocessPart& p : parts_) {
+    n += p.image ? int64_t{p.source_height} * p.source_width * p.source_channels : p.size;
+  }
+  return n;
+}
+
+int64_t Preprocess::output_size() const noexcept {
+  int64_t n = 0;
+  for (const PreprocessPart& p : parts_) n += p.output_size();
+  return n;
+}
+
+void Preprocess::apply(const uint8_t* image, int height, int width, int channels, uint8_t* out) const {
+  if (kind_ != Kind::kImage) fail("apply(image) needs an image transform, this one is " + to_json());
+  const PreprocessPart& p = parts_[0];
+  if (height != p.source_height || width != p.source_width || channels != p.source_channels) {
+    fail("expected an image of " + std::to_string(p.source_height) + " x " + std::to_string(p.source_width) + " x " +
+         std::to_string(p.source_channels) + ", got " + std::to_string(height) + " x " + std::to_string(width) +
+         " x " + std::to_string(channels));
+  }
+  transform_image(p, image, out);
+}
+
+void Preprocess::apply(const std::vector<PartInput>& inputs, float* out) const {
+  if (inputs.size() != parts_.size()) {
+    fail("expected inputs for " + std::to_string(parts_.size()) + " parts, got " + std::to_string(inputs.size()));
+  }
+  std::vector<uint8_t> pixels;
+  for (size_t i = 0; i < parts_.size(); ++i) {
+    const PreprocessPart& p = parts_[i];
+    const PartInput& in = inputs[i];
+    const double factor = p.scale * p.weight;
+    const int64_t n = p.output_size();
+    if (p.image) {
+      if (in.image == nullptr || in.height != p.source_height || in.width != p.source_width ||
+          in.channels != p.source_channels) {
+        fail("part '" + p.channel + "': expected an image of " + std::to_string(p.source_height) + " x " +
+             std::to_string(p.source_width) + " x " + std::to_string(p.source_channels) + ", got " +
+             (in.image ? std::to_string(in.height) + " x " + std::to_string(in.width) + " x " + std::to_string(in.channels)
+                       : std::string("no image")));
+      }
+      pixels.resize(n);
+      transform_image(p, in.image, pixels.data());
+      for (int64_t k = 0; k < n; ++k) out[k] = static_cast<float>((pixels[k] - p.offset) * factor);
+    } else {
+      if (in.values == nullptr || in.size != p.size) {
+        fail("part '" + p.channel + "': expected " + std::to_string(p.size) + " values, got " +
+             (in.values ? std::to_string(in.size) : std::string("none")));
+      }
+      for (int64_t k = 0; k < n; ++k) out[k] = static_cast<float>((in.values[k] - p.offset) * factor);
+    }
+    out += n;
+  }
+}
+
+namespace {
+
+nlohmann::json part_json(const PreprocessPart& p, bool with_weights) {
+  nlohmann::json j;
+  if (p.image) {
+    j = {{"kind", "image"},
+         {"source", {p.source_height, p.source_width, p.source_channels}},
+         {"gray", p.gray},
+         {"size", {p.height, p.width}}};
+  } else {
+    j = {{"kind", "vector"}, {"features", p.size}};
+  }
+  if (!p.channel.empty()) j["channel"] = p.channel;
+  if (with_weights) {
+    j["offset"] = p.offset;
+    j["scale"] = p.scale;
+    j["weight"] = p.weight;
+  }
+  return j;
+}
+
+int64_t integer(const nlohmann::json& v) {
+  if (!v.is_number_integer()) fail("expected an integer, got " + v.dump());
+  return v.get<int64_t>();
+}
+
+int small(const nlohmann::json& v) {
+  const int64_t i = integer(v);
+  if (i < 0 || i > kMaxSide) fail("expected a size in [0, 32768], got " + std::to_string(i));
+  return static_cast<int>(i);
+}
+
+double number(const nlohmann::json& j, const char* key, double fallback) {
+  if (!j.contains(key)) return fallback;
+  if (!j.at(key).is_number()) fail(std::string("expected a number for '") + key + "', got " + j.at(key).dump());
+  return j.at(key).get<double>();
+}
+
+PreprocessPart part_from(const nlohmann::json& j) {
+  const std::string kind = j.at("kind").get<std::string>();
+  const std::string channel = j.value("channel", std::string());
+  if (kind == "vector") {
+    return Preprocess::vector_part(channel, integer(j.at("features")), number(j, "scale", 1), number(j, "weight", 1),
+                                   number(j, "offset", 0));
+  }
+  if (kind == "image") {
+    const auto& s = j.at("source");
+    const auto& size = j.at("size");
+    if (!s.is_array() || s.size() != 3 || !size.is_array() || size.size() != 2) fail("bad image shape");
+    return Preprocess::image_part(channel, small(s[0]), small(s[1]), small(s[2]), j.at("gray").get<bool>(),
+                                  small(size[0]), small(size[1]), number(j, "scale", 1), number(j, "weight", 1),
+                                  number(j, "offset", 0));
+  }
+  fail("unknown kind '" + kind + "' (expected vector, image or fused)");
+}
+
+}  // namespace
+
+std::string Preprocess::to_json() const {
+  if (kind_ != Kind::kFused) return part_json(first(), false).dump();
+  nlohmann::json parts = nlohmann::json::array();
+  for (const PreprocessPart& p : parts_) parts.push_back(part_json(p, true));
+  return nlohmann::json{{"kind", "fused"}, {"parts", parts}}.dump();
 }
 
 Preprocess Preprocess::from_json(const std::string& text) {
   nlohmann::json j;
   try {
     try {
-      j = detail::parse_json(text, 4096, 4);
+      j = detail::parse_json(text, 1 << 16, 5);
     } catch (const std::invalid_argument& e) {
       fail(e.what());
     }
     const std::string kind = j.at("kind").get<std::string>();
-    auto integer = [](const nlohmann::json& v) {
-      if (!v.is_number_integer()) fail("expected an integer, got " + v.dump());
-      return v.get<int64_t>();
-    };
-    auto small = [&](const nlohmann::json& v) {
-      const int64_t i = integer(v);
-      if (i < 0 || i > kMaxSide) fail("expected a size in [0, 32768], got " + std::to_string(i));
-      return static_cast<int>(i);
-    };
-    if (kind == "vector") return vector(integer(j.at("features")));
-    if (kind == "image") {
-      const auto& s = j.at("source");
-      const auto& size = j.at("size");
-      if (!s.is_array() || s.size() != 3 || !size.is_array() || size.size() != 2) fail("bad image shape");
-      return image(small(s[0]), small(s[1]), small(s[2]), j.at("gray").get<bool>(), small(size[0]),
-                   small(size[1]));
+    if (kind == "fused") {
+      std::vector<PreprocessPart> parts;
+      for (const auto& p : j.at("parts")) parts.push_back(part_from(p));
+      return fused(std::move(parts));
     }
-    fail("unknown kind '" + kind + "' (expected vector or image)");
+    const PreprocessPart part = part_from(j);
+    if (part.image) {
+      return image(part.source_height, part.source_width, part.source_channels, part.gray, part.height, part.width,
+                   part.channel);
+    }
+    return vector(part.size, part.channel);
   } catch (const nlohmann::json::exception& e) {
     fail(std::string("not a preprocessing description (") + e.what() + ")");
   }

@@ -19,15 +19,21 @@ from mlr._core import (
     write_image,
 )
 from mlr._learn import learn
+from mlr.memory import Channel, Memory, Recording, RecordingIssue, Schema
 from mlr._system import cpu_info
 
 __all__ = [
+    "Channel",
     "Eigenspace",
     "FormatError",
+    "Memory",
     "Preprocess",
     "Provenance",
     "Recognition",
     "Recognizer",
+    "Recording",
+    "RecordingIssue",
+    "Schema",
     "__version__",
     "cpu_info",
     "learn",

@@ -11,6 +11,7 @@ void BindPreprocess(pybind11::module_& m);
 void BindEigenspace(pybind11::module_& m);
 void BindLearn(pybind11::module_& m);
 void BindRecognizer(pybind11::module_& m);
+void BindMemory(pybind11::module_& m);
 void BindImages(pybind11::module_& m);
 
 }  // namespace mlr::python

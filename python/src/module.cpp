@@ -13,5 +13,6 @@ PYBIND11_MODULE(_core, m) {
   mlr::python::BindEigenspace(m);
   mlr::python::BindLearn(m);
   mlr::python::BindRecognizer(m);
+  mlr::python::BindMemory(m);
   mlr::python::BindImages(m);
 }

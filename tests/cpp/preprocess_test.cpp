@@ -193,8 +193,8 @@ TEST(Preprocess, BadJsonIsInvalidArgument) {
       {R"({"kind":"image","source":[4,4,1],"gray":true,"size":[2,2]})", "gray conversion needs 3 channels"},
       {R"({"kind":"image","source":[4,4,3],"gray":false,"size":[0,2]})", "got 0 x 2"},
       {R"({"kind":"image","source":[4,4,3],"gray":false})", "not a preprocessing description"},
-      {std::string(10, '[') + std::string(10, ']'), "nests deeper than 4"},
-      {image_ok + std::string(5000, ' '), "expected at most 4096"},
+      {std::string(10, '[') + std::string(10, ']'), "nests deeper than 5"},
+      {image_ok + std::string(70000, ' '), "expected at most 65536"},
   };
   for (const auto& [json, problem] : cases) {
     EXPECT_TRUE(throws_with<std::invalid_argument>([&] { Preprocess::from_json(json); }, problem)) << json;

@@ -21,6 +21,13 @@ struct Image {
 /// Throws IoError if it cannot be read, FormatError if it is not a decodable 8-bit image.
 Image read_image(const std::string& path);
 
+/// Decodes an image file's bytes (`name` goes into errors). Throws FormatError.
+Image decode_image(const std::string& bytes, const std::string& name);
+
+/// Encodes an image (channels 1 or 3, RGB) as PNG bytes; level 0 (fastest) to 9
+/// (smallest). Throws std::invalid_argument for a bad shape.
+std::string encode_png(const uint8_t* pixels, int height, int width, int channels, int level = 1);
+
 /// Writes an image (channels 1 or 3, RGB); the format follows the extension.
 /// Throws std::invalid_argument for a bad shape, IoError if it cannot be written.
 void write_image(const std::string& path, const uint8_t* pixels, int height, int width, int channels);

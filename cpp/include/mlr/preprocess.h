@@ -5,40 +5,82 @@
 
 #include <cstdint>
 #include <string>
+#include <vector>
 
 namespace mlr {
 
-/// A transform from raw input to a uint8 feature vector.
-///
-/// Two kinds: a plain vector of n values (no transform), or an image of
-/// source_height x source_width x source_channels (RGB order, row-major, uint8)
-/// that is optionally converted to gray and resized (area interpolation) to
-/// height x width, then flattened row by row (channels interleaved).
+/// One part of a transform: a named channel of a recording, numeric or image, and
+/// how it becomes values of the feature vector.
+struct PreprocessPart {
+  std::string channel;  ///< the recording channel it reads ("" where there is only one)
+  bool image = false;
+  // images: source shape, gray conversion, output size
+  int source_height = 0, source_width = 0, source_channels = 0;
+  bool gray = false;
+  int height = 0, width = 0;
+  // numeric channels: their number of values
+  int64_t size = 0;
+  // fused transforms only: each value v becomes (v - offset) * scale * weight
+  double offset = 0, scale = 1, weight = 1;
+
+  /// Values this part contributes.
+  int64_t output_size() const noexcept;
+  bool operator==(const PreprocessPart&) const = default;
+};
+
+/// A transform from raw input to a feature vector. Three kinds:
+///   vector  n values, unchanged (uint8 or float32, as they come);
+///   image   an image of source_height x source_width x source_channels (RGB order,
+///           row-major, uint8), optionally converted to gray and resized (area
+///           interpolation) to height x width, then flattened row by row; uint8;
+///   fused   several channels (images and numeric ones), each scaled and weighted,
+///           concatenated into one float32 vector: the paper's fusion of camera, IR
+///           and pose.
 class Preprocess {
  public:
-  enum class Kind { kVector, kImage };
+  enum class Kind { kVector, kImage, kFused };
 
-  /// A plain vector of n_features values (n_features >= 1).
-  static Preprocess vector(int64_t n_features);
+  /// A plain vector of n_features values (n_features >= 1), from `channel`.
+  static Preprocess vector(int64_t n_features, std::string channel = "");
 
   /// An image transform. channels is 1 or 3; gray needs channels == 3;
   /// height/width of 0 mean "keep the source size". Throws std::invalid_argument.
   static Preprocess image(int source_height, int source_width, int source_channels, bool gray,
-                          int height = 0, int width = 0);
+                          int height = 0, int width = 0, std::string channel = "");
+
+  /// A fused transform of named parts (distinct channel names, scale and weight
+  /// finite, scale != 0, weight >= 0). Throws std::invalid_argument.
+  static Preprocess fused(std::vector<PreprocessPart> parts);
+
+  /// An image part for fused(): the same checks as image(); pixels scale to [0, 1] by default.
+  static PreprocessPart image_part(std::string channel, int source_height, int source_width, int source_channels,
+                                   bool gray, int height = 0, int width = 0, double scale = 1.0 / 255.0, double weight = 1,
+                                   double offset = 0);
+  /// A numeric part for fused().
+  static PreprocessPart vector_part(std::string channel, int64_t size, double scale = 1, double weight = 1,
+                                    double offset = 0);
 
   Preprocess() = default;  ///< an empty vector transform; valid only once replaced
 
   Kind kind() const noexcept { return kind_; }
   bool is_image() const noexcept { return kind_ == Kind::kImage; }
-  int source_height() const noexcept { return source_height_; }
-  int source_width() const noexcept { return source_width_; }
-  int source_channels() const noexcept { return source_channels_; }
-  bool gray() const noexcept { return gray_; }
-  int height() const noexcept { return height_; }
-  int width() const noexcept { return width_; }
+  bool is_fused() const noexcept { return kind_ == Kind::kFused; }
+  /// Whether the output is float32 (fused) rather than the input's own type.
+  bool outputs_float() const noexcept { return kind_ == Kind::kFused; }
+  const std::vector<PreprocessPart>& parts() const noexcept { return parts_; }
+
+  // the single part of a vector or image transform
+  const std::string& channel() const noexcept;
+  int source_height() const noexcept { return first().source_height; }
+  int source_width() const noexcept { return first().source_width; }
+  int source_channels() const noexcept { return first().source_channels; }
+  bool gray() const noexcept { return first().gray; }
+  int height() const noexcept { return first().height; }
+  int width() const noexcept { return first().width; }
   /// Channels of the output image (1 when gray).
-  int channels() const noexcept { return gray_ ? 1 : source_channels_; }
-  /// Values per raw input: n for vectors, source_height*source_width*source_channels for images.
+  int channels() const noexcept { return first().gray ? 1 : first().source_channels; }
+  /// Values per raw input: n for vectors, source_height*source_width*source_channels
+  /// for images, the sum over the parts for fused transforms.
   int64_t input_size() const noexcept;
   /// Length of the feature vector this produces.
   int64_t output_size() const noexcept;
@@ -47,6 +89,18 @@ class Preprocess {
   /// RGB uint8) into output_size() bytes at out. Throws std::invalid_argument if the
   /// shape differs from the source shape, naming both.
   void apply(const uint8_t* image, int height, int width, int channels, uint8_t* out) const;
+
+  /// The raw values of one part: an image (uint8, its source shape) or numbers.
+  struct PartInput {
+    const uint8_t* image = nullptr;
+    int height = 0, width = 0, channels = 0;
+    const double* values = nullptr;
+    int64_t size = 0;
+  };
+  /// Transforms one sample given per part (in the order of parts()) into
+  /// output_size() float32 values. Throws std::invalid_argument naming a part whose
+  /// input does not fit.
+  void apply(const std::vector<PartInput>& inputs, float* out) const;
 
   /// A one-line JSON description with sorted keys, e.g.
   /// {"gray":true,"kind":"image","size":[60,80],"source":[480,640,3]}.
@@ -57,11 +111,9 @@ class Preprocess {
   bool operator==(const Preprocess&) const = default;
 
  private:
+  const PreprocessPart& first() const noexcept;
   Kind kind_ = Kind::kVector;
-  int64_t n_features_ = 0;
-  int source_height_ = 0, source_width_ = 0, source_channels_ = 0;
-  bool gray_ = false;
-  int height_ = 0, width_ = 0;
+  std::vector<PreprocessPart> parts_;
 };
 
 }  // namespace mlr

@@ -1,0 +1,163 @@
+// Recordings: the paper's Memory on disk. A recording is a folder named by its
+// time-stamp label holding recording.json (the schema and what recorded it), an
+// append-only journal with one checksummed record per sample, and PNG images. A
+// writer that is killed at any moment loses no sample whose append() returned.
+#pragma once
+
+#include <cstdint>
+#include <limits>
+#include <memory>
+#include <string>
+#include <vector>
+
+#include "mlr/images.h"
+#include "mlr/schema.h"
+
+namespace mlr {
+
+/// When a recording forces its data to disk (fsync). Against a crash of the writing
+/// process (kill -9, an exception) every policy keeps every acknowledged sample: the
+/// data is in the operating system before append() returns. Against power loss or an
+/// operating-system crash:
+///   kEvery    keeps every acknowledged sample (append waits for the disk);
+///   kEveryN   keeps all but at most the last n - 1 acknowledged samples;
+///   kOnClose  keeps what was recorded before the last flush() or close().
+/// What is kept is always a prefix of the recording: a torn last record is detected by
+/// its checksum and removed by repair().
+struct Durability {
+  enum class Kind { kEvery, kEveryN, kOnClose };
+  Kind kind = Kind::kEvery;
+  int n = 1;  ///< for kEveryN
+  /// "every", "close" or "every:N"; throws std::invalid_argument.
+  static Durability parse(const std::string& text);
+  std::string to_string() const;
+};
+
+/// A recording's metadata (recording.json).
+struct RecordingInfo {
+  std::string label;    ///< the folder's name: a time-stamp label such as 2026-12-13_10-00-00
+  std::string created;  ///< ISO 8601 time of creation
+  double rate_hz = 0;   ///< the nominal sample rate, 0 if none
+  std::string source;   ///< what recorded it (free text)
+  Schema schema;
+};
+
+/// One sample's values for append(): per channel of the schema, in order, a pointer to
+/// its values (numeric: size() values of the dtype, C order; images: height x width x
+/// channels uint8 RGB, row-major).
+using SampleValues = std::vector<const void*>;
+
+/// Writes one recording. Only one writer may have a recording open (a lock on the
+/// journal); readers may open it at the same time and see the samples appended so far.
+class RecordingWriter {
+ public:
+  /// Creates ROOT/label (label empty: the current local time, 2026-12-13_10-00-00;
+  /// a suffix _2, _3 ... if taken) with its metadata written and flushed before
+  /// anything else. Throws std::invalid_argument or IoError.
+  static RecordingWriter create(const std::string& root, const Schema& schema, std::string label = "",
+                                double rate_hz = 0, std::string source = "", Durability durability = {});
+  RecordingWriter(RecordingWriter&&) noexcept;
+  RecordingWriter& operator=(RecordingWriter&&) noexcept;
+  ~RecordingWriter();  ///< closes (and flushes) the recording; errors are swallowed here
+
+  /// Appends a sample and returns its index once it is as durable as the policy says.
+  /// The time stamp is seconds (NaN: now, since the Unix epoch). Throws
+  /// std::invalid_argument (wrong number of channels, NaN or Inf in a float channel)
+  /// before anything is written, IoError if the disk fails.
+  int64_t append(const SampleValues& values, double time_stamp = std::numeric_limits<double>::quiet_NaN());
+  /// Forces everything appended so far to disk.
+  void flush();
+  /// Flushes and closes; further appends throw std::logic_error. Idempotent.
+  void close();
+
+  const std::string& path() const noexcept;
+  const RecordingInfo& info() const noexcept;
+  int64_t size() const noexcept;  ///< samples appended
+  bool is_open() const noexcept;
+
+ private:
+  struct State;
+  explicit RecordingWriter(std::unique_ptr<State> state);
+  std::unique_ptr<State> state_;
+};
+
+/// Something wrong found in a recording's journal or images.
+struct RecordingIssue {
+  enum class Kind {
+    kTornTail,       ///< bytes after the last complete record (an interrupted append): repair removes them
+    kCorruptRecord,  ///< a record that fails its checksum, inside the journal: reported, skipped
+    kMissingImage,   ///< a sample's image file is missing
+    kDamagedImage,   ///< a sample's image file differs from what was recorded (size or checksum)
+    kOrphanFile,     ///< an image or temporary file no acknowledged sample refers to: repair removes it
+  };
+  Kind kind;
+  int64_t sample = -1;       ///< the sample concerned, -1 if none
+  uint64_t offset = 0;       ///< journal byte offset (torn tail, corrupt record)
+  uint64_t bytes = 0;        ///< bytes concerned
+  std::string file;          ///< the file concerned, if any
+  std::string message;       ///< a sentence saying what and where
+};
+
+const char* issue_kind_name(RecordingIssue::Kind kind);
+
+/// Reads a recording. Opening checks the metadata and the journal's records (their
+/// checksums, not the images'); a corrupt record is reported in issues() and skipped,
+/// never dropped silently.
+class RecordingReader {
+ public:
+  /// Throws FormatError (not a recording, bad metadata, a foreign journal) or IoError.
+  static RecordingReader open(const std::string& path);
+
+  const std::string& path() const noexcept { return path_; }
+  const RecordingInfo& info() const noexcept { return info_; }
+  const Schema& schema() const noexcept { return info_.schema; }
+  /// Readable samples, in order.
+  int64_t size() const noexcept { return static_cast<int64_t>(records_.size()); }
+  /// What opening found (torn tail, corrupt records); see check() for the images too.
+  const std::vector<RecordingIssue>& issues() const noexcept { return issues_; }
+
+  /// The index and time stamp of the i-th readable sample.
+  int64_t index(int64_t i) const;
+  double time_stamp(int64_t i) const;
+  /// The i-th readable record's checksum, which covers its values and its images'
+  /// checksums: a fingerprint of the sample.
+  uint32_t record_checksum(int64_t i) const;
+  /// The values of a numeric channel for every readable sample, converted to double:
+  /// size() x channel.size() values, row-major.
+  std::vector<double> numeric(const std::string& channel) const;
+  /// The same in the channel's own dtype, raw bytes (size() x channel bytes).
+  std::vector<uint8_t> numeric_bytes(const std::string& channel) const;
+  /// The i-th readable sample's image of an image channel, verified against its
+  /// recorded size and checksum: FormatError if it is missing or differs.
+  Image image(const std::string& channel, int64_t i) const;
+  /// The image file's path (it may be checked with image()).
+  std::string image_path(const std::string& channel, int64_t i) const;
+
+  /// Everything wrong: the journal's issues plus every image's existence, size and
+  /// checksum, and stray files.
+  std::vector<RecordingIssue> check() const;
+
+ private:
+  friend std::vector<RecordingIssue> repair_recording(const std::string& path);
+  struct Record {
+    uint64_t offset;
+    int64_t index;
+    double time_stamp;
+  };
+  std::string path_;
+  RecordingInfo info_;
+  std::string journal_;  // the whole journal (records are small)
+  std::vector<Record> records_;
+  std::vector<RecordingIssue> issues_;
+  uint64_t valid_end_ = 0;  // end of the last readable record
+  int record_bytes_ = 0;
+  std::vector<int> field_offset_;  // per channel: where it lies in a record
+};
+
+/// Removes what a crash can leave behind: the torn tail of the journal (truncating it
+/// to its last complete record), orphan image files and temporary files. Corrupt
+/// records inside the journal and damaged images are reported, not removed. Returns
+/// what it removed. Throws FormatError or IoError like RecordingReader::open.
+std::vector<RecordingIssue> repair_recording(const std::string& path);
+
+}  // namespace mlr

@@ -1,0 +1,250 @@
+// Memory: opening a root of recordings and building input and output matrices,
+// decoding images on all threads; the first bad row in order is the one reported.
+#include "mlr/memory.h"
+
+#include <algorithm>
+#include <atomic>
+#include <cmath>
+#include <filesystem>
+#include <mutex>
+#include <stdexcept>
+
+#include "crc32c.h"
+#include "mlr/error.h"
+#include "parallel_for.h"
+
+namespace fs = std::filesystem;
+
+namespace mlr {
+
+Memory Memory::open(const std::string& root, bool verify_images) {
+  Memory m;
+  m.root_ = root;
+  std::error_code error;
+  if (!fs::is_directory(root, error)) throw IoError(root, "open the memory folder", error ? error.value() : ENOTDIR);
+  std::vector<std::string> folders;
+  for (const auto& entry : fs::directory_iterator(root, error)) {
+    const std::string name = entry.path().filename().string();
+    if (entry.is_directory() && !name.empty() && name[0] != '.') folders.push_back(entry.path().string());
+  }
+  if (error) throw IoError(root, "list", error.value());
+  std::sort(folders.begin(), folders.end());
+  for (const std::string& folder : folders) {
+    try {
+      m.recordings_.push_back(RecordingReader::open(folder));
+    } catch (const std::exception& e) {
+      m.skipped_.push_back(e.what());
+    }
+  }
+  for (size_t r = 0; r < m.recordings_.size(); ++r) {
+    const RecordingReader& rec = m.recordings_[r];
+    std::vector<bool> bad(rec.size(), false);
+    for (const RecordingIssue& issue : verify_images ? rec.check() : rec.issues()) {
+      m.issues_.push_back(issue);
+      if (issue.kind == RecordingIssue::Kind::kMissingImage || issue.kind == RecordingIssue::Kind::kDamagedImage) {
+        for (int64_t i = 0; i < rec.size(); ++i) {
+          if (rec.index(i) == issue.sample) bad[i] = true;
+        }
+      }
+    }
+    for (int64_t i = 0; i < rec.size(); ++i) {
+      if (!bad[i]) m.rows_.push_back(Row{static_cast<int>(r), i});
+    }
+  }
+  return m;
+}
+
+std::vector<Provenance> Memory::provenance() const {
+  std::vector<Provenance> out;
+  out.reserve(rows_.size());
+  for (const Row& row : rows_) {
+    const RecordingReader& rec = recordings_[row.recording];
+    out.push_back(Provenance{rec.info().label, rec.index(row.sample), rec.time_stamp(row.sample)});
+  }
+  return out;
+}
+
+uint32_t Memory::checksum() const {
+  uint32_t crc = 0;
+  for (const Row& row : rows_) {
+    const RecordingReader& rec = recordings_[row.recording];
+    const std::string& label = rec.info().label;
+    crc = detail::crc32c(label.data(), label.size(), crc);
+    // the record's own checksum covers its index, values and images' checksums
+    const uint32_t record = rec.record_checksum(row.sample);
+    crc = detail::crc32c(&record, sizeof record, crc);
+  }
+  for (const RecordingReader& rec : recordings_) {
+    const std::string schema = rec.schema().to_json();
+    crc = detail::crc32c(schema.data(), schema.size(), crc);
+  }
+  return crc;
+}
+
+std::string Memory::resolve(const PreprocessPart& part) const {
+  if (recordings_.empty()) throw std::invalid_argument("Memory: " + root_ + " holds no recordings");
+  if (!part.channel.empty()) {
+    for (const RecordingReader& rec : recordings_) (void)rec.schema().channel(part.channel);
+    return part.channel;
+  }
+  // no name: the only channel of the part's kind
+  std::string found;
+  for (const Channel& c : recordings_[0].schema().channels()) {
+    if (c.is_image() != part.image) continue;
+    if (!found.empty()) {
+      throw std::invalid_argument("Memory: the recordings have several " + std::string(part.image ? "image" : "numeric") +
+                                  " channels; name the one to use (Preprocess channel=...)");
+    }
+    found = c.name;
+  }
+  if (found.empty()) {
+    throw std::invalid_argument("Memory: the recordings have no " + std::string(part.image ? "image" : "numeric") +
+                                " channel");
+  }
+  return found;
+}
+
+bool Memory::inputs_are_float(const Preprocess& preprocess) const {
+  if (preprocess.outputs_float()) return true;
+  if (preprocess.is_image()) return false;
+  const std::string channel = resolve(preprocess.parts()[0]);
+  return recordings_[0].schema().channel(channel).dtype != "uint8";
+}
+
+template <typename T>
+void Memory::fill(const Preprocess& preprocess, T* out, const std::function<void(double)>& progress) const {
+  const auto& parts = preprocess.parts();
+  const int64_t d = preprocess.output_size();
+  std::vector<std::string> names;
+  for (const PreprocessPart& part : parts) {
+    names.push_back(resolve(part));
+    for (const RecordingReader& rec : recordings_) {
+      const Channel& c = rec.schema().channel(names.back());
+      const bool fits = part.image ? c.is_image() && c.shape[0] == part.source_height &&
+                                         c.shape[1] == part.source_width && c.shape[2] == part.source_channels
+                                   : !c.is_image() && c.size() == part.size;
+      if (!fits) {
+        throw std::invalid_argument("Memory: recording " + rec.info().label + "'s channel '" + c.name +
+                                    "' does not fit the transform " + preprocess.to_json());
+      }
+    }
+  }
+  // numeric channels of every recording, read once
+  std::vector<std::vector<std::vector<double>>> numeric(recordings_.size());
+  for (size_t r = 0; r < recordings_.size(); ++r) {
+    for (size_t p = 0; p < parts.size(); ++p) {
+      numeric[r].push_back(parts[p].image ? std::vector<double>() : recordings_[r].numeric(names[p]));
+    }
+  }
+  const int64_t n = size();
+  std::mutex failure_mutex;
+  int64_t first_bad = n;
+  std::exception_ptr failure;
+  std::atomic<int64_t> done{0};
+  int last_percent = -1;
+  detail::parallel_for(n, 4, [&](int64_t begin, int64_t end, int thread) {
+    std::vector<Image> images(parts.size());
+    std::vector<Preprocess::PartInput> inputs(parts.size());
+    for (int64_t row = begin; row < end; ++row) {
+      {
+        std::lock_guard lock(failure_mutex);
+        if (row > first_bad) return;
+      }
+      try {
+        const Row& at = rows_[row];
+        const RecordingReader& rec = recordings_[at.recording];
+        for (size_t p = 0; p < parts.size(); ++p) {
+          if (parts[p].image) {
+            images[p] = rec.image(names[p], at.sample);
+            inputs[p] = {images[p].pixels.data(), images[p].height, images[p].width, images[p].channels, nullptr, 0};
+          } else {
+            inputs[p] = {nullptr, 0, 0, 0, numeric[at.recording][p].data() + at.sample * parts[p].size, parts[p].size};
+          }
+        }
+        T* dst = out + row * d;
+        if constexpr (std::is_same_v<T, float>) {
+          if (preprocess.outputs_float()) {
+            preprocess.apply(inputs, dst);
+          } else if (preprocess.is_image()) {
+            std::vector<uint8_t> bytes(d);
+            preprocess.apply(inputs[0].image, inputs[0].height, inputs[0].width, inputs[0].channels, bytes.data());
+            for (int64_t k = 0; k < d; ++k) dst[k] = bytes[k];
+          } else {
+            for (int64_t k = 0; k < d; ++k) dst[k] = static_cast<float>(inputs[0].values[k]);
+          }
+        } else {
+          if (preprocess.is_image()) {
+            preprocess.apply(inputs[0].image, inputs[0].height, inputs[0].width, inputs[0].channels, dst);
+          } else {
+            for (int64_t k = 0; k < d; ++k) dst[k] = static_cast<uint8_t>(inputs[0].values[k]);
+          }
+        }
+      } catch (...) {
+        std::lock_guard lock(failure_mutex);
+        if (row < first_bad) {
+          first_bad = row;
+          failure = std::current_exception();
+        }
+        return;
+      }
+    }
+    const int64_t finished = done.fetch_add(end - begin) + (end - begin);
+    if (thread == 0 && progress) {
+      const int percent = static_cast<int>(100 * finished / std::max<int64_t>(n, 1));
+      if (percent != last_percent) {
+        last_percent = percent;
+        progress(static_cast<double>(finished) / static_cast<double>(n));
+      }
+    }
+  });
+  if (failure) std::rethrow_exception(failure);
+  if (progress) progress(1.0);
+}
+
+void Memory::inputs(const Preprocess& preprocess, uint8_t* out, const std::function<void(double)>& progress) const {
+  if (inputs_are_float(preprocess)) {
+    throw std::invalid_argument("Memory: this transform gives float32 inputs, not uint8: " + preprocess.to_json());
+  }
+  fill(preprocess, out, progress);
+}
+
+void Memory::inputs(const Preprocess& preprocess, float* out, const std::function<void(double)>& progress) const {
+  fill(preprocess, out, progress);
+}
+
+int64_t Memory::output_size(const std::vector<std::string>& channels) const {
+  if (recordings_.empty()) throw std::invalid_argument("Memory: " + root_ + " holds no recordings");
+  if (channels.empty()) throw std::invalid_argument("Memory: expected at least one output channel");
+  int64_t total = 0;
+  for (const std::string& name : channels) {
+    const Channel& c = recordings_[0].schema().channel(name);
+    if (c.is_image()) throw std::invalid_argument("Memory: output channel '" + name + "' is an image, expected numbers");
+    for (const RecordingReader& rec : recordings_) {
+      if (rec.schema().channel(name).size() != c.size()) {
+        throw std::invalid_argument("Memory: channel '" + name + "' has different sizes in different recordings");
+      }
+    }
+    total += c.size();
+  }
+  return total;
+}
+
+std::vector<float> Memory::outputs(const std::vector<std::string>& channels) const {
+  const int64_t m = output_size(channels);
+  std::vector<float> out(rows_.size() * m);
+  std::vector<std::vector<std::vector<double>>> values(recordings_.size());
+  for (size_t r = 0; r < recordings_.size(); ++r) {
+    for (const std::string& name : channels) values[r].push_back(recordings_[r].numeric(name));
+  }
+  for (size_t row = 0; row < rows_.size(); ++row) {
+    float* dst = out.data() + row * m;
+    for (size_t c = 0; c < channels.size(); ++c) {
+      const int64_t size = recordings_[rows_[row].recording].schema().channel(channels[c]).size();
+      const double* src = values[rows_[row].recording][c].data() + rows_[row].sample * size;
+      for (int64_t k = 0; k < size; ++k) *dst++ = static_cast<float>(src[k]);
+    }
+  }
+  return out;
+}
+
+}  // namespace mlr

@@ -1,0 +1,287 @@
+"""Memory: crash-safe recordings of what a robot sensed and was told, and the
+matrices learning and recognition take from them."""
+
+from __future__ import annotations
+
+import hashlib
+import os
+from pathlib import Path
+from typing import Dict, Iterable, List, Optional, Sequence, Union
+
+import numpy as np
+
+from mlr import _core
+from mlr._progress import ProgressBar
+
+Channel = _core.Channel
+Schema = _core.Schema
+RecordingIssue = _core.RecordingIssue
+
+_CACHE_FORMAT = 1
+_PathLike = Union[str, "os.PathLike[str]"]
+
+
+class Recording:
+    """One recording: a folder named by its time-stamp label holding recording.json,
+    an append-only journal with a checksum per sample, and PNG images.
+
+    Write with ``Recording.create`` (also a context manager); read with
+    ``Recording.open``. A writer killed at any moment loses no sample whose
+    ``append`` returned; see ``docs/recording-format.md`` for what each durability
+    policy guarantees against power loss.
+    """
+
+    def __init__(self, writer=None, reader=None):
+        self._writer = writer
+        self._reader = reader
+
+    # ---- writing ----
+
+    @classmethod
+    def create(
+        cls,
+        root: _PathLike,
+        schema: Schema,
+        *,
+        label: str = "",
+        rate_hz: float = 0.0,
+        source: str = "",
+        durability: Union[str, int] = "every",
+    ) -> "Recording":
+        """Starts a recording in ROOT/label (label empty: the current local time).
+
+        durability: "every" (each append waits for the disk: nothing acknowledged is
+        lost even on power loss), an integer N (the disk every N samples: at most the
+        last N - 1 lost on power loss) or "close" (the disk on flush() and close()).
+        Against a crash of the recording process no policy loses an acknowledged
+        sample.
+        """
+        policy = f"every:{durability}" if isinstance(durability, int) else str(durability)
+        writer = _core.RecordingWriter(str(root), schema, label, float(rate_hz), source, policy)
+        return cls(writer=writer)
+
+    def append(self, time_stamp: Optional[float] = None, **channels) -> int:
+        """Appends one sample, every channel of the schema given by name, and returns
+        its index once it is as durable as the policy says. Values are converted to the
+        channel's dtype; shapes must match. time_stamp: seconds (default: now)."""
+        if self._writer is None:
+            raise ValueError("Recording.append: this recording was opened for reading")
+        schema = self._writer.schema
+        names = schema.names
+        unknown = sorted(set(channels) - set(names))
+        if unknown:
+            raise ValueError(f"Recording.append: unknown channel {unknown[0]!r}: the recording has {', '.join(names)}")
+        missing = [n for n in names if n not in channels]
+        if missing:
+            raise ValueError(f"Recording.append: expected a value for every channel, missing {', '.join(missing)}")
+        values = []
+        for channel in schema.channels:
+            value = channels[channel.name]
+            if channel.kind == "image":
+                array = np.asarray(value)
+                if array.dtype != np.uint8:
+                    raise ValueError(f"Recording.append: channel {channel.name!r}: expected a uint8 image, got {array.dtype}")
+                h, w, c = channel.shape
+                if array.shape not in ((h, w, c), (h, w) if c == 1 else (h, w, c)):
+                    raise ValueError(f"Recording.append: channel {channel.name!r}: expected an image of shape "
+                                     f"{(h, w, c)}, got {array.shape}")
+            else:
+                try:
+                    array = np.asarray(value, dtype=channel.dtype)
+                except (TypeError, ValueError) as e:
+                    raise ValueError(f"Recording.append: channel {channel.name!r}: expected numbers ({e})") from None
+                if array.shape != tuple(channel.shape) and array.size != channel.size:
+                    raise ValueError(f"Recording.append: channel {channel.name!r}: expected shape "
+                                     f"{tuple(channel.shape)}, got {array.shape}")
+                if array.size != channel.size:
+                    raise ValueError(f"Recording.append: channel {channel.name!r}: expected {channel.size} values, "
+                                     f"got {array.size}")
+            values.append(np.ascontiguousarray(array))
+        return self._writer.append(values, float("nan") if time_stamp is None else float(time_stamp))
+
+    def flush(self) -> None:
+        """Forces everything appended so far to disk."""
+        if self._writer is not None:
+            self._writer.flush()
+
+    def close(self) -> None:
+        """Flushes and closes the recording (idempotent)."""
+        if self._writer is not None:
+            self._writer.close()
+
+    def __enter__(self) -> "Recording":
+        return self
+
+    def __exit__(self, *exc) -> None:
+        self.close()
+
+    # ---- reading ----
+
+    @classmethod
+    def open(cls, path: _PathLike) -> "Recording":
+        """Opens a recording for reading. Its journal is checked record by record; a
+        corrupt record is reported in ``issues`` and skipped, never dropped silently.
+        Raises mlr.FormatError for a folder that is not a recording."""
+        return cls(reader=_core.RecordingReader(str(path)))
+
+    def _read(self):
+        if self._reader is None:
+            # a writer's own recording: read what has been appended so far
+            return _core.RecordingReader(self._writer.path)
+        return self._reader
+
+    @property
+    def path(self) -> Path:
+        return Path(self._writer.path if self._writer is not None else self._reader.path)
+
+    @property
+    def label(self) -> str:
+        return self._writer.label if self._writer is not None else self._reader.label
+
+    @property
+    def schema(self) -> Schema:
+        return self._writer.schema if self._writer is not None else self._reader.schema
+
+    def __len__(self) -> int:
+        return int(self._writer.size if self._writer is not None else self._reader.size)
+
+    @property
+    def info(self) -> dict:
+        r = self._read()
+        return {"label": r.label, "created": r.created, "rate_hz": r.rate_hz, "source": r.source,
+                "samples": r.size, "channels": [c.name for c in r.schema.channels]}
+
+    @property
+    def issues(self) -> List[RecordingIssue]:
+        return list(self._read().issues)
+
+    @property
+    def indices(self) -> np.ndarray:
+        return self._read().indices
+
+    @property
+    def time_stamps(self) -> np.ndarray:
+        return self._read().time_stamps
+
+    def numeric(self, channel: str) -> np.ndarray:
+        """A numeric channel for every readable sample: (samples, *shape) of its dtype."""
+        return self._read().numeric(channel)
+
+    def image(self, channel: str, i: int) -> np.ndarray:
+        """The i-th readable sample's image, verified against its recorded checksum."""
+        return self._read().image(channel, int(i))
+
+    def check(self) -> List[RecordingIssue]:
+        """Everything wrong: the journal (torn tail, corrupt records) and every image."""
+        return list(self._read().check())
+
+    def repair(self) -> List[RecordingIssue]:
+        """Removes a torn journal tail, orphan images and temporary files; returns what
+        it removed. Corrupt records and damaged images are reported by check(), not
+        removed."""
+        removed = list(_core.repair_recording(str(self.path)))
+        if self._reader is not None:
+            self._reader = _core.RecordingReader(str(self.path))
+        return removed
+
+    def __repr__(self) -> str:
+        return f"mlr.Recording({self.label!r}, {len(self)} samples, {self.schema!r})"
+
+
+class Memory:
+    """All recordings under one root, as rows with provenance (recording, index, time
+    stamp), and the matrices learning and recognition take.
+
+    ``inputs(preprocess)`` decodes images on all threads and caches the matrix in
+    ROOT/.mlr-cache (memory-mapped), keyed by the recordings' checksums and the
+    transform, so that learning again reads at disk speed.
+    """
+
+    def __init__(self, core):
+        self._core = core
+
+    @classmethod
+    def open(cls, root: _PathLike, *, skip_damaged: bool = False) -> "Memory":
+        """Opens every recording under root. Folders that are not recordings are
+        listed in ``skipped``. With skip_damaged, every image is verified now and
+        samples whose image is missing or damaged are left out (listed in ``issues``);
+        otherwise ``inputs`` raises mlr.FormatError naming the first such sample."""
+        return cls(_core.Memory(str(root), skip_damaged))
+
+    @property
+    def root(self) -> Path:
+        return Path(self._core.root)
+
+    @property
+    def recordings(self) -> List[Recording]:
+        return [Recording(reader=r) for r in self._core.recordings]
+
+    @property
+    def skipped(self) -> List[str]:
+        return list(self._core.skipped)
+
+    @property
+    def issues(self) -> List[RecordingIssue]:
+        return list(self._core.issues)
+
+    def __len__(self) -> int:
+        return int(self._core.size)
+
+    @property
+    def provenance(self) -> List[_core.Provenance]:
+        """Where each row came from: recording label, sample index, time stamp."""
+        return list(self._core.provenance)
+
+    def inputs(self, preprocess: _core.Preprocess, *, cache: bool = True, progress: bool = False) -> np.ndarray:
+        """Each row's feature vector under `preprocess`: (rows, d), uint8 for image
+        transforms and uint8 channels, float32 otherwise. Cached (read-only, memory
+        mapped) unless cache=False."""
+        floats = self._core.inputs_are_float(preprocess)
+        dtype = np.float32 if floats else np.uint8
+        shape = (len(self), preprocess.n_features)
+        bar = ProgressBar("loading") if progress else None
+        report = bar.update if bar else None
+        try:
+            if not cache:
+                out = np.empty(shape, dtype)
+                self._core.fill_inputs(preprocess, out, report)
+                return out
+            path = self._cache_path(preprocess)
+            if path.exists():
+                try:
+                    cached = np.load(path, mmap_mode="r", allow_pickle=False)
+                    if cached.shape == shape and cached.dtype == dtype:
+                        return cached
+                except (ValueError, OSError):
+                    pass  # a damaged cache is rebuilt
+            path.parent.mkdir(parents=True, exist_ok=True)
+            tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+            out = np.lib.format.open_memmap(tmp, mode="w+", dtype=dtype, shape=shape)
+            try:
+                self._core.fill_inputs(preprocess, out, report)
+                out.flush()
+                del out
+                os.replace(tmp, path)
+            finally:
+                if tmp.exists():
+                    tmp.unlink()
+            return np.load(path, mmap_mode="r", allow_pickle=False)
+        finally:
+            if bar:
+                bar.close()
+
+    def outputs(self, channels: Union[str, Sequence[str]]) -> np.ndarray:
+        """The named numeric channels of each row, concatenated: (rows, m) float32."""
+        if isinstance(channels, str):
+            channels = [channels]
+        return self._core.outputs(list(channels))
+
+    def _cache_path(self, preprocess: _core.Preprocess) -> Path:
+        key = hashlib.sha256(
+            f"{_CACHE_FORMAT}|{self._core.checksum}|{len(self)}|{preprocess.to_json()}|"
+            f"{'|'.join(r.label for r in self._core.recordings)}".encode()
+        ).hexdigest()[:24]
+        return self.root / ".mlr-cache" / f"inputs-{key}.npy"
+
+    def __repr__(self) -> str:
+        return f"mlr.Memory({str(self.root)!r}, {len(self._core.recordings)} recordings, {len(self)} samples)"
