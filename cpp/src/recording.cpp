@@ -177,16 +177,24 @@ struct RecordingWriter::State {
   bool open = false;
   bool failed = false;
   std::vector<uint8_t> record;
-  std::vector<int> pending;  // image files written but not yet fsynced
+  std::vector<std::string> pending;  // image files written but not yet forced to disk
   std::vector<std::string> image_dirs;
 
-  void sync() {
-    for (int fd : pending) {
-      ::fsync(fd);
+  /// Forces the images written since the last sync, their folders (unless they were
+  /// synced already) and the journal to disk.
+  void sync(bool folders = true) {
+    for (const std::string& file : pending) {
+      const int fd = ::open(file.c_str(), O_RDONLY | O_CLOEXEC);
+      if (fd < 0) throw IoError(file, "open", errno);
+      const int synced = ::fsync(fd);
+      const int err = errno;
       ::close(fd);
+      if (synced != 0) throw IoError(file, "flush", err);
     }
     pending.clear();
-    for (const std::string& dir : image_dirs) sync_dir(dir);
+    if (folders) {
+      for (const std::string& dir : image_dirs) sync_dir(dir);
+    }
     if (::fsync(journal) != 0) throw IoError(path + "/" + kJournal, "flush", errno);
     since_sync = 0;
   }
@@ -326,15 +334,11 @@ int64_t RecordingWriter::append(const SampleValues& values, double time_stamp) {
         ::close(fd);
         throw IoError(final_path, "rename into place", err);
       }
+      ::close(fd);
       if (s.durability.kind == Durability::Kind::kEvery) {
-        ::close(fd);
+        sync_dir(s.image_dirs[image]);  // the image's name is on disk before the record naming it
       } else {
-        s.pending.push_back(fd);
-        if (s.pending.size() > 256) {  // keep the open files bounded: flush the oldest early
-          ::fsync(s.pending.front());
-          ::close(s.pending.front());
-          s.pending.erase(s.pending.begin());
-        }
+        s.pending.push_back(final_path);
       }
       put<uint64_t>(r + at, png.size());
       put<uint32_t>(r + at + 8, detail::crc32c(png.data(), png.size()));
@@ -356,8 +360,9 @@ int64_t RecordingWriter::append(const SampleValues& values, double time_stamp) {
     }
     ++s.count;
     ++s.since_sync;
-    if (s.durability.kind == Durability::Kind::kEvery ||
-        (s.durability.kind == Durability::Kind::kEveryN && s.since_sync >= s.durability.n)) {
+    if (s.durability.kind == Durability::Kind::kEvery) {
+      s.sync(false);
+    } else if (s.durability.kind == Durability::Kind::kEveryN && s.since_sync >= s.durability.n) {
       s.sync();
     }
   } catch (const IoError&) {
