@@ -28,11 +28,12 @@ add_library(mlr_core
   src/opencv_xml.cpp
   src/parallel.cpp
   src/preprocess.cpp
-  src/schema.cpp
   src/projector.cpp
   src/recognizer.cpp
-  src/recording.cpp
   src/recognizer_file.cpp
+  src/recording.cpp
+  src/schema.cpp
+  src/seed_layout.cpp
   src/symmetric_eigen.cpp
 )
 add_library(mlr::core ALIAS mlr_core)

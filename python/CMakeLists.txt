@@ -12,6 +12,7 @@ pybind11_add_module(_core MODULE
   src/bind_memory.cpp
   src/bind_preprocess.cpp
   src/bind_recognizer.cpp
+  src/bind_seed_layout.cpp
   src/bind_system.cpp
 )
 target_link_libraries(_core PRIVATE mlr::core)

@@ -107,8 +107,12 @@ std::string Memory::resolve(const PreprocessPart& part) const {
 bool Memory::inputs_are_float(const Preprocess& preprocess) const {
   if (preprocess.outputs_float()) return true;
   if (preprocess.is_image()) return false;
+  // uint8 only if every recording holds the channel as uint8 (mixed dtypes: float32)
   const std::string channel = resolve(preprocess.parts()[0]);
-  return recordings_[0].schema().channel(channel).dtype != "uint8";
+  for (const RecordingReader& rec : recordings_) {
+    if (rec.schema().channel(channel).dtype != "uint8") return true;
+  }
+  return false;
 }
 
 template <typename T>

@@ -104,11 +104,28 @@ std::string now_iso() {
 }
 
 bool valid_label(const std::string& label) {
-  if (label.empty() || label.size() > 128 || label == "." || label == "..") return false;
+  // a leading '.' would hide the recording from Memory, which skips hidden folders
+  if (label.empty() || label.size() > 128 || label[0] == '.') return false;
   for (char c : label) {
     if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.' || c == '+')) return false;
   }
   return true;
+}
+
+// a parser's message may quote the file's bytes ("last read: ..."): escape what is not
+// printable ASCII, so that the message stays valid text for every caller
+std::string printable(const std::string& text) {
+  std::string out;
+  for (const unsigned char c : text) {
+    if (c >= 0x20 && c < 0x7f) {
+      out += static_cast<char>(c);
+    } else {
+      char escaped[8];
+      std::snprintf(escaped, sizeof escaped, "\\x%02x", c);
+      out += escaped;
+    }
+  }
+  return out;
 }
 
 std::string info_json(const RecordingInfo& info, const Durability& durability) {
@@ -179,6 +196,10 @@ struct RecordingWriter::State {
   std::vector<uint8_t> record;
   std::vector<std::string> pending;  // image files written but not yet forced to disk
   std::vector<std::string> image_dirs;
+
+  ~State() {
+    if (journal >= 0) ::close(journal);  // a writer whose create() failed half way
+  }
 
   /// Forces the images written since the last sync, their folders (unless they were
   /// synced already) and the journal to disk.
@@ -271,8 +292,55 @@ RecordingWriter RecordingWriter::create(const std::string& root, const Schema& s
   return RecordingWriter(std::move(state));
 }
 
+RecordingWriter::State& RecordingWriter::state() const {
+  if (!state_) throw std::logic_error("Recording: this writer was moved from");
+  return *state_;
+}
+
 int64_t RecordingWriter::append(const SampleValues& values, double time_stamp) {
-  State& s = *state_;
+  return append_sample(values, nullptr, time_stamp);
+}
+
+int64_t RecordingWriter::append_png(const SampleValues& values, const std::vector<std::string_view>& png,
+                                    double time_stamp) {
+  const std::vector<Channel>& channels = state().info.schema.channels();
+  size_t expected = 0;
+  for (const Channel& ch : channels) expected += ch.is_image() ? 1 : 0;
+  if (png.size() != expected) {
+    throw std::invalid_argument("Recording: expected " + std::to_string(expected) +
+                                " PNG files (one per image channel), got " + std::to_string(png.size()));
+  }
+  size_t image = 0;
+  for (const Channel& ch : channels) {
+    if (!ch.is_image()) continue;
+    const std::string_view bytes = png[image++];
+    // the header says what the file holds: 8-bit gray (type 0) or RGB (type 2), not interlaced
+    const auto be32 = [&](size_t at) {
+      uint32_t v = 0;
+      for (size_t k = 0; k < 4; ++k) v = v << 8 | static_cast<uint8_t>(bytes[at + k]);
+      return v;
+    };
+    const bool is_png = bytes.size() >= 33 && bytes.substr(0, 8) == std::string_view("\x89PNG\r\n\x1a\n", 8) &&
+                        bytes.substr(12, 4) == "IHDR";
+    const int type = is_png ? static_cast<uint8_t>(bytes[25]) : -1;
+    const int depth = is_png ? static_cast<uint8_t>(bytes[24]) : -1;
+    if (is_png && be32(16) == static_cast<uint32_t>(ch.shape[1]) && be32(20) == static_cast<uint32_t>(ch.shape[0]) &&
+        depth == 8 && bytes[28] == 0 && type == (ch.shape[2] == 1 ? 0 : 2)) {
+      continue;
+    }
+    throw std::invalid_argument(
+        "Recording: channel '" + ch.name + "': expected an 8-bit " + (ch.shape[2] == 1 ? "gray" : "RGB") +
+        " PNG of " + std::to_string(ch.shape[1]) + " x " + std::to_string(ch.shape[0]) + " pixels, not interlaced, got " +
+        (is_png ? "a PNG of " + std::to_string(be32(16)) + " x " + std::to_string(be32(20)) + " (colour type " +
+                      std::to_string(type) + ", depth " + std::to_string(depth) + ")"
+                : std::string("bytes that are not a PNG")));
+  }
+  return append_sample(values, &png, time_stamp);
+}
+
+int64_t RecordingWriter::append_sample(const SampleValues& values, const std::vector<std::string_view>* png,
+                                       double time_stamp) {
+  State& s = state();
   if (!s.open) throw std::logic_error("Recording: append() after close()");
   if (s.failed) throw std::logic_error("Recording: an earlier append failed; close and repair the recording");
   const std::vector<Channel>& channels = s.info.schema.channels();
@@ -282,8 +350,10 @@ int64_t RecordingWriter::append(const SampleValues& values, double time_stamp) {
   }
   // validate everything before writing anything
   for (size_t c = 0; c < channels.size(); ++c) {
-    if (values[c] == nullptr) throw std::invalid_argument("Recording: channel '" + channels[c].name + "' has no values");
     const Channel& ch = channels[c];
+    if (values[c] == nullptr && !(ch.is_image() && png != nullptr)) {
+      throw std::invalid_argument("Recording: channel '" + ch.name + "' has no values");
+    }
     if (ch.is_image() || (ch.dtype != "float32" && ch.dtype != "float64")) continue;
     for (int64_t i = 0; i < ch.size(); ++i) {
       const double v = ch.dtype == "float32" ? static_cast<const float*>(values[c])[i]
@@ -316,14 +386,18 @@ int64_t RecordingWriter::append(const SampleValues& values, double time_stamp) {
         continue;
       }
       // the image goes to disk under its final name before the record that names it
-      const std::string png = encode_png(static_cast<const uint8_t*>(values[c]), static_cast<int>(ch.shape[0]),
-                                         static_cast<int>(ch.shape[1]), static_cast<int>(ch.shape[2]));
+      std::string encoded;
+      if (png == nullptr) {
+        encoded = encode_png(static_cast<const uint8_t*>(values[c]), static_cast<int>(ch.shape[0]),
+                             static_cast<int>(ch.shape[1]), static_cast<int>(ch.shape[2]));
+      }
+      const std::string_view file_bytes = png != nullptr ? (*png)[image] : std::string_view(encoded);
       const std::string final_path = (fs::path(s.image_dirs[image]) / image_name(index)).string();
       const std::string tmp = final_path + ".tmp";
       const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
       if (fd < 0) throw IoError(tmp, "create", errno);
       try {
-        write_fully(fd, png.data(), png.size(), tmp);
+        write_fully(fd, file_bytes.data(), file_bytes.size(), tmp);
         if (s.durability.kind == Durability::Kind::kEvery && ::fsync(fd) != 0) throw IoError(tmp, "flush", errno);
       } catch (...) {
         ::close(fd);
@@ -340,8 +414,8 @@ int64_t RecordingWriter::append(const SampleValues& values, double time_stamp) {
       } else {
         s.pending.push_back(final_path);
       }
-      put<uint64_t>(r + at, png.size());
-      put<uint32_t>(r + at + 8, detail::crc32c(png.data(), png.size()));
+      put<uint64_t>(r + at, file_bytes.size());
+      put<uint32_t>(r + at + 8, detail::crc32c(file_bytes.data(), file_bytes.size()));
       put<uint32_t>(r + at + 12, 0);
       at += kImageRef;
       ++image;
@@ -383,14 +457,16 @@ void RecordingWriter::close() {
     if (!state_->failed) state_->sync();
   } catch (...) {
     ::close(state_->journal);
+    state_->journal = -1;
     throw;
   }
   ::close(state_->journal);  // releases the lock
+  state_->journal = -1;
 }
 
-const std::string& RecordingWriter::path() const noexcept { return state_->path; }
-const RecordingInfo& RecordingWriter::info() const noexcept { return state_->info; }
-int64_t RecordingWriter::size() const noexcept { return state_->count; }
+const std::string& RecordingWriter::path() const { return state().path; }
+const RecordingInfo& RecordingWriter::info() const { return state().info; }
+int64_t RecordingWriter::size() const noexcept { return state_ ? state_->count : 0; }
 bool RecordingWriter::is_open() const noexcept { return state_ && state_->open; }
 
 // ---- the reader ----
@@ -399,8 +475,11 @@ RecordingReader RecordingReader::open(const std::string& path) {
   RecordingReader r;
   r.path_ = path;
   const std::string meta_path = (fs::path(path) / kMetadata).string();
-  if (!fs::is_directory(path)) throw IoError(path, "open a recording folder", ENOTDIR);
-  if (!fs::exists(meta_path)) throw FormatError(path, "not a recording: it has no recording.json");
+  std::error_code error;
+  if (!fs::is_directory(path, error)) {
+    throw IoError(path, "open a recording folder", fs::exists(path, error) ? ENOTDIR : ENOENT);
+  }
+  if (!fs::exists(meta_path, error)) throw FormatError(path, "not a recording: it has no recording.json");
   try {
     const nlohmann::json j = detail::parse_json(detail::read_file(meta_path, 1 << 20), 1 << 20, 8);
     if (j.at("format").get<std::string>() != "mlr-recording") throw FormatError(meta_path, "not an mlr recording");
@@ -415,9 +494,9 @@ RecordingReader RecordingReader::open(const std::string& path) {
     r.info_.source = j.at("source").get<std::string>();
     r.info_.schema = Schema::from_json(j.at("schema").dump());
   } catch (const nlohmann::json::exception& e) {
-    throw FormatError(meta_path, std::string("bad metadata (") + e.what() + ")");
+    throw FormatError(meta_path, "bad metadata (" + printable(e.what()) + ")");
   } catch (const std::invalid_argument& e) {
-    throw FormatError(meta_path, std::string("bad metadata (") + e.what() + ")");
+    throw FormatError(meta_path, "bad metadata (" + printable(e.what()) + ")");
   }
   r.record_bytes_ = record_bytes_of(r.info_.schema);
   // a record holds each channel in schema order: a numeric one's values, an image's
@@ -434,6 +513,10 @@ RecordingReader RecordingReader::open(const std::string& path) {
   if (size < kHeaderBytes) throw FormatError(journal_path, "truncated: " + std::to_string(size) + " bytes, no header");
   if (std::memcmp(data, kJournalMagic, 8) != 0) throw FormatError(journal_path, "not an mlr journal");
   if (get<uint32_t>(data + 60) != detail::crc32c(data, 60)) throw FormatError(journal_path, "corrupted header");
+  if (get<uint32_t>(data + 8) != kFormatVersion) {
+    throw FormatError(journal_path, "journal version " + std::to_string(get<uint32_t>(data + 8)) +
+                                        " is not supported (this mlr reads " + std::to_string(kFormatVersion) + ")");
+  }
   const std::string schema_text = r.info_.schema.to_json();
   if (get<uint32_t>(data + 12) != static_cast<uint32_t>(r.record_bytes_) ||
       get<uint32_t>(data + 16) != detail::crc32c(schema_text.data(), schema_text.size())) {
@@ -523,7 +606,7 @@ std::string RecordingReader::image_path(const std::string& channel, int64_t i) c
   return (fs::path(path_) / "images" / channel / image_name(index(i))).string();
 }
 
-Image RecordingReader::image(const std::string& channel, int64_t i) const {
+std::string RecordingReader::image_file(const std::string& channel, int64_t i) const {
   const std::string file = image_path(channel, i);
   const int c = info_.schema.find(channel);
   const uint8_t* mine = reinterpret_cast<const uint8_t*>(journal_.data()) + records_[i].offset + field_offset_[c];
@@ -531,17 +614,29 @@ Image RecordingReader::image(const std::string& channel, int64_t i) const {
   const uint32_t expected_crc = get<uint32_t>(mine + 8);
   std::string bytes;
   try {
-    bytes = detail::read_file(file, expected_size + 1);
+    detail::InputFile in(file);  // FormatError if it is not a regular file
+    if (in.size() != expected_size) {
+      throw FormatError(file, "differs from what was recorded (" + std::to_string(in.size()) + " bytes, expected " +
+                                  std::to_string(expected_size) + ")");
+    }
+    bytes = in.read_rest(expected_size);
   } catch (const IoError& e) {
-    if (e.error_code() == ENOENT) throw FormatError(file, "missing: sample " + std::to_string(index(i)) + " recorded it");
+    // ENOTDIR: a file where the image folder should be
+    if (e.error_code() == ENOENT || e.error_code() == ENOTDIR) {
+      throw FormatError(file, "missing: sample " + std::to_string(index(i)) + " recorded it");
+    }
     throw;
-  } catch (const FormatError&) {
-    throw FormatError(file, "larger than the " + std::to_string(expected_size) + " bytes recorded");
   }
-  if (bytes.size() != expected_size || detail::crc32c(bytes.data(), bytes.size()) != expected_crc) {
-    throw FormatError(file, "differs from what was recorded (" + std::to_string(bytes.size()) + " bytes, expected " +
-                                std::to_string(expected_size) + " with its checksum)");
+  if (detail::crc32c(bytes.data(), bytes.size()) != expected_crc) {
+    throw FormatError(file, "differs from what was recorded (" + std::to_string(bytes.size()) +
+                                " bytes as recorded, another checksum)");
   }
+  return bytes;
+}
+
+Image RecordingReader::image(const std::string& channel, int64_t i) const {
+  const std::string file = image_path(channel, i);
+  const std::string bytes = image_file(channel, i);
   Image image = decode_image(bytes, file);
   const auto& shape = info_.schema.channel(channel).shape;
   if (image.height != shape[0] || image.width != shape[1] || image.channels != shape[2]) {
@@ -557,6 +652,12 @@ std::vector<RecordingIssue> RecordingReader::check() const {
   std::set<std::string> expected;
   for (const Channel& ch : info_.schema.channels()) {
     if (!ch.is_image()) continue;
+    // a corrupt record's images are no orphans: repair keeps the record, and so them
+    for (const RecordingIssue& issue : issues_) {
+      if (issue.kind == RecordingIssue::Kind::kCorruptRecord) {
+        expected.insert((fs::path(path_) / "images" / ch.name / image_name(issue.sample)).string());
+      }
+    }
     for (int64_t i = 0; i < size(); ++i) {
       const std::string file = image_path(ch.name, i);
       expected.insert(file);
@@ -569,6 +670,8 @@ std::vector<RecordingIssue> RecordingReader::check() const {
       try {
         (void)image(ch.name, i);
       } catch (const FormatError& e) {
+        out.push_back({RecordingIssue::Kind::kDamagedImage, index(i), 0, 0, file, e.what()});
+      } catch (const IoError& e) {  // unreadable: reported like the rest, not thrown
         out.push_back({RecordingIssue::Kind::kDamagedImage, index(i), 0, 0, file, e.what()});
       }
     }

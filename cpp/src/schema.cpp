@@ -1,6 +1,7 @@
 // Channel and Schema: validation and the JSON form kept in recording.json.
 #include "mlr/schema.h"
 
+#include <cstdint>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
 
@@ -12,9 +13,43 @@ namespace {
 [[noreturn]] void fail(const std::string& message) { throw std::invalid_argument("Schema: " + message); }
 
 bool valid_name(const std::string& name) {
-  if (name.empty() || name.size() > 64) return false;
+  // an image channel's name is a folder's name: never "." or ".."
+  if (name.empty() || name.size() > 64 || name == "." || name == "..") return false;
   for (char c : name) {
     if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.')) return false;
+  }
+  return true;
+}
+
+// Units and labels go into recording.json as JSON strings: well-formed UTF-8 only
+// (no overlong forms, no surrogates), as the JSON writer demands.
+bool valid_utf8(const std::string& text) {
+  const auto byte = [&](size_t i) { return static_cast<unsigned char>(text[i]); };
+  for (size_t i = 0; i < text.size();) {
+    const unsigned char c = byte(i);
+    int extra = 0;
+    unsigned char lo = 0x80, hi = 0xBF;  // the allowed range of the second byte
+    if (c < 0x80) {
+      extra = 0;
+    } else if (c >= 0xC2 && c <= 0xDF) {
+      extra = 1;
+    } else if (c >= 0xE0 && c <= 0xEF) {
+      extra = 2;
+      if (c == 0xE0) lo = 0xA0;
+      if (c == 0xED) hi = 0x9F;
+    } else if (c >= 0xF0 && c <= 0xF4) {
+      extra = 3;
+      if (c == 0xF0) lo = 0x90;
+      if (c == 0xF4) hi = 0x8F;
+    } else {
+      return false;
+    }
+    if (text.size() - i < static_cast<size_t>(extra) + 1) return false;
+    for (int k = 1; k <= extra; ++k) {
+      const unsigned char next = byte(i + k);
+      if (k == 1 ? (next < lo || next > hi) : (next >> 6) != 0x2) return false;
+    }
+    i += static_cast<size_t>(extra) + 1;
   }
   return true;
 }
@@ -39,6 +74,12 @@ Channel Channel::numeric(std::string name, std::vector<int64_t> shape, std::stri
     if (s < 1 || s > (int64_t{1} << 24)) fail("channel '" + name + "': expected sizes in [1, 2^24], got " + std::to_string(s));
     size *= s;
     if (size > (int64_t{1} << 24)) fail("channel '" + name + "': more than 2^24 values a sample");
+  }
+  if (!valid_utf8(unit) || unit.size() > 256) fail("channel '" + name + "': a unit is UTF-8 text of at most 256 bytes");
+  for (const std::string& label : labels) {
+    if (!valid_utf8(label) || label.size() > 256) {
+      fail("channel '" + name + "': a label is UTF-8 text of at most 256 bytes");
+    }
   }
   if (!labels.empty() && static_cast<int64_t>(labels.size()) != size) {
     fail("channel '" + name + "': expected " + std::to_string(size) + " labels, got " + std::to_string(labels.size()));
@@ -132,9 +173,24 @@ Schema Schema::from_json(const std::string& text) {
     std::vector<Channel> channels;
     for (const auto& c : j.at("channels")) {
       const std::string kind = c.at("kind").get<std::string>();
-      const auto shape = c.at("shape").get<std::vector<int64_t>>();
+      std::vector<int64_t> shape;
+      const nlohmann::json& sizes = c.at("shape");
+      if (!sizes.is_array()) fail("not a schema (a shape is a list of whole numbers, got " + sizes.dump() + ")");
+      for (const auto& size : sizes) {
+        // whole numbers, checked before any conversion; the channel checks the range
+        if (!size.is_number_integer() ||
+            (size.is_number_unsigned() && size.get<uint64_t>() > static_cast<uint64_t>(INT64_MAX))) {
+          fail("not a schema (a shape holds whole numbers, got " + size.dump() + ")");
+        }
+        shape.push_back(size.get<int64_t>());
+      }
       if (kind == "image") {
         if (shape.size() != 3 || c.at("dtype").get<std::string>() != "uint8") fail("an image channel is uint8 (h, w, c)");
+        for (const int64_t v : shape) {
+          if (v < 0 || v > (int64_t{1} << 30)) {
+            fail("image channel: expected a size in [1, 32768] and 1 or 3 colour channels, got " + std::to_string(v));
+          }
+        }
         channels.push_back(Channel::image(c.at("name").get<std::string>(), static_cast<int>(shape[0]),
                                           static_cast<int>(shape[1]), static_cast<int>(shape[2])));
       } else if (kind == "numeric") {

@@ -21,6 +21,7 @@ from mlr._core import (
 from mlr._learn import learn
 from mlr.memory import Channel, Memory, Recording, RecordingIssue, Schema
 from mlr._system import cpu_info
+from mlr.seed_layout import export_seed, import_seed
 
 __all__ = [
     "Channel",
@@ -36,6 +37,8 @@ __all__ = [
     "Schema",
     "__version__",
     "cpu_info",
+    "export_seed",
+    "import_seed",
     "learn",
     "num_threads",
     "read_image",

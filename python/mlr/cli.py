@@ -1,4 +1,5 @@
-"""The mlr command line: `mlr example`, `mlr learn`, `mlr index`, `mlr info`, `mlr convert`."""
+"""The mlr command line: `mlr example`, `mlr learn`, `mlr index`, `mlr info`, `mlr convert` and
+`mlr memory` (in _cli_memory.py)."""
 
 from __future__ import annotations
 
@@ -13,6 +14,7 @@ import numpy as np
 
 import mlr
 from mlr import _core
+from mlr._cli_memory import MemoryCliError, add_memory_parser
 from mlr._progress import ProgressBar
 
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".ppm", ".tif", ".tiff", ".webp"}
@@ -55,6 +57,33 @@ def _load_folder(folder: Path, gray: bool, resize: Optional[tuple], quiet: bool)
         if bar:
             bar.close()
     return X, pre, f"{len(files)} images of {height} x {width} x {channels} from {folder}"
+
+
+def _is_memory(folder: Path) -> bool:
+    """A recording, or a folder holding recordings."""
+    if (folder / "recording.json").is_file():
+        return True
+    return any((p / "recording.json").is_file() for p in folder.iterdir() if p.is_dir())
+
+
+def _load_memory(root: Path, gray: bool, resize: Optional[tuple], quiet: bool):
+    """The inputs of every recording under a memory root (their only image channel),
+    through the memory's cache."""
+    if (root / "recording.json").is_file():
+        raise CliError(f"{root} is one recording: learn from its memory root, {root.parent}")
+    memory = mlr.Memory.open(root)
+    if not memory.recordings:
+        raise CliError(f"{root}: no readable recordings ({'; '.join(memory.skipped)})")
+    images = [c for c in memory.recordings[0].schema.channels if c.kind == "image"]
+    if len(images) != 1:
+        raise CliError(f"{root}: expected recordings with one image channel, got {len(images)}")
+    h, w, c = images[0].shape
+    out_h, out_w = resize if resize else (0, 0)
+    pre = mlr.Preprocess.image(h, w, c, gray=gray and c == 3, out_height=out_h, out_width=out_w,
+                               channel=images[0].name)
+    X = memory.inputs(pre, progress=not quiet)
+    return X, pre, (f"{len(memory)} samples of {h} x {w} x {c} from {len(memory.recordings)} recording(s) "
+                    f"in {root}")
 
 
 def _load_npy(path: Path, gray: bool, resize: Optional[tuple]):
@@ -111,7 +140,9 @@ def cmd_learn(args: argparse.Namespace) -> int:
     if args.threads:
         mlr.set_num_threads(args.threads)
     t0 = time.perf_counter()
-    if source.is_dir():
+    if source.is_dir() and _is_memory(source):
+        X, pre, what = _load_memory(source, gray=not args.color, resize=args.resize, quiet=args.quiet)
+    elif source.is_dir():
         X, pre, what = _load_folder(source, gray=not args.color, resize=args.resize, quiet=args.quiet)
     elif source.suffix == ".npy":
         X, pre, what = _load_npy(source, gray=args.gray, resize=args.resize)
@@ -241,7 +272,8 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     learn = sub.add_parser("learn", help="learn an eigenspace from a folder of images or a .npy file")
-    learn.add_argument("input", help="a folder of images (sorted by name) or a .npy array (t, d) or (t, h, w[, c])")
+    learn.add_argument("input", help="a memory root (recordings), a folder of images (sorted by name), "
+                       "or a .npy array (t, d) or (t, h, w[, c])")
     learn.add_argument("-o", "--out", help="model file to write (.mlr; .xml writes cv::PCA's layout); "
                        "default: model.mlr beside the input")
     keep = learn.add_mutually_exclusive_group()
@@ -287,22 +319,25 @@ def build_parser() -> argparse.ArgumentParser:
     convert.add_argument("output")
     convert.add_argument("--n-samples", type=int, help="for cv::PCA files that do not record it")
     convert.set_defaults(run=cmd_convert)
+
+    add_memory_parser(sub)
     return parser
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
     parser = build_parser()
     args = parser.parse_args(argv)
+    name = f"{args.command} {args.verb}" if getattr(args, "verb", None) else args.command
     try:
         return args.run(args)
-    except CliError as e:
-        print(f"mlr {args.command}: {e}", file=sys.stderr)
+    except (CliError, MemoryCliError) as e:
+        print(f"mlr {name}: {e}", file=sys.stderr)
         return 2
     except (ValueError, TypeError, OSError) as e:
-        print(f"mlr {args.command}: {e}", file=sys.stderr)
+        print(f"mlr {name}: {e}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
-        print(f"mlr {args.command}: interrupted", file=sys.stderr)
+        print(f"mlr {name}: interrupted", file=sys.stderr)
         return 130
 
 

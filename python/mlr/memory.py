@@ -87,9 +87,19 @@ class Recording:
                                      f"{(h, w, c)}, got {array.shape}")
             else:
                 try:
-                    array = np.asarray(value, dtype=channel.dtype)
-                except (TypeError, ValueError) as e:
+                    given = np.asarray(value)
+                    with np.errstate(invalid="ignore", over="ignore"):
+                        array = np.asarray(given, dtype=channel.dtype)
+                except (TypeError, ValueError, OverflowError) as e:
                     raise ValueError(f"Recording.append: channel {channel.name!r}: expected numbers ({e})") from None
+                if array.dtype.kind in "iu" and given.dtype != array.dtype:
+                    # a cast to integers would truncate fractions, wrap out-of-range values
+                    # and turn NaN into garbage, silently
+                    wrong = np.flatnonzero(array.reshape(-1) != given.reshape(-1))
+                    if wrong.size:
+                        raise ValueError(f"Recording.append: channel {channel.name!r}: expected whole numbers in the "
+                                         f"range of {channel.dtype}, got {given.reshape(-1)[wrong[0]]} at position "
+                                         f"{wrong[0]}")
                 if array.shape != tuple(channel.shape) and array.size != channel.size:
                     raise ValueError(f"Recording.append: channel {channel.name!r}: expected shape "
                                      f"{tuple(channel.shape)}, got {array.shape}")
@@ -179,7 +189,11 @@ class Recording:
         """Removes a torn journal tail, orphan images and temporary files; returns what
         it removed. Corrupt records and damaged images are reported by check(), not
         removed."""
-        removed = list(_core.repair_recording(str(self.path)))
+        try:
+            removed = list(_core.repair_recording(str(self.path)))
+        except BlockingIOError as e:
+            raise BlockingIOError(e.errno, f"{e.strerror} (the recording is still being written: its writer holds "
+                                  "the journal's lock)", e.filename) from None
         if self._reader is not None:
             self._reader = _core.RecordingReader(str(self.path))
         return removed
@@ -252,8 +266,8 @@ class Memory:
                     cached = np.load(path, mmap_mode="r", allow_pickle=False)
                     if cached.shape == shape and cached.dtype == dtype:
                         return cached
-                except (ValueError, OSError):
-                    pass  # a damaged cache is rebuilt
+                except (ValueError, OSError, EOFError):
+                    pass  # a damaged cache (an empty file is an EOFError) is rebuilt
             path.parent.mkdir(parents=True, exist_ok=True)
             tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
             out = np.lib.format.open_memmap(tmp, mode="w+", dtype=dtype, shape=shape)

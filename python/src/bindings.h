@@ -13,5 +13,6 @@ void BindLearn(pybind11::module_& m);
 void BindRecognizer(pybind11::module_& m);
 void BindMemory(pybind11::module_& m);
 void BindImages(pybind11::module_& m);
+void BindSeedLayout(pybind11::module_& m);
 
 }  // namespace mlr::python

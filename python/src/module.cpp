@@ -15,4 +15,5 @@ PYBIND11_MODULE(_core, m) {
   mlr::python::BindRecognizer(m);
   mlr::python::BindMemory(m);
   mlr::python::BindImages(m);
+  mlr::python::BindSeedLayout(m);
 }

@@ -8,6 +8,7 @@
 #include <limits>
 #include <memory>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "mlr/images.h"
@@ -65,19 +66,28 @@ class RecordingWriter {
   /// std::invalid_argument (wrong number of channels, NaN or Inf in a float channel)
   /// before anything is written, IoError if the disk fails.
   int64_t append(const SampleValues& values, double time_stamp = std::numeric_limits<double>::quiet_NaN());
+  /// append() with each image channel given as the bytes of a PNG file, stored as
+  /// they are (one per image channel, in schema order; their values entries are
+  /// ignored). Only the PNG header is checked here (size, 8-bit gray or RGB, not
+  /// interlaced): the caller vouches that the rest decodes.
+  int64_t append_png(const SampleValues& values, const std::vector<std::string_view>& png,
+                     double time_stamp = std::numeric_limits<double>::quiet_NaN());
   /// Forces everything appended so far to disk.
   void flush();
   /// Flushes and closes; further appends throw std::logic_error. Idempotent.
   void close();
 
-  const std::string& path() const noexcept;
-  const RecordingInfo& info() const noexcept;
-  int64_t size() const noexcept;  ///< samples appended
+  /// path() and info() throw std::logic_error on a writer that was moved from.
+  const std::string& path() const;
+  const RecordingInfo& info() const;
+  int64_t size() const noexcept;  ///< samples appended (0 once moved from)
   bool is_open() const noexcept;
 
  private:
   struct State;
   explicit RecordingWriter(std::unique_ptr<State> state);
+  State& state() const;  // throws std::logic_error once moved from
+  int64_t append_sample(const SampleValues& values, const std::vector<std::string_view>* png, double time_stamp);
   std::unique_ptr<State> state_;
 };
 
@@ -130,6 +140,9 @@ class RecordingReader {
   /// The i-th readable sample's image of an image channel, verified against its
   /// recorded size and checksum: FormatError if it is missing or differs.
   Image image(const std::string& channel, int64_t i) const;
+  /// The i-th readable sample's image file, its bytes verified against the recorded
+  /// size and checksum (not decoded): FormatError if it is missing or differs.
+  std::string image_file(const std::string& channel, int64_t i) const;
   /// The image file's path (it may be checked with image()).
   std::string image_path(const std::string& channel, int64_t i) const;
 
