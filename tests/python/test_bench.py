@@ -35,3 +35,18 @@ def test_quick_recognition_benchmark_runs_and_engines_agree(tmp_path):
     for part in ("paper", "scale"):
         assert not report[part]["failed"], report[part]["failed"]
         assert report[part]["agreement"] and all(check["passed"] for check in report[part]["agreement"])
+
+
+def test_quick_memory_benchmark_runs_and_matrices_agree(tmp_path):
+    command = [sys.executable, str(ROOT / "bench" / "memory_bench.py"), "--quick", "--repeats", "1",
+               "--json", str(tmp_path / "r.json"), "--dir", str(tmp_path)]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert '| durability="every" |' in result.stdout and "| mlr, no cache |" in result.stdout
+    assert "| cv2 loop (baseline) |" in result.stdout
+    report = json.loads((tmp_path / "r.json").read_text())
+    assert report["agreement"]["passed"]
+    rows = report["record"] + report["inputs"]
+    assert all(row["runs"] and all(run["ok"] for run in row["runs"]) for row in rows)
+    # the cv2 rows ran (opencv-python-headless is in the test extra) and matched mlr's matrix
+    assert any(check["run"].startswith("cv2-bgr2gray#") for check in report["agreement"]["checks"])
