@@ -19,6 +19,7 @@ endif()
 option(MLR_BUILD_TESTS "Build the GoogleTest suite" ${PROJECT_IS_TOP_LEVEL})
 option(MLR_BUILD_PYTHON "Build the Python extension mlr._core" OFF)
 option(MLR_BUILD_BENCH "Build the C++ baselines used by bench/" ${PROJECT_IS_TOP_LEVEL})
+option(MLR_BUILD_SIM "Build the forklift simulation (needs Bullet, GL, OSMesa and EGL headers)" ON)
 
 include(GNUInstallDirs)
 
@@ -29,6 +30,9 @@ find_package(nlohmann_json 3.9 REQUIRED)
 find_package(Threads REQUIRED)
 
 add_subdirectory(cpp)
+if(MLR_BUILD_SIM)
+  add_subdirectory(sim)
+endif()
 
 if(MLR_BUILD_TESTS)
   enable_testing()

@@ -16,5 +16,10 @@ pybind11_add_module(_core MODULE
   src/bind_system.cpp
 )
 target_link_libraries(_core PRIVATE mlr::core)
+if(MLR_BUILD_SIM)
+  target_sources(_core PRIVATE src/bind_forklift_env.cpp)
+  target_link_libraries(_core PRIVATE mlr::sim)
+  target_compile_definitions(_core PRIVATE MLR_WITH_SIM=1)
+endif()
 target_compile_options(_core PRIVATE -Wall -Wextra)
 install(TARGETS _core LIBRARY DESTINATION mlr)

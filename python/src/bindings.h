@@ -14,5 +14,6 @@ void BindRecognizer(pybind11::module_& m);
 void BindMemory(pybind11::module_& m);
 void BindImages(pybind11::module_& m);
 void BindSeedLayout(pybind11::module_& m);
+void BindForkliftEnv(pybind11::module_& m);  // with MLR_WITH_SIM
 
 }  // namespace mlr::python

@@ -16,4 +16,7 @@ PYBIND11_MODULE(_core, m) {
   mlr::python::BindMemory(m);
   mlr::python::BindImages(m);
   mlr::python::BindSeedLayout(m);
+#ifdef MLR_WITH_SIM
+  mlr::python::BindForkliftEnv(m);
+#endif
 }

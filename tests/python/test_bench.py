@@ -50,3 +50,12 @@ def test_quick_memory_benchmark_runs_and_matrices_agree(tmp_path):
     assert all(row["runs"] and all(run["ok"] for run in row["runs"]) for row in rows)
     # the cv2 rows ran (opencv-python-headless is in the test extra) and matched mlr's matrix
     assert any(check["run"].startswith("cv2-bgr2gray#") for check in report["agreement"]["checks"])
+
+
+def test_quick_simulation_benchmark_runs(tmp_path):
+    command = [sys.executable, str(ROOT / "bench" / "sim_bench.py"), "--quick", "--json", str(tmp_path / "s.json")]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "| 900 x 700 | 1 | on |" in result.stdout and "| 160 x 120 | 2 | on |" in result.stdout
+    report = json.loads((tmp_path / "s.json").read_text())
+    assert not report["failed"] and all(row["runs"] for row in report["rows"])
