@@ -1,10 +1,12 @@
 // mlr-recognize: the standalone recognizer. Loads a model and a memory index,
 // recognises each query (image files, folders of images, or raw float32 vectors on
-// standard input) and prints one JSON line per query. No Python involved.
+// standard input) and prints one JSON line per query, or drives the forklift
+// simulation with them (--sim). No Python involved.
 #include <mlr/mlr.h>
 
 #include <algorithm>
 #include <cmath>
+#include <cstdint>
 #include <cstdio>
 #include <filesystem>
 #include <iostream>
@@ -13,9 +15,14 @@
 #include <string>
 #include <vector>
 
+#ifdef MLR_WITH_SIM
+#include "sim_loop.h"
+#endif
+
 namespace {
 
 constexpr const char* kUsage = R"(usage: mlr-recognize --model MODEL --index INDEX [options] [QUERY ...]
+       mlr-recognize --model MODEL --index INDEX --sim [sim options] [options]
 
 Recognises each query against a memory index and prints one JSON line per query:
 each metric's best stored sample and score, the consensus, how many metrics agree,
@@ -28,23 +35,55 @@ queries:
                            vectors of the model's d values, back to back
   --projected              with --stdin: the vectors are n coordinates, not d values
 
+closed loop (--sim): drive the forklift simulation with the index
+  --sim                    each step: the observation -> the model's preprocessing
+                           (the camera image, or a fused transform's channels image,
+                           ir, pose, fork) -> recognition -> its output as the action
+                           (velocity, angular velocity, fork target); when the novelty
+                           gate fires or the rule chooses no sample, the index's safe
+                           output (a stop). An episode ends on success, a collision or
+                           the time limit. MLR_GL_BACKEND=osmesa|egl picks the
+                           renderer (default: OSMesa, else EGL).
+  --task TASK              route or pallet (default route)
+  --episodes N             how many episodes (default 20)
+  --seed S                 the first episode's seed; the next use S+1, S+2, ... (default 0)
+  --width W, --height H    the camera in pixels (default: the size the model's
+                           preprocessing takes, else 160 x 120)
+  It prints one JSON line per episode (episode, seed, success, collision, steps,
+  time in simulated s, mean_route_distance in m, progress, gate_fires, no_agreement,
+  latency_us_p50/_p99: observation to command, in microseconds), then a summary line
+  (episodes, successes, success_rate, success_ci95: the 95% Wilson interval,
+  collisions, mean_route_distance, mean_time, steps, gate_fire_rate: per step,
+  wall_s, steps_per_s, latency_us_p50/_p99 over all steps, and the task, seed,
+  camera, rule and novelty_threshold used). Equal runs differ only in wall_s,
+  steps_per_s and the latencies.
+
 options:
   --model MODEL            the model file (.mlr, or a cv::PCA .xml with mlr_n_samples)
   --index INDEX            the memory index written by Recognizer.save()
   --rule RULE              vote, agree, agree:msd,mncs,..., or a metric name
                            (default: the index's own)
   --novelty-threshold X    a number, or "none" to disable the gate (default: the index's)
+  --json                   accepted and changes nothing: every mode prints JSON lines
   -h, --help               this text
   --version                the version
 
-exit status: 0 if every query was recognised, 1 if any failed (its line holds
-"error"), 2 for a usage error or an unreadable model or index.
+exit status: 0 if every query was recognised (--sim: every episode ran, whatever its
+outcome), 1 if any failed (its line holds "error"; --sim: the simulation failed), 2 for
+a usage error, an unreadable model or index, or with --sim a model or index that does
+not fit the environment (the message says what it expects and what it got), or no GL
+context.
 )";
 
 struct Arguments {
   std::string model, index, rule, threshold;
   bool use_stdin = false, projected = false;
   std::vector<std::string> queries;
+  bool sim = false;
+  std::string task = "route";
+  int64_t episodes = 20;
+  uint64_t seed = 0;
+  int width = 0, height = 0;
 };
 
 [[noreturn]] void usage_error(const std::string& message) {
@@ -52,13 +91,34 @@ struct Arguments {
   std::exit(2);
 }
 
+// A whole number in [low, high], or a usage error naming the option and the value.
+int64_t parse_integer(const std::string& name, const std::string& text, int64_t low, int64_t high) {
+  size_t used = 0;
+  long long v = 0;
+  try {
+    v = std::stoll(text, &used);
+  } catch (const std::exception&) {
+    used = 0;
+  }
+  if (used == 0 || used != text.size() || v < low || v > high) {
+    usage_error(name + " expects a whole number from " + std::to_string(low) + " to " + std::to_string(high) +
+                ", got '" + text + "'");
+  }
+  return v;
+}
+
 Arguments parse(int argc, char** argv) {
   Arguments a;
+  bool sim_option = false;
   for (int i = 1; i < argc; ++i) {
     const std::string arg = argv[i];
     auto value = [&](const char* name) -> std::string {
       if (i + 1 >= argc) usage_error(std::string(name) + " needs a value");
       return argv[++i];
+    };
+    auto integer = [&](const char* name, int64_t low, int64_t high) {
+      sim_option = true;
+      return parse_integer(name, value(name), low, high);
     };
     if (arg == "-h" || arg == "--help") {
       std::cout << kUsage;
@@ -78,6 +138,21 @@ Arguments parse(int argc, char** argv) {
       a.use_stdin = true;
     } else if (arg == "--projected") {
       a.projected = true;
+    } else if (arg == "--json") {
+      // every mode prints JSON lines already
+    } else if (arg == "--sim") {
+      a.sim = true;
+    } else if (arg == "--task") {
+      a.task = value("--task");
+      sim_option = true;
+    } else if (arg == "--episodes") {
+      a.episodes = integer("--episodes", 1, 1'000'000'000);
+    } else if (arg == "--seed") {
+      a.seed = static_cast<uint64_t>(integer("--seed", 0, INT64_MAX));
+    } else if (arg == "--width") {
+      a.width = static_cast<int>(integer("--width", 1, 1 << 20));
+    } else if (arg == "--height") {
+      a.height = static_cast<int>(integer("--height", 1, 1 << 20));
     } else if (!arg.empty() && arg[0] == '-') {
       usage_error("unknown option " + arg);
     } else {
@@ -85,7 +160,13 @@ Arguments parse(int argc, char** argv) {
     }
   }
   if (a.model.empty() || a.index.empty()) usage_error("--model and --index are required");
-  if (a.use_stdin == !a.queries.empty()) usage_error("give query files or --stdin (one of them)");
+  if (a.sim) {
+    if (a.use_stdin || !a.queries.empty()) usage_error("--sim takes no queries (no files, no --stdin)");
+  } else if (sim_option) {
+    usage_error("--task, --episodes, --seed, --width and --height go with --sim");
+  } else if (a.use_stdin == !a.queries.empty()) {
+    usage_error("give query files, --stdin or --sim (one of them)");
+  }
   if (a.projected && !a.use_stdin) usage_error("--projected goes with --stdin");
   return a;
 }
@@ -93,7 +174,8 @@ Arguments parse(int argc, char** argv) {
 nlohmann::json to_json(const mlr::Recognition& r) {
   nlohmann::json best = nlohmann::json::object();
   for (int m = 0; m < mlr::kMetrics; ++m) {
-    best[mlr::metric_name(static_cast<mlr::Metric>(m))] = {{"index", r.best[m].index}, {"score", r.best[m].score}};
+    best[mlr::metric_name(static_cast<mlr::Metric>(m))] = {{"index", r.best[m].index},
+                                                           {"score", r.best[m].score}};
   }
   nlohmann::json out = {{"best", best},
                         {"consensus", r.consensus >= 0 ? nlohmann::json(r.consensus) : nlohmann::json()},
@@ -102,10 +184,11 @@ nlohmann::json to_json(const mlr::Recognition& r) {
                         {"reason", r.reason},
                         {"output", r.output}};
   if (r.consensus >= 0 && (!r.provenance.recording.empty() || r.provenance.index >= 0)) {
-    out["provenance"] = {{"recording", r.provenance.recording},
-                         {"index", r.provenance.index},
-                         {"time_stamp", std::isfinite(r.provenance.time_stamp) ? nlohmann::json(r.provenance.time_stamp)
-                                                                                : nlohmann::json()}};
+    out["provenance"] = {
+        {"recording", r.provenance.recording},
+        {"index", r.provenance.index},
+        {"time_stamp", std::isfinite(r.provenance.time_stamp) ? nlohmann::json(r.provenance.time_stamp)
+                                                              : nlohmann::json()}};
   } else {
     out["provenance"] = nlohmann::json();
   }
@@ -156,6 +239,12 @@ std::vector<std::string> expand(const std::vector<std::string>& queries) {
 
 int main(int argc, char** argv) {
   const Arguments args = parse(argc, argv);
+#ifndef MLR_WITH_SIM
+  if (args.sim) {
+    std::cerr << "mlr-recognize: --sim: this binary was built without the simulation (MLR_BUILD_SIM=OFF)\n";
+    return 2;
+  }
+#endif
   std::shared_ptr<const mlr::Eigenspace> eigenspace;
   std::unique_ptr<mlr::Recognizer> recognizer;
   try {
@@ -179,6 +268,12 @@ int main(int argc, char** argv) {
     std::cerr << "mlr-recognize: " << e.what() << "\n";
     return 2;
   }
+#ifdef MLR_WITH_SIM
+  if (args.sim) {
+    return mlr::tools::run_sim_loop(
+        *recognizer, {args.task, args.episodes, args.seed, args.width, args.height}, std::cout, std::cerr);
+  }
+#endif
   bool failed = false;
   auto emit = [&](nlohmann::json line) { std::cout << line.dump() << "\n"; };
   if (args.use_stdin) {
@@ -189,8 +284,8 @@ int main(int argc, char** argv) {
       if (got == 0 && std::feof(stdin)) break;
       nlohmann::json line = {{"query", q}};
       if (got != x.size()) {
-        line["error"] = "standard input ended inside query " + std::to_string(q) + " (" + std::to_string(got) + " of " +
-                        std::to_string(x.size()) + " float32 values)";
+        line["error"] = "standard input ended inside query " + std::to_string(q) + " (" +
+                        std::to_string(got) + " of " + std::to_string(x.size()) + " float32 values)";
         emit(line);
         failed = true;
         break;

@@ -22,11 +22,14 @@ from mlr._learn import learn
 from mlr.memory import Channel, Memory, Recording, RecordingIssue, Schema
 from mlr._system import cpu_info
 from mlr.seed_layout import export_seed, import_seed
+from mlr.collect import collect
+from mlr.policy import MLRPolicy
 
 __all__ = [
     "Channel",
     "Eigenspace",
     "FormatError",
+    "MLRPolicy",
     "Memory",
     "Preprocess",
     "Provenance",
@@ -36,6 +39,7 @@ __all__ = [
     "RecordingIssue",
     "Schema",
     "__version__",
+    "collect",
     "cpu_info",
     "export_seed",
     "import_seed",

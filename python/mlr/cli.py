@@ -15,6 +15,7 @@ import numpy as np
 import mlr
 from mlr import _core
 from mlr._cli_memory import MemoryCliError, add_memory_parser
+from mlr._cli_run import RunCliError, add_run_parsers
 from mlr._progress import ProgressBar
 
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".ppm", ".tif", ".tiff", ".webp"}
@@ -66,24 +67,62 @@ def _is_memory(folder: Path) -> bool:
     return any((p / "recording.json").is_file() for p in folder.iterdir() if p.is_dir())
 
 
-def _load_memory(root: Path, gray: bool, resize: Optional[tuple], quiet: bool):
-    """The inputs of every recording under a memory root (their only image channel),
-    through the memory's cache."""
+def _load_memory(root: Path, gray: bool, resize: Optional[tuple], quiet: bool, channel: Optional[str] = None,
+                 fuse: Optional[List[tuple]] = None):
+    """The inputs of every recording under a memory root, through the memory's cache:
+    one image channel (gray, resized), or fused with numeric channels and weights."""
     if (root / "recording.json").is_file():
         raise CliError(f"{root} is one recording: learn from its memory root, {root.parent}")
     memory = mlr.Memory.open(root)
     if not memory.recordings:
         raise CliError(f"{root}: no readable recordings ({'; '.join(memory.skipped)})")
-    images = [c for c in memory.recordings[0].schema.channels if c.kind == "image"]
+    schema = memory.recordings[0].schema
+    images = [c for c in schema.channels if c.kind == "image"]
+    if channel is not None:
+        images = [c for c in images if c.name == channel]
+        if not images:
+            raise CliError(f"{root}: no image channel {channel!r} (the recordings have "
+                           f"{', '.join(c.name for c in schema.channels)})")
     if len(images) != 1:
-        raise CliError(f"{root}: expected recordings with one image channel, got {len(images)}")
-    h, w, c = images[0].shape
+        raise CliError(f"{root}: expected one image channel, got {len(images)}: name one with --channel")
+    image = images[0]
+    h, w, c = image.shape
     out_h, out_w = resize if resize else (0, 0)
-    pre = mlr.Preprocess.image(h, w, c, gray=gray and c == 3, out_height=out_h, out_width=out_w,
-                               channel=images[0].name)
+    if fuse:
+        parts = [mlr.Preprocess.image_part(image.name, h, w, c, gray=gray and c == 3, out_height=out_h,
+                                           out_width=out_w)]
+        for name, weight in fuse:
+            if name == "image":
+                parts[0] = mlr.Preprocess.image_part(image.name, h, w, c, gray=gray and c == 3, out_height=out_h,
+                                                     out_width=out_w, weight=weight)
+                continue
+            try:
+                numeric = schema.channel(name)
+            except ValueError as e:
+                raise CliError(f"--fuse: {e}") from None
+            if numeric.kind != "numeric":
+                raise CliError(f"--fuse: channel {name!r} is an image; fuse numeric channels")
+            parts.append(mlr.Preprocess.vector_part(name, numeric.size, weight=weight))
+        pre = mlr.Preprocess.fused(parts)
+    else:
+        pre = mlr.Preprocess.image(h, w, c, gray=gray and c == 3, out_height=out_h, out_width=out_w,
+                                   channel=image.name)
     X = memory.inputs(pre, progress=not quiet)
-    return X, pre, (f"{len(memory)} samples of {h} x {w} x {c} from {len(memory.recordings)} recording(s) "
-                    f"in {root}")
+    what = f"{len(memory)} samples of {h} x {w} x {c}"
+    if fuse:
+        what += " fused with " + ", ".join(f"{n} (weight {wt:g})" for n, wt in fuse)
+    return X, pre, f"{what} from {len(memory.recordings)} recording(s) in {root}", memory
+
+
+def _fusion(text: str) -> List[tuple]:
+    try:
+        out = []
+        for item in text.split(","):
+            name, _, weight = item.partition(":")
+            out.append((name.strip(), float(weight) if weight else 1.0))
+        return out
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected CHANNEL[:WEIGHT],..., got {text!r}") from None
 
 
 def _load_npy(path: Path, gray: bool, resize: Optional[tuple]):
@@ -125,6 +164,9 @@ def _describe(e: mlr.Eigenspace, limit: int = 8) -> str:
         h, w, c = pre.output_shape
         transform = f"image {pre.input_shape[0]} x {pre.input_shape[1]} x {pre.input_shape[2]}"
         transform += f" -> {'gray ' if pre.gray else ''}{h} x {w} x {c}"
+    elif pre.kind == "fused":
+        transform = "fused: " + " + ".join(f"{p.channel} ({p.kind}, weight {p.weight:g})" for p in pre.parts)
+        transform += f" = {pre.n_features} values"
     else:
         transform = f"vector of {pre.n_features}"
     return (
@@ -140,8 +182,10 @@ def cmd_learn(args: argparse.Namespace) -> int:
     if args.threads:
         mlr.set_num_threads(args.threads)
     t0 = time.perf_counter()
+    memory = None
     if source.is_dir() and _is_memory(source):
-        X, pre, what = _load_memory(source, gray=not args.color, resize=args.resize, quiet=args.quiet)
+        X, pre, what, memory = _load_memory(source, gray=not args.color, resize=args.resize, quiet=args.quiet,
+                                            channel=args.channel, fuse=args.fuse)
     elif source.is_dir():
         X, pre, what = _load_folder(source, gray=not args.color, resize=args.resize, quiet=args.quiet)
     elif source.suffix == ".npy":
@@ -176,7 +220,41 @@ def cmd_learn(args: argparse.Namespace) -> int:
     else:
         eigenspace.save(str(out))
     print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB)")
+    if memory is not None:
+        _write_index(memory, X, eigenspace, out, args)
     return 0
+
+
+def _write_index(memory, X, eigenspace, out: Path, args: argparse.Namespace) -> None:
+    """Beside a model learned from a memory: its memory index (the recorded actions as
+    outputs, with provenance) and a card saying where it came from."""
+    import json
+
+    from mlr.policy import index_path
+
+    names = [c.name for c in memory.recordings[0].schema.channels]
+    outputs = args.outputs or ("action" if "action" in names else "command" if "command" in names else None)
+    if outputs is None or outputs not in names:
+        raise CliError(f"{args.input}: no output channel to recognise ({'--outputs ' + outputs if outputs else 'none of action, command'}"
+                       f" in {', '.join(names)})")
+    Y = memory.outputs(outputs)
+    threshold = float("inf") if args.novelty_threshold < 0 else args.novelty_threshold
+    index = mlr.Recognizer(eigenspace, inputs=X, outputs=Y, provenance=memory.provenance, rule=args.rule,
+                           novelty_threshold=threshold)
+    index.save(str(index_path(out)))
+    source = {}
+    try:
+        source = json.loads(memory.recordings[0].info["source"])
+    except (ValueError, TypeError):
+        pass
+    image = [c for c in memory.recordings[0].schema.channels if c.kind == "image"]
+    card = {"memory": str(Path(args.input).resolve()), "outputs": outputs, "samples": len(memory),
+            "recordings": len(memory.recordings), "env": source.get("env"),
+            "task": (source.get("env_kwargs") or {}).get("task"),
+            "image_shape": list(image[0].shape) if image else None, "rule": args.rule,
+            "novelty_threshold": None if threshold == float("inf") else threshold}
+    out.with_suffix(".json").write_text(json.dumps(card, indent=2))
+    print(f"wrote {index_path(out)} (memory index: {len(memory)} samples -> {outputs}) and {out.with_suffix('.json')}")
 
 
 def cmd_example(args: argparse.Namespace) -> int:
@@ -287,6 +365,14 @@ def build_parser() -> argparse.ArgumentParser:
     learn.add_argument("--seed", type=int, default=0)
     learn.add_argument("--threads", type=int, default=0, help="threads to use (default: all cores)")
     learn.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    learn.add_argument("--channel", help="memory roots: the image channel to learn from (default: the only one)")
+    learn.add_argument("--fuse", type=_fusion, metavar="CH[:W],...",
+                       help="memory roots: fuse numeric channels into the input with weights, e.g. ir:0.5,pose:0.1 "
+                            "(pixels become p/255; image:W weights the camera)")
+    learn.add_argument("--outputs", help="memory roots: the channel to recognise (default action, else command)")
+    learn.add_argument("--rule", default="vote", help="memory roots: the index's consensus rule (default vote)")
+    learn.add_argument("--novelty-threshold", type=float, default=3.0,
+                       help="memory roots: the index's novelty gate (default 3.0; negative: no gate)")
     learn.set_defaults(run=cmd_learn)
 
     example = sub.add_parser("example", help="write a generated example dataset (a corridor drive)")
@@ -321,6 +407,7 @@ def build_parser() -> argparse.ArgumentParser:
     convert.set_defaults(run=cmd_convert)
 
     add_memory_parser(sub)
+    add_run_parsers(sub)
     return parser
 
 
@@ -330,7 +417,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     name = f"{args.command} {args.verb}" if getattr(args, "verb", None) else args.command
     try:
         return args.run(args)
-    except (CliError, MemoryCliError) as e:
+    except (CliError, MemoryCliError, RunCliError) as e:
         print(f"mlr {name}: {e}", file=sys.stderr)
         return 2
     except (ValueError, TypeError, OSError) as e:

@@ -2,6 +2,7 @@
 float32 queries on stdin give the same answers as mlr.Recognizer in Python."""
 
 import json
+import os
 import shutil
 import subprocess
 
@@ -103,3 +104,109 @@ def test_errors(memory, tmp_path):
     assert "expected an image of 24 x 32 x 3, got 10 x 10 x 3" in answers[1]["error"]
     short = run("--model", model, "--index", index, "--stdin", stdin=np.zeros(10, np.float32).tobytes())
     assert short.returncode == 1 and "ended inside query 0" in lines(short)[0]["error"]
+
+
+
+# --sim: the closed loop in the forklift simulation, against the same loop in Python
+SIM = ["--sim", "--episodes", 3, "--seed", 100, "--width", 64, "--height", 48]
+WALL_CLOCK = ("latency_us_p50", "latency_us_p99", "wall_s", "steps_per_s")
+
+
+@pytest.fixture(scope="module")
+def forklift_memory(tmp_path_factory):
+    if b"built without the simulation" in run("--model", "m", "--index", "i", "--sim").stderr:
+        pytest.skip("mlr-recognize was built without the simulation")
+    envs = pytest.importorskip("mlr.envs")
+    root = tmp_path_factory.mktemp("sim")
+    env = envs.ForkliftEnv(width=64, height=48)
+    pre = mlr.Preprocess.image(48, 64, 3, gray=True, out_height=24, out_width=32, channel="image")
+    X, Y = [], []
+    for seed in range(5):
+        # noisy demonstrations: the noisy action is driven, the clean one recorded
+        expert = envs.ForkliftExpert(noise=[0.1, 0.3, 0], seed=seed)
+        obs, _ = env.reset(seed=seed)
+        done = False
+        while not done:
+            action = expert(env)
+            X.append(pre.apply(obs["image"]))
+            Y.append(action)
+            obs, _, terminated, truncated, _ = env.step(expert.perturb(action))
+            done = terminated or truncated
+    X, Y = np.stack(X), np.stack(Y)
+    e = mlr.learn(X, n_components=20, preprocess=pre)
+    r = mlr.Recognizer(e, inputs=X, outputs=Y, novelty_threshold=float("inf"))
+    e.save(root / "model.mlr")
+    r.save(root / "memory.idx")
+    return root, env, pre, r
+
+
+def run_sim(root, *args, env=None):
+    command = [BINARY, "--model", root / "model.mlr", "--index", root / "memory.idx", *args]
+    return subprocess.run(list(map(str, command)), capture_output=True, env=env, check=False)
+
+
+def without_wall_clock(line):
+    return {k: v for k, v in line.items() if k not in WALL_CLOCK}
+
+
+def test_sim_closed_loop_is_deterministic(forklift_memory):
+    root = forklift_memory[0]
+    first, second = run_sim(root, *SIM), run_sim(root, *SIM, "--json")
+    assert first.returncode == 0, first.stderr
+    assert second.returncode == 0, second.stderr
+    *episodes, summary = lines(first)
+    assert [ep["seed"] for ep in episodes] == [100, 101, 102]
+    for ep in episodes:
+        fields = {"success", "collision", "steps", "time", "mean_route_distance", "progress"}
+        assert fields <= set(ep)
+        assert 0 < ep["latency_us_p50"] <= ep["latency_us_p99"]
+        assert ep["gate_fires"] == 0  # the gate is off (novelty_threshold=inf)
+    assert summary["episodes"] == 3 and summary["camera"] == [48, 64]
+    assert summary["steps"] == sum(ep["steps"] for ep in episodes)
+    rate = summary["success_rate"]
+    assert 0 <= rate <= 1 and summary["successes"] == sum(ep["success"] for ep in episodes)
+    low, high = summary["success_ci95"]
+    assert 0 <= low <= rate <= high <= 1
+    assert summary["steps_per_s"] > 0 and summary["gate_fire_rate"] == 0
+    # the Python loop drives these held-out seeds to the goal every time
+    assert rate >= 2 / 3, episodes
+    # equal runs differ only in their wall-clock fields
+    same = [without_wall_clock(line) for line in lines(second)]
+    assert [without_wall_clock(line) for line in lines(first)] == same
+
+
+def test_sim_drives_as_the_python_loop_does(forklift_memory):
+    root, env, pre, r = forklift_memory
+    obs, _ = env.reset(seed=100)
+    steps, route_distance, done = 0, 0.0, False
+    while not done:
+        action = np.asarray(r.recognize(pre.apply(obs["image"])).output)
+        obs, _, terminated, truncated, info = env.step(action)
+        steps += 1
+        route_distance += info["route_distance"]
+        done = terminated or truncated
+    # the camera's size comes from the model
+    episode = lines(run_sim(root, "--sim", "--episodes", 1, "--seed", 100))[0]
+    assert episode["steps"] == steps
+    assert (episode["success"], episode["collision"]) == (info["is_success"], info["collision"])
+    assert episode["time"] == pytest.approx(info["time"])
+    assert episode["progress"] == pytest.approx(info["progress"], rel=1e-12)
+    assert episode["mean_route_distance"] == pytest.approx(route_distance / steps, rel=1e-9)
+
+
+def test_sim_errors(forklift_memory):
+    root = forklift_memory[0]
+    # a model learned on 64 x 48 images and a camera of 160 x 120
+    wrong_size = run_sim(root, "--sim", "--width", 160, "--height", 120)
+    assert wrong_size.returncode == 2 and wrong_size.stdout == b""
+    message = wrong_size.stderr.decode()
+    assert "expects the 'image' channel as 48 x 64 x 3" in message
+    assert "gives 120 x 160 x 3" in message
+    task = run_sim(root, "--sim", "--task", "fly")
+    assert task.returncode == 2 and b"unknown task 'fly'" in task.stderr
+    # the renderer's own error when it cannot make a GL context
+    gl = run_sim(root, "--sim", env={**os.environ, "MLR_GL_BACKEND": "vulkan"})
+    assert gl.returncode == 2 and b"MLR_GL_BACKEND is 'vulkan'" in gl.stderr
+    assert run_sim(root, "--sim", "--episodes", 0).returncode == 2
+    assert run_sim(root, "--episodes", 3).returncode == 2  # a --sim option without --sim
+    assert run_sim(root, "--sim", root / "q.png").returncode == 2

@@ -1,0 +1,248 @@
+"""`mlr collect`, `mlr evaluate` and `mlr demo`: the mission from the command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import time
+from pathlib import Path
+from typing import List, Optional
+
+import numpy as np
+
+import mlr
+from mlr.collect import collect, episodes_of
+from mlr.evaluate import (RawNearestPolicy, ReplayPolicy, demonstrations_of, expert_policy, run_episodes,
+                          table)
+from mlr.policy import MLRPolicy, index_path
+
+FORKLIFT = "mlr/Forklift-v0"
+
+
+class RunCliError(Exception):
+    """A user error: printed without a traceback, exit status 2."""
+
+
+def _size(text: str) -> tuple:
+    try:
+        h, w = (int(v) for v in text.lower().split("x"))
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected HEIGHTxWIDTH, got {text!r}") from None
+    return h, w
+
+
+def _floats(text: str) -> List[float]:
+    try:
+        return [float(v) for v in text.split(",")]
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected numbers separated by commas, got {text!r}") from None
+
+
+def _make_env(env_id: str, task: Optional[str], size: Optional[tuple], **extra):
+    import gymnasium
+
+    import mlr.envs  # noqa: F401  (registers mlr/Forklift-v0)
+
+    kwargs = dict(extra)
+    if env_id == FORKLIFT:
+        if task:
+            kwargs["task"] = task
+        if size:
+            kwargs["height"], kwargs["width"] = size
+    try:
+        return gymnasium.make(env_id, **kwargs)
+    except gymnasium.error.Error as e:
+        raise RunCliError(f"cannot make environment {env_id!r}: {e}") from None
+
+
+def model_card(model: Path) -> dict:
+    """What `mlr learn` recorded beside a model learned from a memory (model.json)."""
+    card = model.with_suffix(".json")
+    return json.loads(card.read_text()) if card.is_file() else {}
+
+
+def cmd_collect(args: argparse.Namespace) -> int:
+    env = _make_env(args.env, args.task, args.size)
+    expert = None
+    if args.env == FORKLIFT:
+        from mlr.envs import ForkliftExpert
+
+        expert = ForkliftExpert(noise=args.noise, seed=args.seed)
+    seeds = list(range(args.seed, args.seed + args.episodes))
+    t0 = time.perf_counter()
+    summaries = collect(env, expert, args.episodes, args.root, seeds=seeds, label=args.label, progress=not args.quiet)
+    steps = sum(s["steps"] for s in summaries)
+    ok = sum(s["success"] for s in summaries)
+    print(f"recorded {len(summaries)} episodes ({steps} samples, expert success {ok}/{len(summaries)}) "
+          f"into {args.root} in {time.perf_counter() - t0:.1f} s")
+    print(f"next: mlr learn {args.root} -o model.mlr")
+    return 0
+
+
+def _mlr_row(name: str, result: dict) -> dict:
+    result["name"] = name
+    result["recognizes"] = True
+    return result
+
+
+def evaluate_model(model: Path, *, env_id: str, task: Optional[str], episodes: int, seed: int,
+                   baselines: List[str], memory_root: Optional[Path], rule: Optional[str], k: int,
+                   novelty_threshold: Optional[float], quiet: bool, size: Optional[tuple] = None) -> dict:
+    card = model_card(model)
+    e = mlr.Eigenspace.load(str(model))
+    pre = e.preprocess
+    if size is None and card.get("image_shape"):
+        size = tuple(card["image_shape"][:2])
+    env = _make_env(env_id, task or card.get("task"), size)
+    seeds = list(range(seed, seed + episodes))
+    policy_options = {"rule": rule, "k": k}
+    if novelty_threshold is not None:
+        policy_options["novelty_threshold"] = novelty_threshold
+    results = [_mlr_row("mlr (eigenspace recognition)",
+                        run_episodes(env, lambda env: MLRPolicy(model, **policy_options), seeds, name="mlr",
+                                     progress=not quiet))]
+    memory = None
+    root = memory_root or (Path(card["memory"]) if card.get("memory") else None)
+    if root is not None and root.is_dir():
+        memory = mlr.Memory.open(root)
+    for b in baselines:
+        if b == "expert":
+            if env_id != FORKLIFT:
+                continue
+            from mlr.envs import ForkliftExpert
+
+            results.append(dict(run_episodes(env, expert_policy(ForkliftExpert()), seeds, name="expert",
+                                             progress=not quiet), name="expert (scripted, true state)"))
+        elif b == "replay":
+            if memory is None:
+                raise RunCliError("the replay baseline needs the demonstrations: --memory ROOT")
+            demos = demonstrations_of(memory)
+            results.append(dict(run_episodes(env, lambda env: ReplayPolicy(demos), seeds, name="replay",
+                                             progress=not quiet), name="open-loop replay of a demonstration"))
+        elif b == "raw-nn":
+            if memory is None:
+                raise RunCliError("the raw 1-NN baseline needs the demonstrations: --memory ROOT")
+            X = np.asarray(memory.inputs(pre))
+            Y = memory.outputs(card.get("outputs", "action"))
+            features = MLRPolicy(model, **policy_options).features
+            results.append(dict(run_episodes(env, lambda env: RawNearestPolicy(X, Y, features), seeds,
+                                             name="raw 1-NN", progress=not quiet),
+                                name=f"1-NN on raw pixels ({pre.n_features} values, no PCA)"))
+        else:
+            raise RunCliError(f"unknown baseline {b!r}: expected expert, replay or raw-nn")
+    demos = None
+    if memory is not None:
+        demos = [r.numeric("pose")[:, :2] for r in memory.recordings if "pose" in [c.name for c in r.schema.channels]]
+    return {"env": env, "results": results, "demonstrations": demos, "seeds": seeds,
+            "setup": {"model": str(model), "components": e.n_components, "features": e.n_features,
+                      "memory": str(root) if root else None, "samples": len(memory) if memory else None,
+                      "env": env_id, "task": task or card.get("task"), "seeds": f"{seeds[0]}..{seeds[-1]}",
+                      "episodes": episodes}}
+
+
+def cmd_evaluate(args: argparse.Namespace) -> int:
+    from mlr.report import write_report
+
+    model = Path(args.model)
+    if not model.is_file():
+        raise RunCliError(f"{model}: no such model file")
+    if not index_path(model).is_file():
+        raise RunCliError(f"{index_path(model)}: no memory index beside the model (mlr learn ROOT writes both)")
+    baselines = [] if args.baselines in ("", "none") else args.baselines.split(",")
+    t0 = time.perf_counter()
+    run = evaluate_model(model, env_id=args.env, task=args.task, episodes=args.episodes, seed=args.seed,
+                         baselines=baselines, memory_root=Path(args.memory) if args.memory else None, rule=args.rule,
+                         k=args.k, novelty_threshold=args.novelty_threshold, quiet=args.quiet)
+    print(table(run["results"]))
+    out = Path(args.out) if args.out else model.parent / "evaluation"
+    paths = write_report(out, run["results"], title=f"Evaluation of {model.name}", setup=run["setup"],
+                         env=run["env"], demonstrations=run["demonstrations"])
+    print(f"\nwrote {paths['json']} and {paths['markdown']} in {time.perf_counter() - t0:.1f} s")
+    return 0
+
+
+def cmd_demo(args: argparse.Namespace) -> int:
+    """collect -> learn -> evaluate, with everything under one run folder."""
+    from mlr.cli import main as mlr_main
+    from mlr.report import write_report
+
+    run_dir = Path(args.dir)
+    memory = run_dir / "memory"
+    if memory.exists() and any(memory.iterdir()):
+        raise RunCliError(f"{memory} holds recordings already: give another --dir or remove it")
+    t0 = time.perf_counter()
+    h, w = args.size
+    print(f"== 1. collect: {args.episodes} expert episodes of the {args.task} task (seeds 0..{args.episodes - 1}, "
+          f"camera {w} x {h}, action noise {args.noise})")
+    env = _make_env(FORKLIFT, args.task, args.size)
+    from mlr.envs import ForkliftExpert
+
+    summaries = collect(env, ForkliftExpert(noise=args.noise, seed=0), args.episodes, memory,
+                        seeds=range(args.episodes), progress=not args.quiet)
+    print(f"   {sum(s['steps'] for s in summaries)} samples, expert success "
+          f"{sum(s['success'] for s in summaries)}/{len(summaries)}")
+    print(f"== 2. learn: gray {args.resize[0]} x {args.resize[1]}, {args.n_components} components")
+    model = run_dir / "model.mlr"
+    learn_args = ["learn", str(memory), "-o", str(model), "-n", str(args.n_components),
+                  "--resize", f"{args.resize[0]}x{args.resize[1]}"]
+    if args.quiet:
+        learn_args.append("-q")
+    status = mlr_main(learn_args)
+    if status != 0:
+        return status
+    seed = 1000
+    print(f"== 3. evaluate on {args.eval_episodes} held-out seeds ({seed}..{seed + args.eval_episodes - 1})")
+    run = evaluate_model(model, env_id=FORKLIFT, task=args.task, episodes=args.eval_episodes, seed=seed,
+                         baselines=["expert", "replay", "raw-nn"], memory_root=memory, rule=None, k=1,
+                         novelty_threshold=None, quiet=args.quiet, size=args.size)
+    print()
+    print(table(run["results"]))
+    paths = write_report(run_dir / "evaluation", run["results"], title="mlr demo", setup=run["setup"],
+                         env=run["env"], demonstrations=run["demonstrations"])
+    print(f"\nfiles under {run_dir}: memory/, model.mlr, model.idx, evaluation/report.md "
+          f"({time.perf_counter() - t0:.0f} s in all)")
+    del paths
+    return 0
+
+
+def add_run_parsers(sub) -> None:
+    c = sub.add_parser("collect", help="record expert demonstrations from a gymnasium environment into a memory")
+    c.add_argument("--env", default=FORKLIFT, help=f"a gymnasium id (default {FORKLIFT})")
+    c.add_argument("--task", choices=["route", "pallet"], help="the forklift's task (default route)")
+    c.add_argument("--size", type=_size, metavar="HxW", help="the forklift camera (default 120x160)")
+    c.add_argument("--episodes", type=int, default=10)
+    c.add_argument("--seed", type=int, default=0, help="the first episode's seed (then +1 each)")
+    c.add_argument("--root", default="memory", help="the memory root to record into (default ./memory)")
+    c.add_argument("--label", default="demo", help="recordings are LABEL-<seed> (default demo)")
+    c.add_argument("--noise", type=_floats, default=[0.1, 0.3, 0.0],
+                   help="the expert's action noise, std of velocity, angular velocity, fork (default 0.1,0.3,0)")
+    c.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
+    c.set_defaults(run=cmd_collect)
+
+    e = sub.add_parser("evaluate", help="closed-loop runs of a model on held-out seeds, with baselines and a report")
+    e.add_argument("--env", default=FORKLIFT)
+    e.add_argument("--model", required=True, help="the model (mlr learn ROOT writes MODEL and its .idx and .json)")
+    e.add_argument("--task", choices=["route", "pallet"], help="default: the task the memory was recorded on")
+    e.add_argument("--episodes", type=int, default=20)
+    e.add_argument("--seed", type=int, default=1000, help="the first held-out seed (default 1000)")
+    e.add_argument("--baselines", default="expert,replay,raw-nn",
+                   help="comma-separated: expert, replay, raw-nn; or none (default all three)")
+    e.add_argument("--memory", help="the demonstrations, for the baselines (default: the model's memory)")
+    e.add_argument("--rule", help="consensus rule (default: the index's)")
+    e.add_argument("-k", type=int, default=1, help="neighbours whose actions are averaged (default 1)")
+    e.add_argument("--novelty-threshold", type=float, help="the gate (default: the index's; inf: off)")
+    e.add_argument("-o", "--out", help="report folder (default: evaluation/ beside the model)")
+    e.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    e.set_defaults(run=cmd_evaluate)
+
+    d = sub.add_parser("demo", help="collect, learn and evaluate the forklift in one go")
+    d.add_argument("--dir", default="mlr-demo", help="the run folder (default ./mlr-demo)")
+    d.add_argument("--task", choices=["route", "pallet"], default="route")
+    d.add_argument("--episodes", type=int, default=10, help="expert demonstrations (default 10)")
+    d.add_argument("--eval-episodes", type=int, default=20, help="held-out evaluation episodes (default 20)")
+    d.add_argument("--size", type=_size, default=(120, 160), metavar="HxW", help="camera (default 120x160)")
+    d.add_argument("--resize", type=_size, default=(30, 40), metavar="HxW", help="learned image size (default 30x40)")
+    d.add_argument("-n", "--n-components", type=int, default=20)
+    d.add_argument("--noise", type=_floats, default=[0.1, 0.3, 0.0])
+    d.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
+    d.set_defaults(run=cmd_demo)

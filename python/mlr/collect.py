@@ -1,0 +1,181 @@
+"""Scripted dataset collection: run an expert in a gymnasium environment and record
+every step into Memory, one recording per episode."""
+
+from __future__ import annotations
+
+import inspect
+import json
+import os
+from pathlib import Path
+from typing import Callable, Dict, List, Optional, Sequence, Union
+
+import numpy as np
+
+from mlr._progress import ProgressBar
+from mlr.memory import Channel, Recording, Schema
+
+_PathLike = Union[str, "os.PathLike[str]"]
+_DTYPES = {"uint8", "int32", "int64", "float32", "float64"}
+
+
+def _channel(name: str, space) -> Channel:
+    from gymnasium import spaces
+
+    if isinstance(space, spaces.Discrete):
+        return Channel.numeric(name, [1], "int64")
+    if not isinstance(space, spaces.Box):
+        raise ValueError(f"collect: channel {name!r}: expected a Box or Discrete space, got {type(space).__name__}")
+    shape = tuple(space.shape)
+    dtype = np.dtype(space.dtype)
+    if dtype == np.uint8 and len(shape) in (2, 3) and (len(shape) == 2 or shape[2] in (1, 3)) and min(shape[:2]) >= 8:
+        return Channel.image(name, int(shape[0]), int(shape[1]), 1 if len(shape) == 2 else int(shape[2]))
+    kind = dtype.name if dtype.name in _DTYPES else ("float64" if dtype.kind == "f" else "int64")
+    return Channel.numeric(name, [int(s) for s in shape] or [1], kind)
+
+
+def schema_of(env) -> Schema:
+    """The recording schema of an environment: one channel per observation entry (a
+    Dict's keys; a single space is "observation"), images for uint8 (h, w[, 1 or 3])
+    Boxes, and the action as "action"."""
+    from gymnasium import spaces
+
+    observation = env.observation_space
+    if isinstance(observation, spaces.Dict):
+        channels = [_channel(name, space) for name, space in observation.spaces.items()]
+    else:
+        channels = [_channel("observation", observation)]
+    if any(c.name == "action" for c in channels):
+        raise ValueError("collect: the observation has an entry called 'action'; the action needs that name")
+    channels.append(_channel("action", env.action_space))
+    return Schema(channels)
+
+
+def _values(observation, schema: Schema) -> Dict[str, np.ndarray]:
+    if not isinstance(observation, dict):
+        observation = {"observation": observation}
+    out = {}
+    for c in schema.channels:
+        if c.name == "action":
+            continue
+        v = np.asarray(observation[c.name])
+        if c.kind == "image" and v.ndim == 3 and c.shape[2] == 1:
+            v = v[:, :, 0]
+        out[c.name] = v.reshape(c.shape) if c.kind != "image" else v
+    return out
+
+
+def _caller(expert: Callable) -> Callable:
+    """expert(env) or expert(env, observation)."""
+    try:
+        parameters = [p for p in inspect.signature(expert).parameters.values()
+                      if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD) and p.default is p.empty]
+        takes_observation = len(parameters) >= 2
+    except (TypeError, ValueError):
+        takes_observation = False
+    return (lambda env, obs: expert(env, obs)) if takes_observation else (lambda env, obs: expert(env))
+
+
+def collect(
+    env,
+    expert: Optional[Callable] = None,
+    episodes: int = 10,
+    root: _PathLike = "memory",
+    *,
+    seeds: Optional[Sequence[int]] = None,
+    label: str = "demo",
+    durability: Union[str, int] = 10,
+    max_steps: Optional[int] = None,
+    progress: bool = True,
+) -> List[dict]:
+    """Runs `expert` for `episodes` episodes of `env` and records each as
+    ROOT/<label>-<seed>/: every observation entry and the expert's action.
+
+    env: a gymnasium environment or an id (gymnasium.make). expert: called as
+    expert(env) or expert(env, observation), returning an action; default: the
+    forklift's scripted expert with action noise for mlr/Forklift-v0. If the expert has
+    ``perturb(action)``, the perturbed action is executed and the clean one recorded,
+    so the demonstrations show recoveries from small mistakes. seeds: one per episode
+    (default 0, 1, ...), recorded in each recording's episode.json with its steps,
+    return, success and end. Returns those summaries.
+    """
+    import gymnasium
+
+    if isinstance(env, str):
+        env = gymnasium.make(env)
+    if int(episodes) < 1:
+        raise ValueError(f"collect: expected episodes >= 1, got {episodes}")
+    seeds = list(range(int(episodes))) if seeds is None else [int(s) for s in seeds]
+    if len(seeds) != int(episodes):
+        raise ValueError(f"collect: expected {episodes} seeds, got {len(seeds)}")
+    if expert is None:
+        from mlr.envs import ForkliftEnv, ForkliftExpert
+
+        if not isinstance(env.unwrapped, ForkliftEnv):
+            raise ValueError("collect: expected an expert for this environment (only the forklift has one built in)")
+        expert = ForkliftExpert(noise=[0.1, 0.3, 0.0], seed=seeds[0])
+    call = _caller(expert)
+    perturb = getattr(expert, "perturb", None)
+    schema = schema_of(env)
+    discrete = isinstance(env.action_space, gymnasium.spaces.Discrete)
+    rate = float(env.metadata.get("render_fps") or 0)
+    env_id = env.spec.id if env.spec is not None else type(env.unwrapped).__name__
+    env_kwargs = {k: v for k, v in (env.spec.kwargs if env.spec is not None else {}).items()
+                  if isinstance(v, (str, int, float, bool))}
+    if hasattr(env.unwrapped, "task"):
+        env_kwargs.setdefault("task", env.unwrapped.task)
+    Path(root).mkdir(parents=True, exist_ok=True)
+    bar = ProgressBar("collecting") if progress else None
+    summaries = []
+    try:
+        for k, seed in enumerate(seeds):
+            source = json.dumps({"env": env_id, "env_kwargs": env_kwargs, "seed": seed,
+                                 "expert": type(expert).__name__})
+            name = f"{label}-{seed:06d}" if seed >= 0 else f"{label}-n{-seed:06d}"
+            observation, info = env.reset(seed=seed)
+            total, steps, end = 0.0, 0, "running"
+            with Recording.create(root, schema, label=name, rate_hz=rate, source=source,
+                                  durability=durability) as recording:
+                while True:
+                    action = call(env, observation)
+                    clean = np.asarray(action).reshape(-1)
+                    executed = perturb(action) if perturb is not None else action
+                    time_stamp = steps / rate if rate > 0 else float(steps)
+                    recording.append(time_stamp=time_stamp, action=clean.astype(np.int64) if discrete else clean,
+                                     **_values(observation, schema))
+                    observation, reward, terminated, truncated, info = env.step(
+                        int(clean[0]) if discrete and perturb is None else executed)
+                    total += float(reward)
+                    steps += 1
+                    if terminated or truncated or (max_steps is not None and steps >= max_steps):
+                        end = "terminated" if terminated else "truncated"
+                        break
+            summary = {"recording": str(recording.path), "seed": seed, "steps": steps, "return": total,
+                       "success": bool(info.get("is_success", False)), "collision": bool(info.get("collision", False)),
+                       "end": end}
+            _write_json(Path(recording.path) / "episode.json", summary)
+            summaries.append(summary)
+            if bar:
+                bar.update((k + 1) / len(seeds))
+    finally:
+        if bar:
+            bar.close()
+    return summaries
+
+
+def _write_json(path: Path, value) -> None:
+    tmp = path.with_name(path.name + ".tmp")
+    with open(tmp, "w") as f:
+        json.dump(value, f, indent=2)
+        f.flush()
+        os.fsync(f.fileno())
+    os.replace(tmp, path)
+
+
+def episodes_of(root: _PathLike) -> List[dict]:
+    """The episode.json summaries of the recordings under root, in name order."""
+    out = []
+    for p in sorted(Path(root).iterdir()):
+        f = p / "episode.json"
+        if p.is_dir() and f.is_file():
+            out.append(json.loads(f.read_text()))
+    return out

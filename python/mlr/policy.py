@@ -1,0 +1,145 @@
+"""MLRPolicy: observation -> action by recognition, for any gymnasium loop.
+
+The observation goes through the model's own preprocessing (saved inside the model),
+is projected into the eigenspace and matched against the memory; the action recorded
+with the match (or the k best matches) is what the policy gives. When the novelty gate
+fires (the observation is unlike anything in the memory), the policy gives the safe
+action instead: by default, stop.
+"""
+
+from __future__ import annotations
+
+import os
+import time
+from pathlib import Path
+from typing import Optional, Union
+
+import numpy as np
+
+from mlr import _core
+
+_PathLike = Union[str, "os.PathLike[str]"]
+
+
+def index_path(model_path: _PathLike) -> Path:
+    """Where `mlr learn` puts a model's memory index: beside it, suffix .idx."""
+    return Path(model_path).with_suffix(".idx")
+
+
+class MLRPolicy:
+    """A policy that recognises the stored situation most like the present one and
+    replays the command recorded with it.
+
+    model: an Eigenspace or a model file; index: a Recognizer or its file (default: the
+    model's path with suffix .idx, as `mlr learn` writes it). rule: the consensus rule
+    of the four metrics for k = 1 (default: the index's own). k > 1: the average of the
+    k best matches' actions under `metric` (weights "uniform" or "softmax"), or, for
+    discrete actions, a vote among them. novelty_threshold: the gate (None: the index's;
+    float("inf"): off). safe_action: what the gate gives (default: the index's safe
+    output, zeros: stop). discrete: actions are integers (a Discrete action space).
+
+    After each call, ``last`` holds the Recognition, ``gated`` whether the gate fired,
+    and ``stats`` counts steps, gate fires and recognition time.
+    """
+
+    def __init__(
+        self,
+        model,
+        index=None,
+        *,
+        rule: Optional[str] = None,
+        k: int = 1,
+        metric: str = "msd",
+        weights: str = "uniform",
+        temperature: float = 1.0,
+        novelty_threshold: Optional[float] = None,
+        safe_action=None,
+        discrete: bool = False,
+    ) -> None:
+        if isinstance(model, (str, os.PathLike)):
+            model_file = Path(model)
+            model = _core.Eigenspace.load(str(model_file))
+            if index is None:
+                index = index_path(model_file)
+        if index is None:
+            raise ValueError("MLRPolicy: expected a memory index (a Recognizer or the file `mlr learn` wrote)")
+        if isinstance(index, (str, os.PathLike)):
+            if not Path(index).exists():
+                raise FileNotFoundError(f"MLRPolicy: no memory index at {index} (mlr learn writes it beside the model)")
+            index = _core.Recognizer.load(str(index), model)
+        if int(k) < 1 or int(k) > len(index):
+            raise ValueError(f"MLRPolicy: expected k in [1, {len(index)}], got {k}")
+        if weights not in ("uniform", "softmax"):
+            raise ValueError(f"MLRPolicy: weights must be 'uniform' or 'softmax', got {weights!r}")
+        self.model = model
+        self.recognizer = index
+        self.k = int(k)
+        self.metric = metric
+        self.weights = weights
+        self.temperature = float(temperature)
+        self.discrete = bool(discrete)
+        if rule is not None or novelty_threshold is not None or safe_action is not None:
+            threshold = index.novelty_threshold if novelty_threshold is None else novelty_threshold
+            index.configure(rule if rule is not None else index.rule,
+                            float("inf") if threshold is None else float(threshold),
+                            None if safe_action is None else np.asarray(safe_action, np.float32))
+        self.preprocess = model.preprocess
+        self.last = None
+        self.gated = False
+        self.reset_stats()
+
+    @classmethod
+    def load(cls, model_path: _PathLike, **options) -> "MLRPolicy":
+        """The policy of a model file and the index beside it."""
+        return cls(model_path, **options)
+
+    def reset_stats(self) -> None:
+        self.stats = {"steps": 0, "gated": 0, "seconds": 0.0, "latencies": []}
+
+    def features(self, observation) -> np.ndarray:
+        """The model's input vector for an observation (a dict of channels, an image, or
+        a vector)."""
+        pre = self.preprocess
+        if isinstance(observation, dict):
+            if pre.kind == "fused" or any(p.channel for p in pre.parts):
+                return pre.apply_sample(observation)
+            if pre.kind == "image":
+                images = [v for v in observation.values() if np.asarray(v).dtype == np.uint8 and np.ndim(v) >= 2]
+                if len(images) != 1:
+                    raise ValueError("MLRPolicy: the model reads one image but the observation has "
+                                     f"{len(images)} uint8 images; learn with a named channel")
+                return pre.apply(np.ascontiguousarray(images[0]))
+            raise ValueError("MLRPolicy: a vector model needs a vector observation, got a dict")
+        x = np.asarray(observation)
+        if pre.kind == "image":
+            return pre.apply(np.ascontiguousarray(x))
+        return np.ascontiguousarray(x.reshape(-1), dtype=np.float32 if x.dtype != np.uint8 else np.uint8)
+
+    def __call__(self, observation):
+        start = time.perf_counter()
+        x = self.features(observation)
+        recognition = self.recognizer.recognize(x)
+        self.gated = not recognition.matched  # novel, or no agreement under an "agree" rule
+        if self.gated or self.k == 1:
+            action = np.asarray(recognition.output, np.float32)
+        elif self.discrete:
+            indices, _ = self.recognizer.search(x, self.k, self.metric)
+            votes = np.asarray(self.recognizer.outputs)[indices].reshape(self.k, -1)[:, 0].astype(np.int64)
+            values, counts = np.unique(votes, return_counts=True)
+            action = np.asarray([values[np.argmax(counts)]], np.float32)  # ties: the smallest
+        else:
+            action = np.asarray(self.recognizer.predict(x, self.k, self.metric, self.weights, self.temperature),
+                                np.float32)
+        elapsed = time.perf_counter() - start
+        self.last = recognition
+        self.stats["steps"] += 1
+        self.stats["gated"] += int(self.gated)
+        self.stats["seconds"] += elapsed
+        self.stats["latencies"].append(elapsed)
+        if self.discrete:
+            return int(round(float(action.reshape(-1)[0])))
+        return action
+
+    def __repr__(self) -> str:
+        return (f"mlr.MLRPolicy({self.model.n_components} components, {len(self.recognizer)} samples, "
+                f"rule={self.recognizer.rule!r}, k={self.k})")
