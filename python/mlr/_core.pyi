@@ -1,95 +1,660 @@
-"""Type stubs of mlr._core, the compiled core (use the mlr package instead)."""
-
-from os import PathLike
-from typing import Callable, List, Optional, Tuple, Union
-
-import numpy as np
-import numpy.typing as npt
-
-__version__: str
-
-_Path = Union[str, "PathLike[str]"]
-_Samples = Union[npt.NDArray[np.uint8], npt.NDArray[np.float32]]
-
-class FormatError(ValueError): ...
-
+"""Type stubs of mlr._core, the compiled core (use the mlr package instead). Written by
+pybind11-stubgen from the built module; the forklift simulation, mlr._core.sim, is
+typed as Any here."""
+from __future__ import annotations
+import collections.abc
+import numpy
+import numpy.typing
+import typing
+__all__: list[str] = ['Channel', 'Eigenspace', 'FormatError', 'Memory', 'Preprocess', 'PreprocessPart', 'Provenance', 'Recognition', 'Recognizer', 'RecordingIssue', 'RecordingReader', 'RecordingWriter', 'Schema', 'active_isa', 'detected_isa', 'export_seed', 'import_seed', 'is_seed_recording', 'learn', 'load_images', 'num_threads', 'read_image', 'repair_recording', 'seed_keys', 'set_max_isa', 'set_num_threads', 'sim', 'supported_isas', 'write_image']
+class FormatError(ValueError):
+    """
+    A file that is not a valid mlr (or OpenCV) file: truncated, corrupted, foreign or of an unsupported version. The message names the file and the problem.
+    """
+class PreprocessPart:
+    """
+    One channel's part of a fused transform.
+    """
+    def __repr__(self) -> str:
+        ...
+    @property
+    def channel(self) -> str:
+        ...
+    @property
+    def gray(self) -> bool:
+        ...
+    @property
+    def kind(self) -> str:
+        ...
+    @property
+    def n_features(self) -> int:
+        ...
+    @property
+    def offset(self) -> float:
+        ...
+    @property
+    def scale(self) -> float:
+        ...
+    @property
+    def weight(self) -> float:
+        ...
 class Preprocess:
+    """
+    The transform from a raw observation to the uint8 feature vector an eigenspace is
+    learned on. It is saved inside the model, so recognition applies exactly the
+    transform that learning saw.
+    
+    Three kinds: ``Preprocess.vector(n)`` (no transform); ``Preprocess.image(...)``:
+    an RGB or gray uint8 image, optionally converted to gray and resized (area
+    interpolation), flattened row by row; and ``Preprocess.fused(parts)``: several
+    recording channels (images and numeric ones), each as (v - offset) * scale *
+    weight, concatenated into one float32 vector, the paper's fusion of camera, IR
+    and pose. ``channel`` names the recording channel a part reads (for
+    ``Memory.inputs``); empty means the recordings' only channel of its kind.
+    """
+    __hash__: typing.ClassVar[None] = None
     @staticmethod
-    def vector(n_features: int) -> Preprocess: ...
+    def from_json(text: str) -> Preprocess:
+        ...
     @staticmethod
-    def image(
-        height: int,
-        width: int,
-        channels: int = 3,
-        gray: bool = True,
-        out_height: int = 0,
-        out_width: int = 0,
-    ) -> Preprocess: ...
-    @property
-    def kind(self) -> str: ...
-    @property
-    def input_shape(self) -> Tuple[int, ...]: ...
-    @property
-    def output_shape(self) -> Tuple[int, ...]: ...
-    @property
-    def n_features(self) -> int: ...
-    @property
-    def gray(self) -> bool: ...
-    def apply(self, image: npt.NDArray[np.uint8]) -> npt.NDArray[np.uint8]: ...
-    def to_json(self) -> str: ...
+    def fused(parts: collections.abc.Sequence[PreprocessPart]) -> Preprocess:
+        """
+        A fused transform of parts from image_part() and vector_part().
+        """
     @staticmethod
-    def from_json(text: str) -> Preprocess: ...
-
+    def image(height: typing.SupportsInt | typing.SupportsIndex, width: typing.SupportsInt | typing.SupportsIndex, channels: typing.SupportsInt | typing.SupportsIndex = 3, gray: bool = True, out_height: typing.SupportsInt | typing.SupportsIndex = 0, out_width: typing.SupportsInt | typing.SupportsIndex = 0, channel: str = '') -> Preprocess:
+        """
+        An image transform for height x width x channels uint8 images (RGB when 3
+        channels): gray conversion (channels must be 3) and a resize to out_height x
+        out_width (0 x 0 keeps the size).
+        """
+    @staticmethod
+    def image_part(channel: str, height: typing.SupportsInt | typing.SupportsIndex, width: typing.SupportsInt | typing.SupportsIndex, channels: typing.SupportsInt | typing.SupportsIndex = 3, gray: bool = True, out_height: typing.SupportsInt | typing.SupportsIndex = 0, out_width: typing.SupportsInt | typing.SupportsIndex = 0, scale: typing.SupportsFloat | typing.SupportsIndex = 0.00392156862745098, weight: typing.SupportsFloat | typing.SupportsIndex = 1.0, offset: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> PreprocessPart:
+        """
+        An image channel's part of a fused transform: pixels become (p - offset) * scale * weight (by default p / 255, in [0, 1]).
+        """
+    @staticmethod
+    def vector(n_features: typing.SupportsInt | typing.SupportsIndex, channel: str = '') -> Preprocess:
+        """
+        A plain vector of n_features values (no transform).
+        """
+    @staticmethod
+    def vector_part(channel: str, size: typing.SupportsInt | typing.SupportsIndex, scale: typing.SupportsFloat | typing.SupportsIndex = 1.0, weight: typing.SupportsFloat | typing.SupportsIndex = 1.0, offset: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> PreprocessPart:
+        """
+        A numeric channel's part of a fused transform: values become (v - offset) * scale * weight.
+        """
+    def __eq__(self, arg0: Preprocess) -> bool:
+        ...
+    def __getstate__(self) -> str:
+        ...
+    def __repr__(self) -> str:
+        ...
+    def __setstate__(self, arg0: str) -> None:
+        ...
+    def apply(self, image: numpy.ndarray) -> numpy.typing.NDArray[numpy.uint8]:
+        """
+        Transforms one image into its feature vector (n_features,) uint8.
+        """
+    def apply_sample(self, sample: dict) -> numpy.ndarray:
+        """
+        The feature vector of one sample given as a dict of its channels (images uint8,
+        numeric channels any numbers): float32 for fused transforms, uint8 for image
+        transforms, float32 for vectors.
+        """
+    def to_json(self) -> str:
+        ...
+    @property
+    def channel(self) -> str:
+        """
+        The channel a vector or image transform reads.
+        """
+    @property
+    def gray(self) -> bool:
+        ...
+    @property
+    def input_shape(self) -> tuple:
+        """
+        The shape of a raw input: (n,) or (height, width, channels).
+        """
+    @property
+    def kind(self) -> str:
+        ...
+    @property
+    def n_features(self) -> int:
+        """
+        Length of the feature vector.
+        """
+    @property
+    def output_shape(self) -> tuple:
+        """
+        The shape of the transformed image (or (n,) for vectors), before flattening.
+        """
+    @property
+    def outputs_float(self) -> bool:
+        """
+        Whether it produces float32 (fused) rather than uint8 values.
+        """
+    @property
+    def parts(self) -> list[PreprocessPart]:
+        ...
 class Eigenspace:
-    @property
-    def mean(self) -> npt.NDArray[np.float32]: ...
-    @property
-    def components(self) -> npt.NDArray[np.float32]: ...
-    @property
-    def singular_values(self) -> npt.NDArray[np.float64]: ...
-    @property
-    def eigenvalues(self) -> npt.NDArray[np.float64]: ...
-    @property
-    def explained_variance_ratio(self) -> npt.NDArray[np.float64]: ...
-    @property
-    def total_variance(self) -> float: ...
-    @property
-    def n_samples(self) -> int: ...
-    @property
-    def n_features(self) -> int: ...
-    @property
-    def n_components(self) -> int: ...
-    @property
-    def preprocess(self) -> Preprocess: ...
-    def project(self, X: _Samples) -> npt.NDArray[np.float32]: ...
-    def reconstruct(self, W: npt.NDArray[np.floating]) -> npt.NDArray[np.float32]: ...
-    def reconstruction_error(self, X: _Samples) -> Union[float, npt.NDArray[np.float32]]: ...
-    def save(self, path: _Path) -> None: ...
+    """
+    The eigenspace {mu, Lambda, nu} learned from t samples of d features (the
+    paper's Learning): mean ``mean`` (d,), orthonormal ``components`` (n, d) (nu),
+    and ``singular_values`` (n,) (Lambda) of the centred data matrix, decreasing.
+    
+    Make one with :func:`mlr.learn`; save and load it with :meth:`save` and
+    :meth:`load`, exchange it with OpenCV's cv::PCA through :meth:`to_opencv` and
+    :meth:`from_opencv`.
+    """
     @staticmethod
-    def load(path: _Path) -> Eigenspace: ...
-    def to_opencv(self, path: _Path) -> None: ...
+    def from_opencv(path: typing.Any, n_samples: typing.SupportsInt | typing.SupportsIndex | None = None) -> Eigenspace:
+        """
+        Reads a cv::PCA model from an XML FileStorage file (written by cv::PCA::write
+        or to_opencv). The file is checked by mlr's own strict parser; a damaged file
+        raises mlr.FormatError. cv::PCA does not record how many samples it learned
+        from: give n_samples for files that to_opencv did not write.
+        """
     @staticmethod
-    def from_opencv(path: _Path, n_samples: Optional[int] = None) -> Eigenspace: ...
-
-def learn(
-    X: _Samples,
-    n_components: int = 0,
-    retained_variance: float = 0.0,
-    method: str = "auto",
-    oversampling: int = 10,
-    power_iterations: int = -1,
-    seed: int = 0,
-    preprocess: Optional[Preprocess] = None,
-    progress: Optional[Callable[[float], None]] = None,
-) -> Eigenspace: ...
-def num_threads() -> int: ...
-def set_num_threads(n: int) -> None: ...
-def detected_isa() -> str: ...
-def active_isa() -> str: ...
-def supported_isas() -> List[str]: ...
-def set_max_isa(name: str) -> None: ...
-def read_image(path: _Path) -> npt.NDArray[np.uint8]: ...
-def write_image(path: _Path, image: npt.NDArray[np.uint8]) -> None: ...
-def load_images(
-    paths: List[str], preprocess: Preprocess, progress: Optional[Callable[[float], None]] = None
-) -> npt.NDArray[np.uint8]: ...
+    def load(path: typing.Any) -> Eigenspace:
+        """
+        Reads a model file. Its length and checksums are verified before anything is
+        parsed: a truncated, corrupted or foreign file raises mlr.FormatError naming
+        the file and the problem.
+        """
+    def __getstate__(self) -> bytes:
+        ...
+    def __repr__(self) -> str:
+        ...
+    def __setstate__(self, arg0: bytes) -> None:
+        ...
+    def project(self, X: typing.Any) -> typing.Any:
+        """
+        omega = nu (x - mu): the coordinates of samples in the eigenspace.
+        
+        X is one sample (d,) or a batch (m, d), uint8 or float32; returns (n,) or
+        (m, n) float32.
+        """
+    def reconstruct(self, W: numpy.ndarray) -> typing.Any:
+        """
+        mu + nu^T w: samples back from coordinates (n,) or (m, n); returns (d,) or (m, d) float32.
+        """
+    def reconstruction_error(self, X: typing.Any) -> typing.Any:
+        """
+        |x - mu - nu^T nu (x - mu)|: the distance of each sample from the eigenspace.
+        
+        X is (d,) or (m, d), uint8 or float32; returns a float or (m,) float32.
+        """
+    def save(self, path: typing.Any) -> None:
+        """
+        Writes the model file: a checksummed, versioned container, written to a
+        temporary file and renamed into place, so an existing file is never left half
+        written.
+        """
+    def to_opencv(self, path: typing.Any) -> None:
+        """
+        Writes the model in cv::PCA's FileStorage layout (name, vectors, values, mean)
+        so that ``cv::PCA::read`` loads it; .xml, .yml or .json by extension. values are
+        the covariance eigenvalues Lambda**2 / t and mean is d x 1, as cv::PCA with
+        DATA_AS_COL makes them. Extra mlr_* keys let from_opencv restore the model
+        exactly.
+        """
+    @property
+    def components(self) -> numpy.ndarray:
+        """
+        nu, the orthonormal components (n, d) float32 (read-only); the largest entry of each is positive.
+        """
+    @property
+    def eigenvalues(self) -> numpy.ndarray:
+        """
+        lambda = Lambda**2 (n,) float64.
+        """
+    @property
+    def explained_variance_ratio(self) -> numpy.ndarray:
+        """
+        Each component's share of the total variance (n,) float64.
+        """
+    @property
+    def mean(self) -> numpy.ndarray:
+        """
+        mu, the mean sample (d,) float32 (read-only).
+        """
+    @property
+    def n_components(self) -> int:
+        ...
+    @property
+    def n_features(self) -> int:
+        ...
+    @property
+    def n_samples(self) -> int:
+        ...
+    @property
+    def preprocess(self) -> Preprocess:
+        """
+        The transform that produced the learned vectors (mlr.Preprocess).
+        """
+    @property
+    def singular_values(self) -> numpy.ndarray:
+        """
+        Lambda, the singular values of the centred d x t data matrix (n,) float64.
+        """
+    @property
+    def total_variance(self) -> float:
+        """
+        The sum of squares of the centred data (the sum of all eigenvalues).
+        """
+class Provenance:
+    """
+    Where a stored sample came from: recording name, sample index, time stamp.
+    """
+    __hash__: typing.ClassVar[None] = None
+    def __eq__(self, arg0: Provenance) -> bool:
+        ...
+    def __init__(self, recording: str, index: typing.SupportsInt | typing.SupportsIndex = -1, time_stamp: typing.SupportsFloat | typing.SupportsIndex | None = None) -> None:
+        ...
+    def __repr__(self) -> str:
+        ...
+    @property
+    def index(self) -> int:
+        ...
+    @property
+    def recording(self) -> str:
+        ...
+    @property
+    def time_stamp(self) -> typing.Any:
+        ...
+class Recognition:
+    """
+    The answer for one query: each metric's best stored sample (msd, smsd, mncs, smcs:
+    (index, score) pairs, also in ``best``), the ``consensus`` the rule chose (None if
+    it chose none), ``agreement`` (how many metrics chose it), ``novelty`` (the
+    query's distance from the eigenspace over the stored samples' 99th percentile),
+    ``output`` (the command recorded with the consensus, or the safe command), the
+    ``reason`` ("match", "no agreement" or "novel") and the match's ``provenance``.
+    """
+    def __repr__(self) -> str:
+        ...
+    @property
+    def agreement(self) -> int:
+        ...
+    @property
+    def best(self) -> dict:
+        ...
+    @property
+    def consensus(self) -> typing.Any:
+        ...
+    @property
+    def matched(self) -> bool:
+        ...
+    @property
+    def mncs(self) -> typing.Any:
+        ...
+    @property
+    def msd(self) -> typing.Any:
+        ...
+    @property
+    def novelty(self) -> typing.Any:
+        ...
+    @property
+    def output(self) -> numpy.typing.NDArray[numpy.float32]:
+        ...
+    @property
+    def provenance(self) -> typing.Any:
+        ...
+    @property
+    def reason(self) -> str:
+        ...
+    @property
+    def smcs(self) -> typing.Any:
+        ...
+    @property
+    def smsd(self) -> typing.Any:
+        ...
+class Recognizer:
+    """
+    A memory of stored samples — their eigenspace coordinates, the commands recorded
+    with them and where they came from — and the search over it under the paper's
+    four metrics: "msd" (Euclidean distance of the coordinates, minimised), "smsd"
+    (distance of the Lambda-scaled coordinates, minimised), "mncs" (cosine
+    similarity, maximised; 0 for a zero vector) and "smcs" (dot product of the
+    Lambda-scaled coordinates, maximised). One pass over the stored samples gives
+    all four; ties go to the lowest index.
+    
+    Recognizer(eigenspace, inputs=None, outputs=..., projections=None,
+    provenance=None, *, rule="vote", novelty_threshold=3.0, safe_output=None)
+    
+    Give the stored samples as raw ``inputs`` (N, d) (projected once here) or as
+    ``projections`` (N, n) float32; ``outputs`` (N, m) are the commands recorded
+    with them. ``provenance`` is a list of Provenance or (recording, index[,
+    time_stamp]) tuples. ``rule`` picks the consensus: "vote" (the index most
+    metrics chose; a tie goes to the earliest metric in the order msd, smsd, mncs,
+    smcs), "agree" (msd and mncs must agree, the seed author's stop rule;
+    "agree:msd,smsd,mncs" names others) or one metric name. A query whose novelty
+    exceeds ``novelty_threshold`` (None disables the gate) or for which the rule
+    chooses nothing gets ``safe_output`` (zeros by default).
+    """
+    @staticmethod
+    def load(path: typing.Any, eigenspace: Eigenspace) -> Recognizer:
+        """
+        Reads a memory index for `eigenspace` (the model it was built with: a different
+        one raises ValueError). A damaged file raises mlr.FormatError.
+        """
+    def __init__(self, eigenspace: Eigenspace, inputs: typing.Any = None, outputs: typing.Any = None, projections: typing.Any = None, provenance: typing.Any = None, *, rule: str = 'vote', novelty_threshold: typing.Any = 3.0, safe_output: typing.Any = None) -> None:
+        ...
+    def __len__(self) -> int:
+        ...
+    def __repr__(self) -> str:
+        ...
+    def configure(self, rule: str = 'vote', novelty_threshold: typing.Any = 3.0, safe_output: typing.Any = None) -> None:
+        """
+        Sets the consensus rule, the novelty threshold and the safe command.
+        """
+    def predict(self, X: typing.Any, k: typing.SupportsInt | typing.SupportsIndex = 1, metric: str = 'msd', weights: str = 'uniform', temperature: typing.SupportsFloat | typing.SupportsIndex = 1.0) -> typing.Any:
+        """
+        k-NN commands: the average of the k best samples' outputs, with uniform weights
+        or softmax weights exp(-distance / temperature) (exp(similarity / temperature)
+        for mncs and smcs), VINN style. X is (d,) or (m, d); returns (m,) or (m, out_dim).
+        """
+    def project(self, X: typing.Any) -> tuple:
+        """
+        The coordinates and distances from the eigenspace of raw queries as recognition
+        computes them (a blocked copy of the components read in one pass; it agrees with
+        Eigenspace.project to about 1e-6 relative). Returns (omega, residuals).
+        """
+    def recognize(self, x: typing.Any) -> Recognition:
+        """
+        Recognises one raw input (d,) uint8 or float32; returns a Recognition.
+        """
+    def recognize_projected(self, omega: numpy.ndarray, residual: typing.SupportsFloat | typing.SupportsIndex | None = None) -> Recognition:
+        """
+        Recognises one query given by its coordinates (n,) and, optionally, its distance from the eigenspace.
+        """
+    def save(self, path: typing.Any) -> None:
+        """
+        Writes the memory index (checksummed, written atomically). The eigenspace is saved apart.
+        """
+    def search(self, X: typing.Any, k: typing.SupportsInt | typing.SupportsIndex = 1, metric: str = 'msd') -> tuple:
+        """
+        The k best stored samples for each query under one metric: X is (d,) or (m, d)
+        uint8 or float32; returns (indices int64, scores float32), (m, k) or (k,), best
+        first, ties to the lowest index.
+        """
+    def search_projected(self, W: numpy.ndarray, k: typing.SupportsInt | typing.SupportsIndex = 1, metric: str = 'msd') -> tuple:
+        """
+        search() for queries given by their coordinates (n,) or (m, n) float32.
+        """
+    @property
+    def eigenspace(self) -> Eigenspace:
+        ...
+    @property
+    def novelty_reference(self) -> typing.Any:
+        """
+        The 99th percentile of the stored residuals, the unit of novelty (None when unknown).
+        """
+    @property
+    def novelty_threshold(self) -> typing.Any:
+        ...
+    @property
+    def outputs(self) -> numpy.ndarray:
+        """
+        The stored commands (N, m) float32 (read-only).
+        """
+    @property
+    def projections(self) -> numpy.ndarray:
+        """
+        The stored coordinates (N, n) float32 (read-only).
+        """
+    @property
+    def provenance(self) -> list[Provenance]:
+        ...
+    @property
+    def residuals(self) -> typing.Any:
+        """
+        The stored samples' distances from the eigenspace (None when built from projections).
+        """
+    @property
+    def rule(self) -> str:
+        ...
+    @property
+    def size(self) -> int:
+        ...
+class Channel:
+    """
+    One named channel of a recording: numeric (any shape, a dtype of uint8, int32,
+    int64, float32 or float64, a unit, optional labels of its values) or an image
+    (uint8 height x width x 1 or 3, stored as PNG).
+    """
+    __hash__: typing.ClassVar[None] = None
+    @staticmethod
+    def image(name: str, height: typing.SupportsInt | typing.SupportsIndex, width: typing.SupportsInt | typing.SupportsIndex, channels: typing.SupportsInt | typing.SupportsIndex = 3) -> Channel:
+        ...
+    @staticmethod
+    def numeric(name: str, shape: collections.abc.Sequence[typing.SupportsInt | typing.SupportsIndex], dtype: str = 'float32', unit: str = '', labels: collections.abc.Sequence[str] = []) -> Channel:
+        ...
+    def __eq__(self, arg0: Channel) -> bool:
+        ...
+    def __repr__(self) -> str:
+        ...
+    @property
+    def dtype(self) -> str:
+        ...
+    @property
+    def kind(self) -> str:
+        ...
+    @property
+    def labels(self) -> list[str]:
+        ...
+    @property
+    def name(self) -> str:
+        ...
+    @property
+    def shape(self) -> tuple:
+        ...
+    @property
+    def size(self) -> int:
+        ...
+    @property
+    def unit(self) -> str:
+        ...
+class Schema:
+    """
+    The channels of a recording, in order.
+    """
+    __hash__: typing.ClassVar[None] = None
+    @staticmethod
+    def forklift(height: typing.SupportsInt | typing.SupportsIndex, width: typing.SupportsInt | typing.SupportsIndex, dtype: str = 'float32') -> Schema:
+        """
+        The paper's forklift: camera image, 8 IR distances, pose (x, y, yaw), command (velocity, angular velocity, fork position).
+        """
+    @staticmethod
+    def from_json(text: str) -> Schema:
+        ...
+    def __eq__(self, arg0: Schema) -> bool:
+        ...
+    def __init__(self, channels: collections.abc.Sequence[Channel]) -> None:
+        ...
+    def __repr__(self) -> str:
+        ...
+    def channel(self, name: str) -> Channel:
+        ...
+    def to_json(self) -> str:
+        ...
+    @property
+    def channels(self) -> list[Channel]:
+        ...
+    @property
+    def names(self) -> list[str]:
+        ...
+class RecordingIssue:
+    """
+    Something wrong found in a recording.
+    """
+    def __repr__(self) -> str:
+        ...
+    @property
+    def bytes(self) -> int:
+        ...
+    @property
+    def file(self) -> str:
+        ...
+    @property
+    def kind(self) -> str:
+        ...
+    @property
+    def message(self) -> str:
+        ...
+    @property
+    def offset(self) -> int:
+        ...
+    @property
+    def sample(self) -> typing.Any:
+        ...
+class RecordingWriter:
+    def __init__(self, root: str, schema: Schema, label: str = '', rate_hz: typing.SupportsFloat | typing.SupportsIndex = 0.0, source: str = '', durability: str = 'every') -> None:
+        ...
+    def append(self, values: collections.abc.Sequence[numpy.ndarray], time_stamp: typing.SupportsFloat | typing.SupportsIndex = ...) -> int:
+        ...
+    def close(self) -> None:
+        ...
+    def flush(self) -> None:
+        ...
+    @property
+    def is_open(self) -> bool:
+        ...
+    @property
+    def label(self) -> str:
+        ...
+    @property
+    def path(self) -> str:
+        ...
+    @property
+    def schema(self) -> Schema:
+        ...
+    @property
+    def size(self) -> int:
+        ...
+class RecordingReader:
+    def __init__(self, path: str) -> None:
+        ...
+    def check(self) -> list[RecordingIssue]:
+        ...
+    def image(self, channel: str, i: typing.SupportsInt | typing.SupportsIndex) -> numpy.ndarray:
+        ...
+    def image_path(self, channel: str, i: typing.SupportsInt | typing.SupportsIndex) -> str:
+        ...
+    def numeric(self, channel: str) -> numpy.ndarray:
+        ...
+    def record_checksum(self, i: typing.SupportsInt | typing.SupportsIndex) -> int:
+        ...
+    @property
+    def created(self) -> str:
+        ...
+    @property
+    def indices(self) -> numpy.typing.NDArray[numpy.int64]:
+        ...
+    @property
+    def issues(self) -> list[RecordingIssue]:
+        ...
+    @property
+    def label(self) -> str:
+        ...
+    @property
+    def path(self) -> str:
+        ...
+    @property
+    def rate_hz(self) -> float:
+        ...
+    @property
+    def schema(self) -> Schema:
+        ...
+    @property
+    def size(self) -> int:
+        ...
+    @property
+    def source(self) -> str:
+        ...
+    @property
+    def time_stamps(self) -> numpy.typing.NDArray[numpy.float64]:
+        ...
+class Memory:
+    def __init__(self, root: str, verify_images: bool = False) -> None:
+        ...
+    def fill_inputs(self, preprocess: Preprocess, out: numpy.ndarray, progress: typing.Any = None) -> None:
+        ...
+    def inputs_are_float(self, preprocess: Preprocess) -> bool:
+        ...
+    def outputs(self, channels: collections.abc.Sequence[str]) -> numpy.typing.NDArray[numpy.float32]:
+        ...
+    @property
+    def checksum(self) -> int:
+        ...
+    @property
+    def issues(self) -> list[RecordingIssue]:
+        ...
+    @property
+    def provenance(self) -> list[Provenance]:
+        ...
+    @property
+    def recordings(self) -> list[RecordingReader]:
+        ...
+    @property
+    def root(self) -> str:
+        ...
+    @property
+    def size(self) -> int:
+        ...
+    @property
+    def skipped(self) -> list[str]:
+        ...
+def active_isa() -> str:
+    """
+    The kernel level in use now (detected, capped by set_max_isa).
+    """
+def detected_isa() -> str:
+    """
+    The fastest kernel level this CPU supports: 'scalar', 'avx2', 'avx512' or 'amx'.
+    """
+def export_seed(recording: str, dest: str, progress: typing.Any = None) -> str:
+    ...
+def import_seed(folder: str, root: str, skip_bad: bool = False, dtype: str = 'float64', rate_hz: typing.SupportsFloat | typing.SupportsIndex = 1.0, label: str = '', progress: typing.Any = None) -> dict:
+    ...
+def is_seed_recording(folder: str) -> bool:
+    """
+    Whether folder holds seed-layout sample files (data_<digits>.xml).
+    """
+def learn(X: typing.Any, n_components: typing.SupportsInt | typing.SupportsIndex = 0, retained_variance: typing.SupportsFloat | typing.SupportsIndex = 0.0, method: str = 'auto', oversampling: typing.SupportsInt | typing.SupportsIndex = 10, power_iterations: typing.SupportsInt | typing.SupportsIndex = -1, seed: typing.SupportsInt | typing.SupportsIndex = 0, preprocess: Preprocess = None, progress: typing.Any = None) -> Eigenspace:
+    ...
+def load_images(paths: collections.abc.Sequence[str], preprocess: Preprocess, progress: typing.Any = None) -> numpy.typing.NDArray[numpy.uint8]:
+    ...
+def num_threads() -> int:
+    """
+    Threads mlr's heavy work runs on.
+    """
+def read_image(path: typing.Any) -> numpy.typing.NDArray[numpy.uint8]:
+    """
+    Reads an 8-bit image file as (height, width) gray or (height, width, 3) RGB uint8.
+    """
+def repair_recording(path: str) -> list[RecordingIssue]:
+    ...
+def seed_keys() -> list[str]:
+    """
+    The keys of a seed-layout sample file, in the seed's order.
+    """
+def set_max_isa(name: str) -> None:
+    """
+    Caps the kernel level (for tests and benchmarks).
+    """
+def set_num_threads(n: typing.SupportsInt | typing.SupportsIndex) -> None:
+    """
+    Sets the threads mlr's heavy work runs on; 0 restores the default (all cores, or MLR_NUM_THREADS).
+    """
+def supported_isas() -> list[str]:
+    """
+    Every kernel level this machine can run, slowest first.
+    """
+def write_image(path: typing.Any, image: numpy.ndarray) -> None:
+    """
+    Writes a gray or RGB uint8 image; the format follows the extension.
+    """
+__version__: str = '0.1.0'
+sim: typing.Any
