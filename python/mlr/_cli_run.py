@@ -11,7 +11,7 @@ from typing import List, Optional
 import numpy as np
 
 import mlr
-from mlr.collect import collect, episodes_of
+from mlr.collect import collect
 from mlr.evaluate import (RawNearestPolicy, ReplayPolicy, demonstrations_of, expert_policy, run_episodes,
                           table)
 from mlr.policy import MLRPolicy, index_path
@@ -117,7 +117,7 @@ def evaluate_model(model: Path, *, env_id: str, task: Optional[str], episodes: i
             if memory is None:
                 raise RunCliError("the replay baseline needs the demonstrations: --memory ROOT")
             demos = demonstrations_of(memory)
-            results.append(dict(run_episodes(env, lambda env: ReplayPolicy(demos), seeds, name="replay",
+            results.append(dict(run_episodes(env, lambda env, demos=demos: ReplayPolicy(demos), seeds, name="replay",
                                              progress=not quiet), name="open-loop replay of a demonstration"))
         elif b == "raw-nn":
             if memory is None:
@@ -125,7 +125,7 @@ def evaluate_model(model: Path, *, env_id: str, task: Optional[str], episodes: i
             X = np.asarray(memory.inputs(pre))
             Y = memory.outputs(card.get("outputs", "action"))
             features = MLRPolicy(model, **policy_options).features
-            results.append(dict(run_episodes(env, lambda env: RawNearestPolicy(X, Y, features), seeds,
+            results.append(dict(run_episodes(env, lambda env, X=X, Y=Y, features=features: RawNearestPolicy(X, Y, features), seeds,
                                              name="raw 1-NN", progress=not quiet),
                                 name=f"1-NN on raw pixels ({pre.n_features} values, no PCA)"))
         else:
@@ -197,11 +197,10 @@ def cmd_demo(args: argparse.Namespace) -> int:
                          novelty_threshold=None, quiet=args.quiet, size=args.size)
     print()
     print(table(run["results"]))
-    paths = write_report(run_dir / "evaluation", run["results"], title="mlr demo", setup=run["setup"],
-                         env=run["env"], demonstrations=run["demonstrations"])
+    write_report(run_dir / "evaluation", run["results"], title="mlr demo", setup=run["setup"], env=run["env"],
+                 demonstrations=run["demonstrations"])
     print(f"\nfiles under {run_dir}: memory/, model.mlr, model.idx, evaluation/report.md "
           f"({time.perf_counter() - t0:.0f} s in all)")
-    del paths
     return 0
 
 

@@ -15,9 +15,9 @@ import os
 # threads would not survive a fork). Set LP_NUM_THREADS before importing to choose.
 os.environ.setdefault("LP_NUM_THREADS", "0")
 
-import gymnasium  # noqa: E402
+import gymnasium
 
-from mlr.envs.forklift import ForkliftEnv, ForkliftExpert  # noqa: E402
+from mlr.envs.forklift import ForkliftEnv, ForkliftExpert
 
 __all__ = ["ForkliftEnv", "ForkliftExpert"]
 

@@ -3,7 +3,7 @@ and its rendering are C++: mlr._core.sim)."""
 
 from __future__ import annotations
 
-from typing import Any, Dict, Optional, Tuple
+from typing import Dict, Optional, Tuple
 
 import gymnasium
 import numpy as np
