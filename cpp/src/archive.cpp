@@ -48,6 +48,8 @@ bool valid_name(const std::string& name) {
   return true;
 }
 
+}  // namespace
+
 std::string printable(const std::string& s) {
   std::string out;
   for (unsigned char c : s) {
@@ -62,19 +64,26 @@ std::string printable(const std::string& s) {
   return out;
 }
 
-void write_all(int fd, const char* data, size_t n, const std::string& path) {
+void write_all(int fd, const void* data, size_t n, const std::string& path) {
+  const auto* p = static_cast<const char*>(data);
   while (n > 0) {
-    const ssize_t written = ::write(fd, data, n);
+    const ssize_t written = ::write(fd, p, n);
     if (written < 0) {
       if (errno == EINTR) continue;
       throw IoError(path, "write", errno);
     }
-    data += written;
+    p += written;
     n -= static_cast<size_t>(written);
   }
 }
 
-}  // namespace
+void sync_folder(const std::string& folder) {
+  const int fd = ::open(folder.empty() ? "." : folder.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
+  if (fd >= 0) {
+    ::fsync(fd);
+    ::close(fd);
+  }
+}
 
 size_t dtype_size(DType dtype) {
   switch (dtype) {
@@ -180,13 +189,7 @@ void write_bytes_atomically(const std::string& path, const std::string& data) {
     ::unlink(tmp.c_str());
     throw IoError(path, "rename into place", err);
   }
-  // make the rename itself durable
-  const std::filesystem::path dir = std::filesystem::path(path).parent_path();
-  const int dfd = ::open(dir.empty() ? "." : dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (dfd >= 0) {
-    ::fsync(dfd);
-    ::close(dfd);
-  }
+  sync_folder(std::filesystem::path(path).parent_path().string());  // the rename itself
 }
 
 void ArchiveReader::fail(const std::string& problem) const { throw FormatError(name_, problem); }

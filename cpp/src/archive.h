@@ -27,6 +27,13 @@ inline constexpr int kArchiveMaxDims = 3;
 /// Writes bytes to `path` atomically: a temporary file beside it, flushed to disk,
 /// renamed into place, and the folder flushed. Throws IoError.
 void write_bytes_atomically(const std::string& path, const std::string& bytes);
+/// Writes all n bytes to fd (retrying short writes and EINTR); throws IoError naming path.
+void write_all(int fd, const void* data, size_t n, const std::string& path);
+/// Flushes a folder's entries (new and renamed files) to disk; best effort.
+void sync_folder(const std::string& folder);
+/// Text with every byte that is not printable ASCII escaped as \xNN: file bytes quoted
+/// in an error message stay valid text.
+std::string printable(const std::string& text);
 
 class ArchiveWriter {
  public:

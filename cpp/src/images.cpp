@@ -148,4 +148,29 @@ void load_images(const std::vector<std::string>& paths, const Preprocess& prepro
   if (progress) progress(1.0);
 }
 
+PngHeader read_png_header(std::string_view bytes) {
+  PngHeader h;
+  if (bytes.size() < 33 || bytes.substr(0, 8) != std::string_view("\x89PNG\r\n\x1a\n", 8) ||
+      bytes.substr(12, 4) != "IHDR") {
+    return h;
+  }
+  const auto be32 = [&](size_t at) {
+    uint32_t v = 0;
+    for (size_t k = 0; k < 4; ++k) v = v << 8 | static_cast<uint8_t>(bytes[at + k]);
+    return v;
+  };
+  h.is_png = true;
+  h.width = be32(16);
+  h.height = be32(20);
+  h.depth = static_cast<uint8_t>(bytes[24]);
+  h.color_type = static_cast<uint8_t>(bytes[25]);
+  h.interlace = static_cast<uint8_t>(bytes[28]);
+  return h;
+}
+
+bool PngHeader::plain(int height_, int width_, int channels) const noexcept {
+  return is_png && width == static_cast<uint32_t>(width_) && height == static_cast<uint32_t>(height_) && depth == 8 &&
+         interlace == 0 && color_type == (channels == 1 ? 0 : channels == 3 ? 2 : -1);
+}
+
 }  // namespace mlr

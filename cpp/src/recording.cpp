@@ -64,27 +64,6 @@ std::string image_name(int64_t index) {
   return name;
 }
 
-void write_fully(int fd, const void* data, size_t n, const std::string& path) {
-  const auto* p = static_cast<const uint8_t*>(data);
-  while (n > 0) {
-    const ssize_t w = ::write(fd, p, n);
-    if (w < 0) {
-      if (errno == EINTR) continue;
-      throw IoError(path, "write", errno);
-    }
-    p += w;
-    n -= static_cast<size_t>(w);
-  }
-}
-
-void sync_dir(const std::string& dir) {
-  const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (fd >= 0) {
-    ::fsync(fd);
-    ::close(fd);
-  }
-}
-
 std::string now_label() {
   const std::time_t t = std::time(nullptr);
   std::tm local;
@@ -110,22 +89,6 @@ bool valid_label(const std::string& label) {
     if (!(std::isalnum(static_cast<unsigned char>(c)) || c == '_' || c == '-' || c == '.' || c == '+')) return false;
   }
   return true;
-}
-
-// a parser's message may quote the file's bytes ("last read: ..."): escape what is not
-// printable ASCII, so that the message stays valid text for every caller
-std::string printable(const std::string& text) {
-  std::string out;
-  for (const unsigned char c : text) {
-    if (c >= 0x20 && c < 0x7f) {
-      out += static_cast<char>(c);
-    } else {
-      char escaped[8];
-      std::snprintf(escaped, sizeof escaped, "\\x%02x", c);
-      out += escaped;
-    }
-  }
-  return out;
 }
 
 std::string info_json(const RecordingInfo& info, const Durability& durability) {
@@ -214,7 +177,7 @@ struct RecordingWriter::State {
     }
     pending.clear();
     if (folders) {
-      for (const std::string& dir : image_dirs) sync_dir(dir);
+      for (const std::string& dir : image_dirs) detail::sync_folder(dir);
     }
     if (::fsync(journal) != 0) throw IoError(path + "/" + kJournal, "flush", errno);
     since_sync = 0;
@@ -284,10 +247,10 @@ RecordingWriter RecordingWriter::create(const std::string& root, const Schema& s
   const std::string schema_text = schema.to_json();
   put<uint32_t>(header + 16, detail::crc32c(schema_text.data(), schema_text.size()));
   put<uint32_t>(header + 60, detail::crc32c(header, 60));
-  write_fully(state->journal, header, sizeof header, journal);
+  detail::write_all(state->journal, header, sizeof header, journal);
   if (::fsync(state->journal) != 0) throw IoError(journal, "flush", errno);
-  sync_dir(dir);
-  sync_dir(root);
+  detail::sync_folder(dir);
+  detail::sync_folder(root);
   state->open = true;
   return RecordingWriter(std::move(state));
 }
@@ -314,26 +277,14 @@ int64_t RecordingWriter::append_png(const SampleValues& values, const std::vecto
   for (const Channel& ch : channels) {
     if (!ch.is_image()) continue;
     const std::string_view bytes = png[image++];
-    // the header says what the file holds: 8-bit gray (type 0) or RGB (type 2), not interlaced
-    const auto be32 = [&](size_t at) {
-      uint32_t v = 0;
-      for (size_t k = 0; k < 4; ++k) v = v << 8 | static_cast<uint8_t>(bytes[at + k]);
-      return v;
-    };
-    const bool is_png = bytes.size() >= 33 && bytes.substr(0, 8) == std::string_view("\x89PNG\r\n\x1a\n", 8) &&
-                        bytes.substr(12, 4) == "IHDR";
-    const int type = is_png ? static_cast<uint8_t>(bytes[25]) : -1;
-    const int depth = is_png ? static_cast<uint8_t>(bytes[24]) : -1;
-    if (is_png && be32(16) == static_cast<uint32_t>(ch.shape[1]) && be32(20) == static_cast<uint32_t>(ch.shape[0]) &&
-        depth == 8 && bytes[28] == 0 && type == (ch.shape[2] == 1 ? 0 : 2)) {
-      continue;
-    }
+    const PngHeader h = read_png_header(bytes);
+    if (h.plain(static_cast<int>(ch.shape[0]), static_cast<int>(ch.shape[1]), static_cast<int>(ch.shape[2]))) continue;
     throw std::invalid_argument(
         "Recording: channel '" + ch.name + "': expected an 8-bit " + (ch.shape[2] == 1 ? "gray" : "RGB") +
         " PNG of " + std::to_string(ch.shape[1]) + " x " + std::to_string(ch.shape[0]) + " pixels, not interlaced, got " +
-        (is_png ? "a PNG of " + std::to_string(be32(16)) + " x " + std::to_string(be32(20)) + " (colour type " +
-                      std::to_string(type) + ", depth " + std::to_string(depth) + ")"
-                : std::string("bytes that are not a PNG")));
+        (h.is_png ? "a PNG of " + std::to_string(h.width) + " x " + std::to_string(h.height) + " (colour type " +
+                        std::to_string(h.color_type) + ", depth " + std::to_string(h.depth) + ")"
+                  : std::string("bytes that are not a PNG")));
   }
   return append_sample(values, &png, time_stamp);
 }
@@ -397,7 +348,7 @@ int64_t RecordingWriter::append_sample(const SampleValues& values, const std::ve
       const int fd = ::open(tmp.c_str(), O_WRONLY | O_CREAT | O_TRUNC | O_CLOEXEC, 0644);
       if (fd < 0) throw IoError(tmp, "create", errno);
       try {
-        write_fully(fd, file_bytes.data(), file_bytes.size(), tmp);
+        detail::write_all(fd, file_bytes.data(), file_bytes.size(), tmp);
         if (s.durability.kind == Durability::Kind::kEvery && ::fsync(fd) != 0) throw IoError(tmp, "flush", errno);
       } catch (...) {
         ::close(fd);
@@ -410,7 +361,7 @@ int64_t RecordingWriter::append_sample(const SampleValues& values, const std::ve
       }
       ::close(fd);
       if (s.durability.kind == Durability::Kind::kEvery) {
-        sync_dir(s.image_dirs[image]);  // the image's name is on disk before the record naming it
+        detail::sync_folder(s.image_dirs[image]);  // the image's name is on disk before the record naming it
       } else {
         s.pending.push_back(final_path);
       }
@@ -494,9 +445,9 @@ RecordingReader RecordingReader::open(const std::string& path) {
     r.info_.source = j.at("source").get<std::string>();
     r.info_.schema = Schema::from_json(j.at("schema").dump());
   } catch (const nlohmann::json::exception& e) {
-    throw FormatError(meta_path, "bad metadata (" + printable(e.what()) + ")");
+    throw FormatError(meta_path, "bad metadata (" + detail::printable(e.what()) + ")");
   } catch (const std::invalid_argument& e) {
-    throw FormatError(meta_path, "bad metadata (" + printable(e.what()) + ")");
+    throw FormatError(meta_path, "bad metadata (" + detail::printable(e.what()) + ")");
   }
   r.record_bytes_ = record_bytes_of(r.info_.schema);
   // a record holds each channel in schema order: a numeric one's values, an image's
@@ -722,7 +673,7 @@ std::vector<RecordingIssue> repair_recording(const std::string& path) {
       removed.push_back(issue);
     }
   }
-  sync_dir(path);
+  detail::sync_folder(path);
   return removed;
 }
 

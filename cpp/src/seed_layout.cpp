@@ -16,6 +16,7 @@
 #include <opencv2/core.hpp>
 #include <stdexcept>
 
+#include "archive.h"
 #include "input_file.h"
 #include "mlr/error.h"
 #include "mlr/images.h"
@@ -136,28 +137,15 @@ SeedSample read_sample(const std::string& file, const std::string& folder) {
   return s;
 }
 
-// Whether PNG bytes can be stored as they are for an image of this shape: 8-bit gray
-// or RGB, not interlaced (what append_png accepts).
-bool storable_png(const std::string& bytes, const Image& image) {
-  if (bytes.size() < 33 || bytes.compare(0, 8, std::string("\x89PNG\r\n\x1a\n", 8)) != 0) return false;
-  const int type = static_cast<uint8_t>(bytes[25]);
-  return bytes[24] == 8 && bytes[28] == 0 && type == (image.channels == 1 ? 0 : 2);
-}
-
 // Writes a file inside a staging folder; Staging::publish() forces it to disk.
 void write_file(const std::string& path, const std::string& bytes) {
   const int fd = ::open(path.c_str(), O_WRONLY | O_CREAT | O_EXCL | O_CLOEXEC, 0644);
   if (fd < 0) throw IoError(path, "create", errno);
-  size_t done = 0;
-  while (done < bytes.size()) {
-    const ssize_t w = ::write(fd, bytes.data() + done, bytes.size() - done);
-    if (w < 0 && errno == EINTR) continue;
-    if (w < 0) {
-      const int err = errno;
-      ::close(fd);
-      throw IoError(path, "write", err);
-    }
-    done += static_cast<size_t>(w);
+  try {
+    detail::write_all(fd, bytes.data(), bytes.size(), path);
+  } catch (...) {
+    ::close(fd);
+    throw;
   }
   if (::close(fd) != 0) throw IoError(path, "close", errno);
 }
@@ -165,14 +153,6 @@ void write_file(const std::string& path, const std::string& bytes) {
 void remove_quietly(const std::string& path) {
   std::error_code ignored;
   fs::remove_all(path, ignored);
-}
-
-void sync_dir(const std::string& dir) {
-  const int fd = ::open(dir.c_str(), O_RDONLY | O_DIRECTORY | O_CLOEXEC);
-  if (fd >= 0) {
-    ::fsync(fd);
-    ::close(fd);
-  }
 }
 
 // A hidden staging folder beside the destination: what is built there appears under its
@@ -201,7 +181,7 @@ struct Staging {
     }
     ::close(fd);
     if (::rename(built.c_str(), final_path.c_str()) != 0) throw IoError(final_path, "move into place", errno);
-    sync_dir(fs::path(final_path).parent_path().string());
+    detail::sync_folder(fs::path(final_path).parent_path().string());
   }
 };
 
@@ -295,7 +275,10 @@ SeedImportReport import_seed(const std::string& folder, const std::string& root,
         try {
           s.png = detail::read_file(s.image, kMaxImageBytes);
           s.pixels = decode_image(s.png, s.image);
-          if (storable_png(s.png, s.pixels)) s.pixels = Image{s.pixels.height, s.pixels.width, s.pixels.channels, {}};
+          // 8-bit gray or RGB PNGs are stored as they are; others are re-encoded
+          if (read_png_header(s.png).plain(s.pixels.height, s.pixels.width, s.pixels.channels)) {
+            s.pixels = Image{s.pixels.height, s.pixels.width, s.pixels.channels, {}};
+          }
         } catch (const std::exception& e) {
           s.problem = std::string("its camera image: ") + e.what();
         }

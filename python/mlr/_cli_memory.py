@@ -11,12 +11,9 @@ from typing import List, Tuple
 
 import mlr
 from mlr import _core
+from mlr._cli_args import CliError
 from mlr._progress import ProgressBar
 from mlr.seed_layout import export_seed, import_seed, seed_recordings
-
-
-class MemoryCliError(Exception):
-    """A user error: printed without a traceback, exit status 2."""
 
 
 def _is_recording(path: Path) -> bool:
@@ -26,9 +23,9 @@ def _is_recording(path: Path) -> bool:
 def _recordings(path: Path) -> Tuple[List[Path], List[str]]:
     """The recordings at path (itself, or the folders under it) and what was skipped."""
     if not path.exists():
-        raise MemoryCliError(f"{path}: no such folder")
+        raise CliError(f"{path}: no such folder")
     if not path.is_dir():
-        raise MemoryCliError(f"{path}: expected a recording folder or a folder of recordings")
+        raise CliError(f"{path}: expected a recording folder or a folder of recordings")
     if _is_recording(path):
         return [path], []
     memory = mlr.Memory.open(path)
@@ -122,7 +119,7 @@ def cmd_info(args: argparse.Namespace) -> int:
     path = Path(args.path)
     paths, skipped = _recordings(path)
     if not paths:
-        raise MemoryCliError(f"{path}: no recordings here")
+        raise CliError(f"{path}: no recordings here")
     for k, p in enumerate(paths):
         if k:
             print()
@@ -201,7 +198,7 @@ def cmd_repair(args: argparse.Namespace) -> int:
 def cmd_import_seed(args: argparse.Namespace) -> int:
     sources = seed_recordings(Path(args.source))
     if not sources:
-        raise MemoryCliError(f"{args.source}: no seed-layout recordings (folders of data_*.xml files)")
+        raise CliError(f"{args.source}: no seed-layout recordings (folders of data_*.xml files)")
     imported = 0
     skipped_samples = 0
     for source in sources:
@@ -220,7 +217,7 @@ def cmd_import_seed(args: argparse.Namespace) -> int:
 def cmd_export_seed(args: argparse.Namespace) -> int:
     paths, skipped = _recordings(Path(args.source))
     if not paths:
-        raise MemoryCliError(f"{args.source}: no recordings here")
+        raise CliError(f"{args.source}: no recordings here")
     samples = 0
     for path in paths:
         out = export_seed(path, args.dest, progress=not args.quiet)

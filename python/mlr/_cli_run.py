@@ -5,37 +5,20 @@ from __future__ import annotations
 import argparse
 import json
 import time
+from functools import partial
 from pathlib import Path
 from typing import List, Optional
 
 import numpy as np
 
 import mlr
+from mlr._cli_args import CliError, floats, size
 from mlr.collect import collect
 from mlr.evaluate import (RawNearestPolicy, ReplayPolicy, demonstrations_of, expert_policy, run_episodes,
                           table)
-from mlr.policy import MLRPolicy, index_path
+from mlr.policy import MLRPolicy, features_of, index_path
 
 FORKLIFT = "mlr/Forklift-v0"
-
-
-class RunCliError(Exception):
-    """A user error: printed without a traceback, exit status 2."""
-
-
-def _size(text: str) -> tuple:
-    try:
-        h, w = (int(v) for v in text.lower().split("x"))
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected HEIGHTxWIDTH, got {text!r}") from None
-    return h, w
-
-
-def _floats(text: str) -> List[float]:
-    try:
-        return [float(v) for v in text.split(",")]
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected numbers separated by commas, got {text!r}") from None
 
 
 def _make_env(env_id: str, task: Optional[str], size: Optional[tuple], **extra):
@@ -52,7 +35,7 @@ def _make_env(env_id: str, task: Optional[str], size: Optional[tuple], **extra):
     try:
         return gymnasium.make(env_id, **kwargs)
     except gymnasium.error.Error as e:
-        raise RunCliError(f"cannot make environment {env_id!r}: {e}") from None
+        raise CliError(f"cannot make environment {env_id!r}: {e}") from None
 
 
 def model_card(model: Path) -> dict:
@@ -115,21 +98,21 @@ def evaluate_model(model: Path, *, env_id: str, task: Optional[str], episodes: i
                                              progress=not quiet), name="expert (scripted, true state)"))
         elif b == "replay":
             if memory is None:
-                raise RunCliError("the replay baseline needs the demonstrations: --memory ROOT")
+                raise CliError("the replay baseline needs the demonstrations: --memory ROOT")
             demos = demonstrations_of(memory)
             results.append(dict(run_episodes(env, lambda env, demos=demos: ReplayPolicy(demos), seeds, name="replay",
                                              progress=not quiet), name="open-loop replay of a demonstration"))
         elif b == "raw-nn":
             if memory is None:
-                raise RunCliError("the raw 1-NN baseline needs the demonstrations: --memory ROOT")
+                raise CliError("the raw 1-NN baseline needs the demonstrations: --memory ROOT")
             X = np.asarray(memory.inputs(pre))
             Y = memory.outputs(card.get("outputs", "action"))
-            features = MLRPolicy(model, **policy_options).features
+            features = partial(features_of, pre)
             results.append(dict(run_episodes(env, lambda env, X=X, Y=Y, features=features: RawNearestPolicy(X, Y, features), seeds,
                                              name="raw 1-NN", progress=not quiet),
                                 name=f"1-NN on raw pixels ({pre.n_features} values, no PCA)"))
         else:
-            raise RunCliError(f"unknown baseline {b!r}: expected expert, replay or raw-nn")
+            raise CliError(f"unknown baseline {b!r}: expected expert, replay or raw-nn")
     demos = None
     if memory is not None:
         demos = [r.numeric("pose")[:, :2] for r in memory.recordings if "pose" in [c.name for c in r.schema.channels]]
@@ -145,9 +128,9 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
     model = Path(args.model)
     if not model.is_file():
-        raise RunCliError(f"{model}: no such model file")
+        raise CliError(f"{model}: no such model file")
     if not index_path(model).is_file():
-        raise RunCliError(f"{index_path(model)}: no memory index beside the model (mlr learn ROOT writes both)")
+        raise CliError(f"{index_path(model)}: no memory index beside the model (mlr learn ROOT writes both)")
     baselines = [] if args.baselines in ("", "none") else args.baselines.split(",")
     t0 = time.perf_counter()
     run = evaluate_model(model, env_id=args.env, task=args.task, episodes=args.episodes, seed=args.seed,
@@ -169,7 +152,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     run_dir = Path(args.dir)
     memory = run_dir / "memory"
     if memory.exists() and any(memory.iterdir()):
-        raise RunCliError(f"{memory} holds recordings already: give another --dir or remove it")
+        raise CliError(f"{memory} holds recordings already: give another --dir or remove it")
     t0 = time.perf_counter()
     h, w = args.size
     print(f"== 1. collect: {args.episodes} expert episodes of the {args.task} task (seeds 0..{args.episodes - 1}, "
@@ -208,12 +191,12 @@ def add_run_parsers(sub) -> None:
     c = sub.add_parser("collect", help="record expert demonstrations from a gymnasium environment into a memory")
     c.add_argument("--env", default=FORKLIFT, help=f"a gymnasium id (default {FORKLIFT})")
     c.add_argument("--task", choices=["route", "pallet"], help="the forklift's task (default route)")
-    c.add_argument("--size", type=_size, metavar="HxW", help="the forklift camera (default 120x160)")
+    c.add_argument("--size", type=size, metavar="HxW", help="the forklift camera (default 120x160)")
     c.add_argument("--episodes", type=int, default=10)
     c.add_argument("--seed", type=int, default=0, help="the first episode's seed (then +1 each)")
     c.add_argument("--root", default="memory", help="the memory root to record into (default ./memory)")
     c.add_argument("--label", default="demo", help="recordings are LABEL-<seed> (default demo)")
-    c.add_argument("--noise", type=_floats, default=[0.1, 0.3, 0.0],
+    c.add_argument("--noise", type=floats, default=[0.1, 0.3, 0.0],
                    help="the expert's action noise, std of velocity, angular velocity, fork (default 0.1,0.3,0)")
     c.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     c.set_defaults(run=cmd_collect)
@@ -239,9 +222,9 @@ def add_run_parsers(sub) -> None:
     d.add_argument("--task", choices=["route", "pallet"], default="route")
     d.add_argument("--episodes", type=int, default=10, help="expert demonstrations (default 10)")
     d.add_argument("--eval-episodes", type=int, default=20, help="held-out evaluation episodes (default 20)")
-    d.add_argument("--size", type=_size, default=(120, 160), metavar="HxW", help="camera (default 120x160)")
-    d.add_argument("--resize", type=_size, default=(30, 40), metavar="HxW", help="learned image size (default 30x40)")
+    d.add_argument("--size", type=size, default=(120, 160), metavar="HxW", help="camera (default 120x160)")
+    d.add_argument("--resize", type=size, default=(30, 40), metavar="HxW", help="learned image size (default 30x40)")
     d.add_argument("-n", "--n-components", type=int, default=20)
-    d.add_argument("--noise", type=_floats, default=[0.1, 0.3, 0.0])
+    d.add_argument("--noise", type=floats, default=[0.1, 0.3, 0.0])
     d.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
     d.set_defaults(run=cmd_demo)

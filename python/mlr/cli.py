@@ -14,22 +14,12 @@ import numpy as np
 
 import mlr
 from mlr import _core
-from mlr._cli_memory import MemoryCliError, add_memory_parser
-from mlr._cli_run import RunCliError, add_run_parsers
+from mlr._cli_args import CliError, fusion, size
+from mlr._cli_memory import add_memory_parser
+from mlr._cli_run import add_run_parsers
 from mlr._progress import ProgressBar
 
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".ppm", ".tif", ".tiff", ".webp"}
-
-
-class CliError(Exception):
-    """A user error: printed without a traceback, exit status 2."""
-
-
-def _size(text: str) -> tuple:
-    match = re.fullmatch(r"(\d+)x(\d+)", text)
-    if not match:
-        raise argparse.ArgumentTypeError(f"expected HEIGHTxWIDTH such as 60x80, got {text!r}")
-    return int(match.group(1)), int(match.group(2))
 
 
 def _natural_key(path: Path):
@@ -112,17 +102,6 @@ def _load_memory(root: Path, gray: bool, resize: Optional[tuple], quiet: bool, c
     if fuse:
         what += " fused with " + ", ".join(f"{n} (weight {wt:g})" for n, wt in fuse)
     return X, pre, f"{what} from {len(memory.recordings)} recording(s) in {root}", memory
-
-
-def _fusion(text: str) -> List[tuple]:
-    try:
-        out = []
-        for item in text.split(","):
-            name, _, weight = item.partition(":")
-            out.append((name.strip(), float(weight) if weight else 1.0))
-        return out
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected CHANNEL[:WEIGHT],..., got {text!r}") from None
 
 
 def _load_npy(path: Path, gray: bool, resize: Optional[tuple]):
@@ -359,14 +338,14 @@ def build_parser() -> argparse.ArgumentParser:
     keep.add_argument("-r", "--retained-variance", type=float,
                       help="fraction of the variance to keep (default 0.95)")
     learn.add_argument("--method", choices=["auto", "exact", "randomized"], default="auto")
-    learn.add_argument("--resize", type=_size, metavar="HxW", help="resize images to HEIGHTxWIDTH first")
+    learn.add_argument("--resize", type=size, metavar="HxW", help="resize images to HEIGHTxWIDTH first")
     learn.add_argument("--color", action="store_true", help="keep colour (folders are made gray by default)")
     learn.add_argument("--gray", action="store_true", help="convert .npy colour images to gray")
     learn.add_argument("--seed", type=int, default=0)
     learn.add_argument("--threads", type=int, default=0, help="threads to use (default: all cores)")
     learn.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
     learn.add_argument("--channel", help="memory roots: the image channel to learn from (default: the only one)")
-    learn.add_argument("--fuse", type=_fusion, metavar="CH[:W],...",
+    learn.add_argument("--fuse", type=fusion, metavar="CH[:W],...",
                        help="memory roots: fuse numeric channels into the input with weights, e.g. ir:0.5,pose:0.1 "
                             "(pixels become p/255; image:W weights the camera)")
     learn.add_argument("--outputs", help="memory roots: the channel to recognise (default action, else command)")
@@ -378,7 +357,7 @@ def build_parser() -> argparse.ArgumentParser:
     example = sub.add_parser("example", help="write a generated example dataset (a corridor drive)")
     example.add_argument("dir", nargs="?", default="mlr-example", help="output folder (default mlr-example)")
     example.add_argument("--frames", type=int, default=240)
-    example.add_argument("--size", type=_size, default=(72, 96), metavar="HxW")
+    example.add_argument("--size", type=size, default=(72, 96), metavar="HxW")
     example.add_argument("--seed", type=int, default=0)
     example.set_defaults(run=cmd_example)
 
@@ -417,7 +396,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     name = f"{args.command} {args.verb}" if getattr(args, "verb", None) else args.command
     try:
         return args.run(args)
-    except (CliError, MemoryCliError, RunCliError) as e:
+    except CliError as e:
         print(f"mlr {name}: {e}", file=sys.stderr)
         return 2
     except (ValueError, TypeError, OSError) as e:

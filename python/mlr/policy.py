@@ -26,6 +26,26 @@ def index_path(model_path: _PathLike) -> Path:
     return Path(model_path).with_suffix(".idx")
 
 
+def features_of(pre, observation) -> np.ndarray:
+    """A model's input vector for an observation under its Preprocess `pre`: a dict of
+    channels (the parts name them, or the only uint8 image is the camera), an image, or
+    a vector."""
+    if isinstance(observation, dict):
+        if pre.kind == "fused" or any(p.channel for p in pre.parts):
+            return pre.apply_sample(observation)
+        if pre.kind == "image":
+            images = [v for v in observation.values() if np.asarray(v).dtype == np.uint8 and np.ndim(v) >= 2]
+            if len(images) != 1:
+                raise ValueError("MLRPolicy: the model reads one image but the observation has "
+                                 f"{len(images)} uint8 images; learn with a named channel")
+            return pre.apply(np.ascontiguousarray(images[0]))
+        raise ValueError("MLRPolicy: a vector model needs a vector observation, got a dict")
+    x = np.asarray(observation)
+    if pre.kind == "image":
+        return pre.apply(np.ascontiguousarray(x))
+    return np.ascontiguousarray(x.reshape(-1), dtype=np.float32 if x.dtype != np.uint8 else np.uint8)
+
+
 class MLRPolicy:
     """A policy that recognises the stored situation most like the present one and
     replays the command recorded with it.
@@ -97,23 +117,8 @@ class MLRPolicy:
         self.stats = {"steps": 0, "gated": 0, "seconds": 0.0, "latencies": []}
 
     def features(self, observation) -> np.ndarray:
-        """The model's input vector for an observation (a dict of channels, an image, or
-        a vector)."""
-        pre = self.preprocess
-        if isinstance(observation, dict):
-            if pre.kind == "fused" or any(p.channel for p in pre.parts):
-                return pre.apply_sample(observation)
-            if pre.kind == "image":
-                images = [v for v in observation.values() if np.asarray(v).dtype == np.uint8 and np.ndim(v) >= 2]
-                if len(images) != 1:
-                    raise ValueError("MLRPolicy: the model reads one image but the observation has "
-                                     f"{len(images)} uint8 images; learn with a named channel")
-                return pre.apply(np.ascontiguousarray(images[0]))
-            raise ValueError("MLRPolicy: a vector model needs a vector observation, got a dict")
-        x = np.asarray(observation)
-        if pre.kind == "image":
-            return pre.apply(np.ascontiguousarray(x))
-        return np.ascontiguousarray(x.reshape(-1), dtype=np.float32 if x.dtype != np.uint8 else np.uint8)
+        """The model's input vector for an observation."""
+        return features_of(self.preprocess, observation)
 
     def __call__(self, observation):
         start = time.perf_counter()

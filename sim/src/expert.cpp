@@ -7,24 +7,17 @@
 namespace mlr::sim {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr double kInsertHeight = 0.03;  // tine bottom while entering the pockets
 constexpr double kCarryHeight = 0.3;
 constexpr double kReach = 1.23;    // forklift centre to pallet centre with the forks fully in
 constexpr double kStraight = 3.0;  // the straight approach along the pallet's axis, m
-
-double wrap(double a) {
-  a = std::fmod(a + kPi, 2 * kPi);
-  if (a < 0) a += 2 * kPi;
-  return a - kPi;
-}
 
 }  // namespace
 
 Command pure_pursuit(const Route& path, double s, const Pose2& pose, double speed, double lookahead) {
   const double remaining = path.length() - s;
   const Point2 target = path.at(s + lookahead);
-  const double alpha = wrap(std::atan2(target.y - pose.y, target.x - pose.x) - pose.yaw);
+  const double alpha = wrap_angle(std::atan2(target.y - pose.y, target.x - pose.x) - pose.yaw);
   const double distance = std::max(1e-6, std::hypot(target.x - pose.x, target.y - pose.y));
   // slow down in sharp turns and at the end
   double v = speed * std::clamp(1.0 - std::abs(alpha) / 1.2, 0.25, 1.0);
@@ -66,7 +59,7 @@ Command Expert::pallet(const ForkliftEnv& env) {
     if (path_.length() == 0) {
       double dir = p.pose.yaw;
       const double to_pallet = std::atan2(p.pose.y - f.pose.y, p.pose.x - f.pose.x);
-      if (std::abs(wrap(dir - to_pallet)) > 0.5 * kPi) dir += kPi;
+      if (std::abs(wrap_angle(dir - to_pallet)) > 0.5 * kPi) dir += kPi;
       const double cx = std::cos(dir), cy = std::sin(dir);
       const Point2 pre{p.pose.x - (kReach + kStraight) * cx, p.pose.y - (kReach + kStraight) * cy};
       insert_ = {p.pose.x - kReach * cx, p.pose.y - kReach * cy, dir};
@@ -81,7 +74,7 @@ Command Expert::pallet(const ForkliftEnv& env) {
       const double cd = std::cos(insert_.yaw), sd = std::sin(insert_.yaw);
       const double dx = f.pose.x - insert_.x, dy = f.pose.y - insert_.y;
       const double along = dx * cd + dy * sd, e = -dx * sd + dy * cd;
-      const double h = wrap(f.pose.yaw - insert_.yaw);
+      const double h = wrap_angle(f.pose.yaw - insert_.yaw);
       c.velocity = std::clamp(0.5 * -along + 0.08, 0.08, 0.35);
       c.angular_velocity = std::clamp(-(3.3 * e + 2.0 * h), -1.0, 1.0);
       if (along >= -0.01) phase_ = 1;

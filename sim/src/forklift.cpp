@@ -5,29 +5,6 @@
 #include <cmath>
 
 namespace mlr::sim {
-namespace {
-
-constexpr double kPi = 3.14159265358979323846;
-
-double wrap(double angle) {
-  angle = std::fmod(angle + kPi, 2 * kPi);
-  if (angle < 0) angle += 2 * kPi;
-  return angle - kPi;
-}
-
-Box part(double x0, double y0, double z0, double x1, double y1, double z1, Color c) {
-  Box b;
-  b.cx = 0.5 * (x0 + x1);
-  b.cy = 0.5 * (y0 + y1);
-  b.cz = 0.5 * (z0 + z1);
-  b.hx = 0.5 * (x1 - x0);
-  b.hy = 0.5 * (y1 - y0);
-  b.hz = 0.5 * (z1 - z0);
-  b.color = c;
-  return b;
-}
-
-}  // namespace
 
 Command ForkliftLimits::clip(const Command& c) const {
   Command out;
@@ -42,10 +19,10 @@ std::vector<Box> Forklift::parts() const {
   const Color body{0.95, 0.7, 0.05}, mast{0.2, 0.2, 0.2}, tine{0.3, 0.3, 0.32};
   std::vector<Box> out;
   // the body stands 0.05 m off the floor (its wheels are inside it)
-  out.push_back(part(-front, -0.5 * kWidth, 0.05, front - 0.1, 0.5 * kWidth, kHeight, body));
-  out.push_back(part(front - 0.1, -0.5 * kWidth + 0.05, 0.05, front, 0.5 * kWidth - 0.05, 2.0, mast));
+  out.push_back(Box::between(-front, -0.5 * kWidth, 0.05, front - 0.1, 0.5 * kWidth, kHeight, body));
+  out.push_back(Box::between(front - 0.1, -0.5 * kWidth + 0.05, 0.05, front, 0.5 * kWidth - 0.05, 2.0, mast));
   for (double y : {-kTineOffset, kTineOffset}) {
-    out.push_back(part(front, y - 0.5 * kTineWidth, fork, front + kTineLength, y + 0.5 * kTineWidth,
+    out.push_back(Box::between(front, y - 0.5 * kTineWidth, fork, front + kTineLength, y + 0.5 * kTineWidth,
                        fork + kTineThickness, tine));
   }
   return out;
@@ -74,7 +51,7 @@ void Forklift::advance(const Command& u, double dt, const ForkliftLimits& limits
     pose.y -= v / w * (std::cos(yaw1) - std::cos(pose.yaw));
     pose.yaw = yaw1;
   }
-  pose.yaw = wrap(pose.yaw);
+  pose.yaw = wrap_angle(pose.yaw);
   const double step = limits.fork_speed * dt;
   fork += std::clamp(u.fork - fork, -step, step);
 }

@@ -14,29 +14,21 @@
 namespace mlr::sim {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
-
 std::string number(double v) {
   char text[32];
   std::snprintf(text, sizeof text, "%g", v);
   return text;
 }
 
-double angle_between(double a, double b) {
-  double d = std::fmod(a - b + kPi, 2 * kPi);
-  if (d < 0) d += 2 * kPi;
-  return d - kPi;
-}
-
 // A pose expressed in another's frame, and back.
 Pose2 relative(const Pose2& frame, const Pose2& p) {
   const double c = std::cos(frame.yaw), s = std::sin(frame.yaw);
   const double dx = p.x - frame.x, dy = p.y - frame.y;
-  return {c * dx + s * dy, -s * dx + c * dy, angle_between(p.yaw, frame.yaw)};
+  return {c * dx + s * dy, -s * dx + c * dy, wrap_angle(p.yaw - frame.yaw)};
 }
 Pose2 compose(const Pose2& frame, const Pose2& p) {
   const double c = std::cos(frame.yaw), s = std::sin(frame.yaw);
-  return {frame.x + c * p.x - s * p.y, frame.y + s * p.x + c * p.y, angle_between(frame.yaw + p.yaw, 0.0)};
+  return {frame.x + c * p.x - s * p.y, frame.y + s * p.x + c * p.y, wrap_angle(frame.yaw + p.yaw)};
 }
 
 // The distance from a point to the segment a-b.
@@ -185,7 +177,9 @@ StepResult ForkliftEnv::step(const float* action, const Observation& out) {
   const double progress_before = info_.progress;
   for (int k = 0; k < substeps; ++k) {
     const Forklift before = forklift_;
-    const std::vector<Pallet> pallets_before = pallets_;
+    // only the pallet task moves pallets: the route task has nothing else to restore
+    std::vector<Pallet> pallets_before;
+    if (target_ >= 0) pallets_before = pallets_;
     const bool carrying_before = carrying_;
     forklift_.advance(command, dt, limits_);
     if (target_ >= 0) update_pallet_task(r);
@@ -205,7 +199,7 @@ StepResult ForkliftEnv::step(const float* action, const Observation& out) {
     int which = -1;
     if (physics_->collides(parts, forklift_.pose, 1e-3, &which)) {
       forklift_ = before;
-      pallets_ = pallets_before;
+      if (target_ >= 0) pallets_ = pallets_before;
       carrying_ = carrying_before;
       r.info.collision = true;
       r.info.collided_with = which;
@@ -264,9 +258,9 @@ void ForkliftEnv::update_pallet_task(StepResult&) {
     // the tines in the pockets: heading along the pallet (either end), both tines'
     // centres within their pockets, and reaching at least 0.8 m into the pallet
     const Pose2 in_pallet = relative(p.pose, forklift_.pose);
-    const double along = std::abs(angle_between(forklift_.pose.yaw, p.pose.yaw)) < 0.5 * kPi ? 1.0 : -1.0;
+    const double along = std::abs(wrap_angle(forklift_.pose.yaw - p.pose.yaw)) < 0.5 * kPi ? 1.0 : -1.0;
     const double heading_error =
-        std::abs(angle_between(forklift_.pose.yaw, along > 0 ? p.pose.yaw : p.pose.yaw + kPi));
+        std::abs(wrap_angle(forklift_.pose.yaw - (along > 0 ? p.pose.yaw : p.pose.yaw + kPi)));
     // the tines' tips (pallet frame, along the insertion direction)
     const double tip = along * in_pallet.x + 0.5 * Forklift::kLength + Forklift::kTineLength;
     const double depth = tip + 0.5 * Pallet::kLength;  // how far the tips are past the near end

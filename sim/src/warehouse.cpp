@@ -12,20 +12,6 @@ namespace {
 
 constexpr double kWallHeight = 3.0;
 constexpr double kWallThickness = 0.2;
-constexpr double kPi = 3.14159265358979323846;
-
-Box box(double x0, double y0, double z0, double x1, double y1, double z1, Color color, bool collides = true) {
-  Box b;
-  b.cx = 0.5 * (x0 + x1);
-  b.cy = 0.5 * (y0 + y1);
-  b.cz = 0.5 * (z0 + z1);
-  b.hx = 0.5 * (x1 - x0);
-  b.hy = 0.5 * (y1 - y0);
-  b.hz = 0.5 * (z1 - z0);
-  b.color = color;
-  b.collides = collides;
-  return b;
-}
 
 // A rack along y from y0 to y1, x from x0 to x1: a plinth, uprights every 2.4 m, beams
 // at two levels, and cartons of varied colours and sizes on the floor level and both
@@ -33,17 +19,17 @@ Box box(double x0, double y0, double z0, double x1, double y1, double z1, Color 
 void add_rack(std::vector<Box>& out, std::vector<Box>& loads, double x0, double x1, double y0, double y1,
               Random& pattern) {
   const Color upright{0.15, 0.25, 0.55}, beam{0.9, 0.45, 0.1}, plinth{0.35, 0.35, 0.38};
-  out.push_back(box(x0, y0, 0.0, x1, y1, 0.15, plinth));
+  out.push_back(Box::between(x0, y0, 0.0, x1, y1, 0.15, plinth));
   const int bays = static_cast<int>(std::round((y1 - y0) / 2.4));
   const double bay = (y1 - y0) / bays;
   for (int k = 0; k <= bays; ++k) {
     const double y = y0 + k * bay;
     for (double x : {x0 + 0.05, x1 - 0.05}) {
-      out.push_back(box(x - 0.05, y - 0.05, 0.15, x + 0.05, y + 0.05, 2.6, upright));
+      out.push_back(Box::between(x - 0.05, y - 0.05, 0.15, x + 0.05, y + 0.05, 2.6, upright));
     }
   }
   for (double z : {0.9, 1.75}) {
-    for (double x : {x0 + 0.05, x1 - 0.05}) out.push_back(box(x - 0.04, y0, z - 0.06, x + 0.04, y1, z, beam));
+    for (double x : {x0 + 0.05, x1 - 0.05}) out.push_back(Box::between(x - 0.04, y0, z - 0.06, x + 0.04, y1, z, beam));
   }
   // cartons: per bay and level, two to four of them, colours from a palette
   const Color palette[] = {{0.72, 0.55, 0.35}, {0.6, 0.42, 0.25}, {0.85, 0.8, 0.7}, {0.2, 0.5, 0.3},
@@ -59,7 +45,7 @@ void add_rack(std::vector<Box>& out, std::vector<Box>& loads, double x0, double 
         const double h = base < 0.2 ? pattern.uniform(0.45, 0.7) : pattern.uniform(0.3, 0.7);
         const double inset = pattern.uniform(0.05, 0.15);
         const Color c = palette[pattern.below(8)];
-        loads.push_back(box(x0 + inset, ya, base, x1 - inset, yb, base + h, c));
+        loads.push_back(Box::between(x0 + inset, ya, base, x1 - inset, yb, base + h, c));
       }
     }
   }
@@ -79,16 +65,16 @@ void add_panels(std::vector<Box>& out, int wall, Random& pattern) {
     const double d = 0.02;  // in front of the wall's inner face
     switch (wall) {
       case 0:
-        out.push_back(box(a, kWallThickness, z0, b, kWallThickness + d, z1, c, false));
+        out.push_back(Box::between(a, kWallThickness, z0, b, kWallThickness + d, z1, c, false));
         break;
       case 1:
-        out.push_back(box(20 - kWallThickness - d, a, z0, 20 - kWallThickness, b, z1, c, false));
+        out.push_back(Box::between(20 - kWallThickness - d, a, z0, 20 - kWallThickness, b, z1, c, false));
         break;
       case 2:
-        out.push_back(box(a, 20 - kWallThickness - d, z0, b, 20 - kWallThickness, z1, c, false));
+        out.push_back(Box::between(a, 20 - kWallThickness - d, z0, b, 20 - kWallThickness, z1, c, false));
         break;
       default:
-        out.push_back(box(kWallThickness, a, z0, kWallThickness + d, b, z1, c, false));
+        out.push_back(Box::between(kWallThickness, a, z0, kWallThickness + d, b, z1, c, false));
         break;
     }
     s = b + pattern.uniform(0.3, 1.6);
@@ -124,39 +110,39 @@ Warehouse::Warehouse() {
   Random pattern(20261213);
   const double t = kWallThickness, n = kSize;
   const Color south{0.2, 0.35, 0.75}, east{0.15, 0.6, 0.6}, north{0.7, 0.25, 0.2}, west{0.85, 0.55, 0.2};
-  static_.push_back(box(0, 0, 0, n, t, kWallHeight, south));
-  static_.push_back(box(n - t, 0, 0, n, n, kWallHeight, east));
-  static_.push_back(box(0, n - t, 0, n, n, kWallHeight, north));
-  static_.push_back(box(0, 0, 0, t, n, kWallHeight, west));
+  static_.push_back(Box::between(0, 0, 0, n, t, kWallHeight, south));
+  static_.push_back(Box::between(n - t, 0, 0, n, n, kWallHeight, east));
+  static_.push_back(Box::between(0, n - t, 0, n, n, kWallHeight, north));
+  static_.push_back(Box::between(0, 0, 0, t, n, kWallHeight, west));
   std::vector<Box> loads;
   add_rack(static_, loads, 6.0, 7.2, 4.0, 16.0, pattern);
   add_rack(static_, loads, 12.8, 14.0, 4.0, 16.0, pattern);
   static_.insert(static_.end(), loads.begin(), loads.end());
 
   // what does not collide: floor, panels, markings
-  static_.push_back(box(-1, -1, -0.05, n + 1, n + 1, 0.0, {0.55, 0.55, 0.52}, false));
+  static_.push_back(Box::between(-1, -1, -0.05, n + 1, n + 1, 0.0, {0.55, 0.55, 0.52}, false));
   for (int wall = 0; wall < 4; ++wall) add_panels(static_, wall, pattern);
   const Color yellow{0.95, 0.8, 0.1}, white{0.92, 0.92, 0.92}, green{0.2, 0.7, 0.3}, red{0.8, 0.2, 0.2};
   const double z = 0.002, w = 0.05;
   // aisle edge lines beside the racks
   for (double x : {5.8, 7.4, 12.6, 14.2})
-    static_.push_back(box(x - w, 4.0, 0, x + w, 16.0, z, yellow, false));
+    static_.push_back(Box::between(x - w, 4.0, 0, x + w, 16.0, z, yellow, false));
   // cross lines every 3 m along the aisles, of differing lengths, so that places differ
   for (int k = 0; k < 5; ++k) {
     const double y = 4.5 + 3.0 * k;
-    static_.push_back(box(0.6, y - w, 0, 1.2 + 0.6 * k, y + w, z, white, false));
-    static_.push_back(box(11.8 - 0.5 * k, y - w, 0, 12.4, y + w, z, white, false));
-    static_.push_back(box(18.8 - 0.4 * k, y - w, 0, 19.4, y + w, z, white, false));
+    static_.push_back(Box::between(0.6, y - w, 0, 1.2 + 0.6 * k, y + w, z, white, false));
+    static_.push_back(Box::between(11.8 - 0.5 * k, y - w, 0, 12.4, y + w, z, white, false));
+    static_.push_back(Box::between(18.8 - 0.4 * k, y - w, 0, 19.4, y + w, z, white, false));
   }
   start_ = Zone{1.5, 0.8, 4.5, 3.2};
   goal_ = Zone{8.5, 0.8, 11.5, 3.5};
   drop_ = Zone{15.5, 17.0, 18.5, 19.2};
   pallet_zone_ = Zone{15.8, 5.0, 18.2, 14.0};
   auto outline = [&](const Zone& zone, Color c) {
-    static_.push_back(box(zone.x0, zone.y0, 0, zone.x1, zone.y0 + 2 * w, z, c, false));
-    static_.push_back(box(zone.x0, zone.y1 - 2 * w, 0, zone.x1, zone.y1, z, c, false));
-    static_.push_back(box(zone.x0, zone.y0, 0, zone.x0 + 2 * w, zone.y1, z, c, false));
-    static_.push_back(box(zone.x1 - 2 * w, zone.y0, 0, zone.x1, zone.y1, z, c, false));
+    static_.push_back(Box::between(zone.x0, zone.y0, 0, zone.x1, zone.y0 + 2 * w, z, c, false));
+    static_.push_back(Box::between(zone.x0, zone.y1 - 2 * w, 0, zone.x1, zone.y1, z, c, false));
+    static_.push_back(Box::between(zone.x0, zone.y0, 0, zone.x0 + 2 * w, zone.y1, z, c, false));
+    static_.push_back(Box::between(zone.x1 - 2 * w, zone.y0, 0, zone.x1, zone.y1, z, c, false));
   };
   outline(start_, green);
   outline(goal_, red);

@@ -114,9 +114,9 @@ WALL_CLOCK = ("latency_us_p50", "latency_us_p99", "wall_s", "steps_per_s")
 
 @pytest.fixture(scope="module")
 def forklift_memory(tmp_path_factory):
-    if b"built without the simulation" in run("--model", "m", "--index", "i", "--sim").stderr:
-        pytest.skip("mlr-recognize was built without the simulation")
-    envs = pytest.importorskip("mlr.envs")
+    # the package builds with the simulation (MLR_BUILD_SIM is on by default)
+    assert b"built without the simulation" not in run("--model", "m", "--index", "i", "--sim").stderr
+    import mlr.envs as envs
     root = tmp_path_factory.mktemp("sim")
     env = envs.ForkliftEnv(width=64, height=48)
     pre = mlr.Preprocess.image(48, 64, 3, gray=True, out_height=24, out_width=32, channel="image")

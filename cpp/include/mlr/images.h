@@ -5,6 +5,7 @@
 #include <cstdint>
 #include <functional>
 #include <string>
+#include <string_view>
 #include <vector>
 
 #include "mlr/preprocess.h"
@@ -23,6 +24,19 @@ Image read_image(const std::string& path);
 
 /// Decodes an image file's bytes (`name` goes into errors). Throws FormatError.
 Image decode_image(const std::string& bytes, const std::string& name);
+
+/// What a PNG file's header (IHDR) says, read without decoding.
+struct PngHeader {
+  bool is_png = false;  ///< false: the bytes do not start like a PNG file
+  uint32_t width = 0, height = 0;
+  int depth = 0;        ///< bits per sample
+  int color_type = 0;   ///< 0 gray, 2 RGB, 3 palette, 4 gray + alpha, 6 RGBA
+  int interlace = 0;    ///< 0 none, 1 Adam7
+  /// Whether the file holds 8-bit, non-interlaced gray (channels 1) or RGB (3) pixels
+  /// of this size, exactly what encode_png writes.
+  bool plain(int height_, int width_, int channels) const noexcept;
+};
+PngHeader read_png_header(std::string_view bytes);
 
 /// Encodes an image (channels 1 or 3, RGB) as PNG bytes; level 0 (fastest) to 9
 /// (smallest). Throws std::invalid_argument for a bad shape.

@@ -15,7 +15,6 @@
 namespace mlr::sim {
 namespace {
 
-constexpr double kPi = 3.14159265358979323846;
 
 ForkliftOptions blind(const std::string& task = "route") {
   ForkliftOptions o;

@@ -27,7 +27,6 @@ namespace {
 
 using mlr::testing::throws_with;
 
-constexpr double kPi = 3.14159265358979323846;
 constexpr uint8_t kClear = 160;  // the clear colour, grey
 
 // the shade of a face with outward normal n, as renderer.cpp computes it
@@ -117,12 +116,13 @@ const std::string& unavailable(const std::string& backend) {
 class RendererBackend : public ::testing::TestWithParam<std::string> {
  protected:
   void SetUp() override {
+    // scripts/debian-packages.txt installs both backends: one missing is a failure
     const std::string& reason = unavailable(GetParam());
-    if (!reason.empty()) GTEST_SKIP() << GetParam() << " is unavailable here: " << reason;
+    ASSERT_TRUE(reason.empty()) << GetParam() << " is unavailable here: " << reason;
   }
 };
 
-// skipping one backend is fine, skipping both would leave the renderer untested
+// auto picks OSMesa first, and says why when neither works
 TEST(RendererBackends, AtLeastOneWorks) {
   const std::string& osmesa = unavailable("osmesa");
   const std::string& egl = unavailable("egl");
@@ -368,8 +368,7 @@ INSTANTIATE_TEST_SUITE_P(Renderer, RendererBackend, ::testing::Values("osmesa", 
 // them must leave each renderer drawing into its own context
 TEST(RendererBackends, OsmesaAndEglInterleave) {
   for (const char* backend : {"osmesa", "egl"}) {
-    if (!unavailable(backend).empty())
-      GTEST_SKIP() << backend << " is unavailable here: " << unavailable(backend);
+    ASSERT_TRUE(unavailable(backend).empty()) << backend << " is unavailable here: " << unavailable(backend);
   }
   Renderer osmesa(160, 120, "osmesa"), egl(160, 120, "egl");
   osmesa.set_static(hall());
