@@ -10,6 +10,7 @@ from __future__ import annotations
 import json
 import os
 import platform
+import statistics
 import subprocess
 import sys
 import tempfile
@@ -117,6 +118,21 @@ class ChildRun:
     peak_rss_bytes: int
     wall_seconds: float
     error: str = ""
+
+
+class RepeatedRuns:
+    """What every benchmark's table row shares: its repeated child runs (`self.runs`),
+    the successful ones, and the median of a result value over them."""
+
+    runs: list  # ChildRun
+
+    @property
+    def good(self) -> list:
+        return [r for r in self.runs if r.ok]
+
+    def median_of(self, name: str) -> float | None:
+        values = [r.result[name] for r in self.good if isinstance(r.result.get(name), (int, float))]
+        return statistics.median(values) if values else None
 
 
 def run_child(

@@ -28,6 +28,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/_common.py, however run
 from _common import (
+    RepeatedRuns,
     DEFAULT_BUILD_DIR,
     MB,
     PAPER,
@@ -158,7 +159,7 @@ def python_child(kind: str, data: str, workload: Workload) -> list[str]:
 
 
 @dataclass
-class Row:
+class Row(RepeatedRuns):
     """One engine configuration and its repeated runs."""
 
     key: str
@@ -169,13 +170,8 @@ class Row:
     note: str = ""
 
     @property
-    def good(self) -> list:
-        return [r for r in self.runs if r.ok]
-
-    @property
     def median_s(self) -> float | None:
-        seconds = [r.result["seconds"] for r in self.good if "seconds" in r.result]
-        return statistics.median(seconds) if seconds else None
+        return self.median_of("seconds")
 
     @property
     def peak_rss_bytes(self) -> int | None:

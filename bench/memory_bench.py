@@ -38,6 +38,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/_common.py, however run
 from _common import (
+    RepeatedRuns,
     MB,
     REPO,
     Workload,
@@ -512,7 +513,7 @@ def python_child(kind: str, data: Path, workload: Workload, reference: str | Non
 
 
 @dataclass
-class Row:
+class Row(RepeatedRuns):
     """One configuration and its repeated runs; `value` names the result key it reports."""
 
     key: str
@@ -523,17 +524,8 @@ class Row:
     note: str = ""
 
     @property
-    def good(self) -> list:
-        return [r for r in self.runs if r.ok]
-
-    @property
     def median_s(self) -> float | None:
-        values = [r.result[self.value] for r in self.good if self.value in r.result]
-        return statistics.median(values) if values else None
-
-    def median_of(self, key: str) -> float | None:
-        values = [r.result[key] for r in self.good if r.result.get(key) is not None]
-        return statistics.median(values) if values else None
+        return self.median_of(self.value)
 
 
 def measure(row: Row, argv: list, repeats: int, before=None) -> Row:

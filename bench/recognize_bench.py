@@ -34,6 +34,7 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/_common.py, however run
 from _common import (
+    RepeatedRuns,
     DEFAULT_BUILD_DIR,
     MB,
     PAPER,
@@ -424,7 +425,7 @@ def run_as_child(args: argparse.Namespace) -> int:
 
 
 @dataclass
-class Row:
+class Row(RepeatedRuns):
     """One engine configuration and its repeated runs."""
 
     key: str
@@ -433,10 +434,6 @@ class Row:
     runs: list = field(default_factory=list)  # ChildRun
     latency_key: str = "latencies_s"
     note: str = ""
-
-    @property
-    def good(self) -> list:
-        return [r for r in self.runs if r.ok]
 
     @property
     def failed(self) -> bool:
@@ -457,9 +454,6 @@ class Row:
             if r.result.get(key or self.latency_key)
         ]
 
-    def median_of(self, name: str) -> float | None:
-        values = [r.result[name] for r in self.good if isinstance(r.result.get(name), (int, float))]
-        return statistics.median(values) if values else None
 
 
 def python_child(kind: str, folder: Path | None, quick: bool) -> list:
