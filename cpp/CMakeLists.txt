@@ -23,6 +23,7 @@ add_library(mlr_core
   src/input_file.cpp
   src/learn.cpp
   src/memory.cpp
+  src/model.cpp
   src/model_file.cpp
   src/opencv_pca.cpp
   src/opencv_xml.cpp
@@ -32,6 +33,7 @@ add_library(mlr_core
   src/recognizer.cpp
   src/recognizer_file.cpp
   src/recording.cpp
+  src/sample.cpp
   src/schema.cpp
   src/seed_layout.cpp
   src/symmetric_eigen.cpp

@@ -10,6 +10,7 @@ pybind11_add_module(_core MODULE
   src/bind_images.cpp
   src/bind_learn.cpp
   src/bind_memory.cpp
+  src/bind_model.cpp
   src/bind_preprocess.cpp
   src/bind_recognizer.cpp
   src/bind_seed_layout.cpp

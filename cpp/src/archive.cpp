@@ -194,14 +194,15 @@ void write_bytes_atomically(const std::string& path, const std::string& data) {
 
 void ArchiveReader::fail(const std::string& problem) const { throw FormatError(name_, problem); }
 
-ArchiveReader ArchiveReader::open(const std::string& path, const std::string& kind) {
-  InputFile file(path);
+namespace {
+
+// reads a file's header, checking its size, magic and checksum
+std::string read_header(InputFile& file, const std::string& path) {
   const uint64_t size = file.size();
   if (size < kArchiveHeaderBytes + kArchiveTrailerBytes) {
     throw FormatError(path, "truncated: " + std::to_string(size) + " bytes, an mlr file has at least " +
                                 std::to_string(kArchiveHeaderBytes + kArchiveTrailerBytes));
   }
-  // read and check the header before trusting the file with an allocation of its size
   std::string header(kArchiveHeaderBytes, '\0');
   file.read(header.data(), header.size());
   if (std::memcmp(header.data(), kMagic, 8) != 0) {
@@ -210,6 +211,23 @@ ArchiveReader ArchiveReader::open(const std::string& path, const std::string& ki
   if (get_le<uint32_t>(header, 60) != crc32c(header.data(), 60)) {
     throw FormatError(path, "corrupted: the header checksum does not match");
   }
+  return header;
+}
+
+}  // namespace
+
+std::string ArchiveReader::peek_kind(const std::string& path) {
+  InputFile file(path);
+  std::string kind = read_header(file, path).substr(8, 8);
+  while (!kind.empty() && kind.back() == ' ') kind.pop_back();
+  return kind;
+}
+
+ArchiveReader ArchiveReader::open(const std::string& path, const std::string& kind) {
+  InputFile file(path);
+  const uint64_t size = file.size();
+  // read and check the header before trusting the file with an allocation of its size
+  const std::string header = read_header(file, path);
   const uint64_t declared = get_le<uint64_t>(header, 24);
   if (declared != size) {
     throw FormatError(path, declared > size ? "truncated: the header says " + std::to_string(declared) +

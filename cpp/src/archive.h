@@ -75,6 +75,9 @@ class ArchiveReader {
   /// Reads and validates a file: the header is checked before the rest is read.
   /// Throws IoError or FormatError.
   static ArchiveReader open(const std::string& path, const std::string& kind);
+  /// The kind a file holds, from its header alone (magic and header checksum
+  /// checked). Throws IoError or FormatError.
+  static std::string peek_kind(const std::string& path);
 
   uint32_t version() const noexcept { return version_; }
   bool has(const std::string& name) const;

@@ -217,6 +217,11 @@ Eigenspace learn_impl(SampleView<T> x, const LearnOptions& o) {
                                 std::to_string(o.n_components) + " and " +
                                 std::to_string(o.retained_variance) + ")");
   }
+  if (o.max_components < 0 || (o.max_components != 0 && o.n_components != 0)) {
+    throw std::invalid_argument("learn: max_components caps a retained_variance rule: expected 0 or more and no "
+                                "n_components, got max_components " + std::to_string(o.max_components) +
+                                " with n_components " + std::to_string(o.n_components));
+  }
   if (o.n_components < 0 || o.n_components > max_n) {
     throw std::invalid_argument("learn: n_components must be in [1, " + std::to_string(max_n) +
                                 "] (min(t - 1, d) for " + shape_text(t, d) + "), got " +
@@ -241,8 +246,10 @@ Eigenspace learn_impl(SampleView<T> x, const LearnOptions& o) {
                                 std::to_string(preprocess.output_size()) + " features, the data has " +
                                 std::to_string(d));
   }
-  const int64_t n = o.n_components;
-  const double fraction = n > 0 ? 0.0 : (o.retained_variance > 0 ? o.retained_variance : 0.95);
+  // a cap computes that many components, and keeps the fewest that reach the fraction
+  const int64_t cap = std::min(o.max_components, max_n);
+  const int64_t n = o.n_components > 0 ? o.n_components : cap;
+  const double fraction = o.n_components > 0 ? 0.0 : (o.retained_variance > 0 ? o.retained_variance : 0.95);
   LearnMethod method = o.method;
   if (method == LearnMethod::kAuto) {
     method = std::min(t, d) <= kExactLimit ? LearnMethod::kExact : LearnMethod::kRandomized;
@@ -251,6 +258,11 @@ Eigenspace learn_impl(SampleView<T> x, const LearnOptions& o) {
   progress.report(0.0);
   Result r = method == LearnMethod::kExact ? exact(x, n, fraction, o.seed, progress)
                                            : randomized(x, n, fraction, o, progress);
+  if (cap > 0) {
+    const int64_t k = detail::count_for_fraction(r.sigma.array().square().matrix(), fraction, r.total);
+    r.sigma.conservativeResize(k);
+    r.components.conservativeResize(Eigen::NoChange, k);
+  }
   fix_signs(r.components);
   progress.report(1.0);
   return Eigenspace(r.mean.cast<float>(), r.components.cast<float>(), r.sigma, t, r.total,

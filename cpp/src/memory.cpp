@@ -81,34 +81,42 @@ uint32_t Memory::checksum() const {
   return crc;
 }
 
-std::string Memory::resolve(const PreprocessPart& part) const {
-  if (recordings_.empty()) throw std::invalid_argument("Memory: " + root_ + " holds no recordings");
-  if (!part.channel.empty()) {
-    for (const RecordingReader& rec : recordings_) (void)rec.schema().channel(part.channel);
-    return part.channel;
-  }
-  // no name: the only channel of the part's kind
-  std::string found;
-  for (const Channel& c : recordings_[0].schema().channels()) {
-    if (c.is_image() != part.image) continue;
-    if (!found.empty()) {
-      throw std::invalid_argument("Memory: the recordings have several " + std::string(part.image ? "image" : "numeric") +
-                                  " channels; name the one to use (Preprocess channel=...)");
+namespace {
+
+// a schema's channels as a sample with no values: unnamed parts resolve against it by
+// the one rule every sample follows (Sample::channel_for)
+Sample schema_sample(const Schema& schema) {
+  Sample s;
+  for (const Channel& c : schema.channels()) {
+    if (c.is_image()) {
+      s.add_image(c.name, static_cast<int>(c.shape[0]), static_cast<int>(c.shape[1]), static_cast<int>(c.shape[2]),
+                  nullptr);
+    } else {
+      s.add(c.name, ValueType::kF64, c.shape, nullptr);
     }
-    found = c.name;
   }
-  if (found.empty()) {
-    throw std::invalid_argument("Memory: the recordings have no " + std::string(part.image ? "image" : "numeric") +
-                                " channel");
+  return s;
+}
+
+}  // namespace
+
+std::string Memory::resolve(const PreprocessPart& part, bool image) const {
+  if (recordings_.empty()) throw std::invalid_argument("Memory: " + root_ + " holds no recordings");
+  std::string name;
+  try {
+    name = schema_sample(recordings_[0].schema()).channel_for(part.channel, image).name;
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("Memory: ") + e.what());
   }
-  return found;
+  for (const RecordingReader& rec : recordings_) (void)rec.schema().channel(name);
+  return name;
 }
 
 bool Memory::inputs_are_float(const Preprocess& preprocess) const {
   if (preprocess.outputs_float()) return true;
   if (preprocess.is_image()) return false;
   // uint8 only if every recording holds the channel as uint8 (mixed dtypes: float32)
-  const std::string channel = resolve(preprocess.parts()[0]);
+  const std::string channel = resolve(preprocess.parts()[0], false);
   for (const RecordingReader& rec : recordings_) {
     if (rec.schema().channel(channel).dtype != "uint8") return true;
   }
@@ -121,17 +129,8 @@ void Memory::fill(const Preprocess& preprocess, T* out, const std::function<void
   const int64_t d = preprocess.output_size();
   std::vector<std::string> names;
   for (const PreprocessPart& part : parts) {
-    names.push_back(resolve(part));
-    for (const RecordingReader& rec : recordings_) {
-      const Channel& c = rec.schema().channel(names.back());
-      const bool fits = part.image ? c.is_image() && c.shape[0] == part.source_height &&
-                                         c.shape[1] == part.source_width && c.shape[2] == part.source_channels
-                                   : !c.is_image() && c.size() == part.size;
-      if (!fits) {
-        throw std::invalid_argument("Memory: recording " + rec.info().label + "'s channel '" + c.name +
-                                    "' does not fit the transform " + preprocess.to_json());
-      }
-    }
+    // the transform itself checks each row's channels against what it expects
+    names.push_back(resolve(part, part.image));
   }
   // numeric channels of every recording, read once
   std::vector<std::vector<std::vector<double>>> numeric(recordings_.size());
@@ -148,7 +147,7 @@ void Memory::fill(const Preprocess& preprocess, T* out, const std::function<void
   int last_percent = -1;
   detail::parallel_for(n, 4, [&](int64_t begin, int64_t end, int thread) {
     std::vector<Image> images(parts.size());
-    std::vector<Preprocess::PartInput> inputs(parts.size());
+    std::vector<std::vector<uint8_t>> bytes(parts.size());
     for (int64_t row = begin; row < end; ++row) {
       {
         std::lock_guard lock(failure_mutex);
@@ -157,31 +156,27 @@ void Memory::fill(const Preprocess& preprocess, T* out, const std::function<void
       try {
         const Row& at = rows_[row];
         const RecordingReader& rec = recordings_[at.recording];
+        Sample sample;
         for (size_t p = 0; p < parts.size(); ++p) {
           if (parts[p].image) {
             images[p] = rec.image(names[p], at.sample);
-            inputs[p] = {images[p].pixels.data(), images[p].height, images[p].width, images[p].channels, nullptr, 0};
+            sample.add_image(names[p], images[p].height, images[p].width, images[p].channels, images[p].pixels.data());
+            continue;
+          }
+          const double* values = numeric[at.recording][p].data() + at.sample * parts[p].size;
+          if constexpr (std::is_same_v<T, uint8_t>) {
+            // a vector transform of a uint8 channel keeps its bytes (the recording checked their range)
+            bytes[p].assign(values, values + parts[p].size);
+            sample.add(names[p], ValueType::kU8, {parts[p].size}, bytes[p].data());
           } else {
-            inputs[p] = {nullptr, 0, 0, 0, numeric[at.recording][p].data() + at.sample * parts[p].size, parts[p].size};
+            sample.add(names[p], ValueType::kF64, {parts[p].size}, values);
           }
         }
-        T* dst = out + row * d;
-        if constexpr (std::is_same_v<T, float>) {
-          if (preprocess.outputs_float()) {
-            preprocess.apply(inputs, dst);
-          } else if (preprocess.is_image()) {
-            std::vector<uint8_t> bytes(d);
-            preprocess.apply(inputs[0].image, inputs[0].height, inputs[0].width, inputs[0].channels, bytes.data());
-            for (int64_t k = 0; k < d; ++k) dst[k] = bytes[k];
-          } else {
-            for (int64_t k = 0; k < d; ++k) dst[k] = static_cast<float>(inputs[0].values[k]);
-          }
-        } else {
-          if (preprocess.is_image()) {
-            preprocess.apply(inputs[0].image, inputs[0].height, inputs[0].width, inputs[0].channels, dst);
-          } else {
-            for (int64_t k = 0; k < d; ++k) dst[k] = static_cast<uint8_t>(inputs[0].values[k]);
-          }
+        try {
+          preprocess.apply(sample, out + row * d);
+        } catch (const std::invalid_argument& e) {
+          throw std::invalid_argument("Memory: recording " + rec.info().label + ", sample " +
+                                      std::to_string(rec.index(at.sample)) + ": " + e.what());
         }
       } catch (...) {
         std::lock_guard lock(failure_mutex);

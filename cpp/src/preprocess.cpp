@@ -3,6 +3,7 @@
 #include "mlr/preprocess.h"
 
 #include <cmath>
+#include <cstring>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
@@ -52,10 +53,18 @@ void transform_image(const PreprocessPart& p, const uint8_t* image, uint8_t* out
 }
 
 void check_weights(const PreprocessPart& p) {
-  if (!std::isfinite(p.offset) || !std::isfinite(p.scale) || p.scale == 0 || !std::isfinite(p.weight) ||
-      p.weight < 0) {
-    fail("part '" + p.channel + "': expected a finite offset, a finite non-zero scale and a finite weight >= 0");
+  const int64_t n = p.output_size();
+  for (const std::vector<double>* v : {&p.offset, &p.scale}) {
+    const bool per_value = !p.image && static_cast<int64_t>(v->size()) == n;
+    if (v->size() != 1 && !per_value) {
+      fail("part '" + p.channel + "': expected one " + (v == &p.offset ? "offset" : "scale") + (p.image ? "" : " or " + std::to_string(n)) +
+           ", got " + std::to_string(v->size()));
+    }
   }
+  bool ok = std::isfinite(p.weight) && p.weight >= 0;
+  for (double o : p.offset) ok = ok && std::isfinite(o);
+  for (double s : p.scale) ok = ok && std::isfinite(s) && s != 0;
+  if (!ok) fail("part '" + p.channel + "': expected finite offsets, finite non-zero scales and a finite weight >= 0");
 }
 
 }  // namespace
@@ -87,21 +96,22 @@ PreprocessPart Preprocess::image_part(std::string channel, int source_height, in
   part.gray = gray;
   part.height = height == 0 ? source_height : height;
   part.width = width == 0 ? source_width : width;
-  part.scale = scale;
+  part.scale = {scale};
   part.weight = weight;
-  part.offset = offset;
+  part.offset = {offset};
   check_weights(part);
   return part;
 }
 
-PreprocessPart Preprocess::vector_part(std::string channel, int64_t size, double scale, double weight, double offset) {
+PreprocessPart Preprocess::vector_part(std::string channel, int64_t size, std::vector<double> scale, double weight,
+                                       std::vector<double> offset) {
   if (size < 1) fail("part '" + channel + "': expected at least 1 value, got " + std::to_string(size));
   PreprocessPart part;
   part.channel = std::move(channel);
   part.size = size;
-  part.scale = scale;
+  part.scale = std::move(scale);
   part.weight = weight;
-  part.offset = offset;
+  part.offset = std::move(offset);
   check_weights(part);
   return part;
 }
@@ -166,33 +176,65 @@ void Preprocess::apply(const uint8_t* image, int height, int width, int channels
   transform_image(p, image, out);
 }
 
-void Preprocess::apply(const std::vector<PartInput>& inputs, float* out) const {
-  if (inputs.size() != parts_.size()) {
-    fail("expected inputs for " + std::to_string(parts_.size()) + " parts, got " + std::to_string(inputs.size()));
+namespace {
+
+// the channel a part reads, checked against what the part expects
+const ChannelView& input_of(const PreprocessPart& p, bool image_transform, const Sample& sample) {
+  const bool image = p.image || image_transform;
+  const ChannelView* c = nullptr;
+  try {
+    c = &sample.channel_for(p.channel, image);
+  } catch (const std::invalid_argument& e) {
+    fail(std::string("part '") + p.channel + "': " + e.what());
   }
+  if (image) {
+    const int channels = c->shape.size() == 2 ? 1 : c->shape.size() == 3 ? static_cast<int>(c->shape[2]) : 0;
+    if (c->type != ValueType::kU8 || channels == 0 || c->shape[0] != p.source_height ||
+        c->shape[1] != p.source_width || channels != p.source_channels) {
+      fail("channel '" + c->name + "': expected a " + std::to_string(p.source_height) + " x " +
+           std::to_string(p.source_width) + " x " + std::to_string(p.source_channels) + " uint8 image, got " +
+           c->describe());
+    }
+  } else if (c->size() != p.size) {
+    fail("channel '" + c->name + "': expected " + std::to_string(p.size) + " values, got " + c->describe());
+  }
+  return *c;
+}
+
+}  // namespace
+
+bool Preprocess::outputs_uint8(const Sample& sample) const {
+  if (kind_ == Kind::kImage) return true;
+  if (kind_ == Kind::kFused) return false;
+  return input_of(first(), false, sample).type == ValueType::kU8;
+}
+
+void Preprocess::apply(const Sample& sample, uint8_t* out) const {
+  if (!outputs_uint8(sample)) fail("this transform gives float32 values, not uint8: " + to_json());
+  const PreprocessPart& p = first();
+  const ChannelView& c = input_of(p, kind_ == Kind::kImage, sample);
+  if (kind_ == Kind::kImage) {
+    transform_image(p, static_cast<const uint8_t*>(c.data), out);
+  } else {
+    std::memcpy(out, c.data, static_cast<size_t>(p.size));
+  }
+}
+
+void Preprocess::apply(const Sample& sample, float* out) const {
   std::vector<uint8_t> pixels;
-  for (size_t i = 0; i < parts_.size(); ++i) {
-    const PreprocessPart& p = parts_[i];
-    const PartInput& in = inputs[i];
-    const double factor = p.scale * p.weight;
+  for (const PreprocessPart& p : parts_) {
+    const ChannelView& c = input_of(p, kind_ == Kind::kImage, sample);
     const int64_t n = p.output_size();
+    const bool weighted = kind_ == Kind::kFused;
     if (p.image) {
-      if (in.image == nullptr || in.height != p.source_height || in.width != p.source_width ||
-          in.channels != p.source_channels) {
-        fail("part '" + p.channel + "': expected an image of " + std::to_string(p.source_height) + " x " +
-             std::to_string(p.source_width) + " x " + std::to_string(p.source_channels) + ", got " +
-             (in.image ? std::to_string(in.height) + " x " + std::to_string(in.width) + " x " + std::to_string(in.channels)
-                       : std::string("no image")));
-      }
       pixels.resize(n);
-      transform_image(p, in.image, pixels.data());
-      for (int64_t k = 0; k < n; ++k) out[k] = static_cast<float>((pixels[k] - p.offset) * factor);
+      transform_image(p, static_cast<const uint8_t*>(c.data), pixels.data());
+      const double factor = weighted ? p.scale[0] * p.weight : 1, offset = weighted ? p.offset[0] : 0;
+      for (int64_t k = 0; k < n; ++k) out[k] = static_cast<float>((pixels[k] - offset) * factor);
+    } else if (weighted) {
+      for (int64_t k = 0; k < n; ++k) out[k] = static_cast<float>((c.value(k) - p.offset_at(k)) * p.scale_at(k) * p.weight);
     } else {
-      if (in.values == nullptr || in.size != p.size) {
-        fail("part '" + p.channel + "': expected " + std::to_string(p.size) + " values, got " +
-             (in.values ? std::to_string(in.size) : std::string("none")));
-      }
-      for (int64_t k = 0; k < n; ++k) out[k] = static_cast<float>((in.values[k] - p.offset) * factor);
+      for (int64_t k = 0; k < n; ++k) out[k] = static_cast<float>(c.value(k));
     }
     out += n;
   }
@@ -212,8 +254,9 @@ nlohmann::json part_json(const PreprocessPart& p, bool with_weights) {
   }
   if (!p.channel.empty()) j["channel"] = p.channel;
   if (with_weights) {
-    j["offset"] = p.offset;
-    j["scale"] = p.scale;
+    // one value for the whole part, or one per value
+    j["offset"] = p.offset.size() == 1 ? nlohmann::json(p.offset[0]) : nlohmann::json(p.offset);
+    j["scale"] = p.scale.size() == 1 ? nlohmann::json(p.scale[0]) : nlohmann::json(p.scale);
     j["weight"] = p.weight;
   }
   return j;
@@ -236,12 +279,25 @@ double number(const nlohmann::json& j, const char* key, double fallback) {
   return j.at(key).get<double>();
 }
 
+std::vector<double> numbers(const nlohmann::json& j, const char* key, double fallback) {
+  if (!j.contains(key)) return {fallback};
+  const auto& v = j.at(key);
+  if (v.is_number()) return {v.get<double>()};
+  if (!v.is_array() || v.empty()) fail(std::string("expected a number or a list of numbers for '") + key + "'");
+  std::vector<double> out;
+  for (const auto& x : v) {
+    if (!x.is_number()) fail(std::string("expected numbers in '") + key + "', got " + x.dump());
+    out.push_back(x.get<double>());
+  }
+  return out;
+}
+
 PreprocessPart part_from(const nlohmann::json& j) {
   const std::string kind = j.at("kind").get<std::string>();
   const std::string channel = j.value("channel", std::string());
   if (kind == "vector") {
-    return Preprocess::vector_part(channel, integer(j.at("features")), number(j, "scale", 1), number(j, "weight", 1),
-                                   number(j, "offset", 0));
+    return Preprocess::vector_part(channel, integer(j.at("features")), numbers(j, "scale", 1), number(j, "weight", 1),
+                                   numbers(j, "offset", 0));
   }
   if (kind == "image") {
     const auto& s = j.at("source");
@@ -267,7 +323,7 @@ Preprocess Preprocess::from_json(const std::string& text) {
   nlohmann::json j;
   try {
     try {
-      j = detail::parse_json(text, 1 << 16, 5);
+      j = detail::parse_json(text, 1 << 26, 5);
     } catch (const std::invalid_argument& e) {
       fail(e.what());
     }

@@ -561,12 +561,18 @@ void Recognizer::predict_projected(const float* omega, int64_t m, int k, Metric 
   for (int64_t q = 0; q < m; ++q) {
     std::vector<double> w(k, 1.0);
     if (weights == Weights::kSoftmax) {
-      // exp((best - score) / T) for distances, exp((score - best) / T) for
-      // similarities: the best neighbour has weight 1, so nothing overflows
+      // relative to the data's scale: exp(-|score - best| / (T |best|)), so that a
+      // neighbour (1 + T) times as far as the nearest gets weight 1/e whatever the
+      // units; the best neighbour has weight 1, so nothing overflows
       const double best = scores[q * k];
+      double scale = std::abs(best);
+      if (!(scale > 0)) {
+        for (int i = 0; i < k; ++i) scale = std::max(scale, std::abs(scores[q * k + i] - best));
+      }
+      if (!(scale > 0)) scale = 1;
       for (int i = 0; i < k; ++i) {
         const double s = scores[q * k + i];
-        w[i] = std::exp((maximise ? s - best : best - s) / temperature);
+        w[i] = std::exp(-std::abs(s - best) / (temperature * scale));
       }
     }
     double total = 0;

@@ -21,10 +21,10 @@
 
 namespace {
 
-constexpr const char* kUsage = R"(usage: mlr-recognize --model MODEL --index INDEX [options] [QUERY ...]
-       mlr-recognize --model MODEL --index INDEX --sim [sim options] [options]
+constexpr const char* kUsage = R"(usage: mlr-recognize --model MODEL [options] [QUERY ...]
+       mlr-recognize --model MODEL --sim [sim options] [options]
 
-Recognises each query against a memory index and prints one JSON line per query:
+Recognises each query against a model's memory and prints one JSON line per query:
 each metric's best stored sample and score, the consensus, how many metrics agree,
 the novelty, the command to give and where the matched sample came from.
 
@@ -44,7 +44,8 @@ closed loop (--sim): drive the forklift simulation with the index
                            output (a stop). An episode ends on success, a collision or
                            the time limit. MLR_GL_BACKEND=osmesa|egl picks the
                            renderer (default: OSMesa, else EGL).
-  --task TASK              route or pallet (default route)
+  --task TASK              route or pallet (default: the task the model's memory
+                           was recorded on, else route)
   --episodes N             how many episodes (default 20)
   --seed S                 the first episode's seed; the next use S+1, S+2, ... (default 0)
   --width W, --height H    the camera in pixels (default: the size the model's
@@ -59,8 +60,11 @@ closed loop (--sim): drive the forklift simulation with the index
   steps_per_s and the latencies.
 
 options:
-  --model MODEL            the model file (.mlr, or a cv::PCA .xml with mlr_n_samples)
-  --index INDEX            the memory index written by Recognizer.save()
+  --model MODEL            the model file (mlr.Model.save, `mlr learn ROOT`); a model
+                           in the three-file layout (model.mlr with model.idx and
+                           model.json beside it) loads too
+  --index INDEX            an eigenspace given as MODEL (.mlr, or a cv::PCA .xml with
+                           mlr_n_samples) with its memory index apart (Recognizer.save)
   --rule RULE              vote, agree, agree:msd,mncs,..., or a metric name
                            (default: the index's own)
   --novelty-threshold X    a number, or "none" to disable the gate (default: the index's)
@@ -80,7 +84,7 @@ struct Arguments {
   bool use_stdin = false, projected = false;
   std::vector<std::string> queries;
   bool sim = false;
-  std::string task = "route";
+  std::string task;  // default: the model's card, else route
   int64_t episodes = 20;
   uint64_t seed = 0;
   int width = 0, height = 0;
@@ -159,7 +163,7 @@ Arguments parse(int argc, char** argv) {
       a.queries.push_back(arg);
     }
   }
-  if (a.model.empty() || a.index.empty()) usage_error("--model and --index are required");
+  if (a.model.empty()) usage_error("--model is required");
   if (a.sim) {
     if (a.use_stdin || !a.queries.empty()) usage_error("--sim takes no queries (no files, no --stdin)");
   } else if (sim_option) {
@@ -247,11 +251,21 @@ int main(int argc, char** argv) {
 #endif
   std::shared_ptr<const mlr::Eigenspace> eigenspace;
   std::unique_ptr<mlr::Recognizer> recognizer;
+  std::string task = args.task;
   try {
     const std::string ext = std::filesystem::path(args.model).extension().string();
-    eigenspace = std::make_shared<mlr::Eigenspace>(ext == ".xml" ? mlr::import_opencv_pca(args.model)
-                                                                 : mlr::Eigenspace::load(args.model));
-    recognizer = std::make_unique<mlr::Recognizer>(mlr::Recognizer::load(args.index, eigenspace));
+    if (args.index.empty()) {
+      // one model file (or the three-file layout beside it)
+      const mlr::Model model = mlr::Model::load(args.model);
+      eigenspace = model.eigenspace_ptr();
+      recognizer = std::make_unique<mlr::Recognizer>(model.recognizer());
+      if (task.empty()) task = model.card_string("task");
+    } else {
+      // an eigenspace (or a cv::PCA file) and a memory index given apart
+      eigenspace = std::make_shared<mlr::Eigenspace>(ext == ".xml" ? mlr::import_opencv_pca(args.model)
+                                                                   : mlr::Eigenspace::load(args.model));
+      recognizer = std::make_unique<mlr::Recognizer>(mlr::Recognizer::load(args.index, eigenspace));
+    }
     mlr::RecognizerOptions options = recognizer->options();
     if (!args.rule.empty()) options.rule = mlr::ConsensusRule::parse(args.rule);
     if (!args.threshold.empty()) {
@@ -271,7 +285,7 @@ int main(int argc, char** argv) {
 #ifdef MLR_WITH_SIM
   if (args.sim) {
     return mlr::tools::run_sim_loop(
-        *recognizer, {args.task, args.episodes, args.seed, args.width, args.height}, std::cout, std::cerr);
+        *recognizer, {task.empty() ? "route" : task, args.episodes, args.seed, args.width, args.height}, std::cout, std::cerr);
   }
 #endif
   bool failed = false;

@@ -9,6 +9,7 @@
 #include <chrono>
 #include <cmath>
 #include <cstdlib>
+#include <map>
 #include <memory>
 #include <nlohmann/json.hpp>
 #include <ostream>
@@ -21,89 +22,69 @@ namespace {
 
 using Clock = std::chrono::steady_clock;
 
-std::string shape_text(const std::vector<int64_t>& shape) {
-  std::string s;
-  for (size_t i = 0; i < shape.size(); ++i) s += (i ? " x " : "") + std::to_string(shape[i]);
-  return s;
-}
-
-// A channel's spec by name; a vector or image transform's unnamed channel is the camera.
-const sim::ArraySpec* find_channel(const std::vector<sim::ArraySpec>& spec, const std::string& channel) {
-  const std::string name = channel.empty() ? "image" : channel;
-  for (const sim::ArraySpec& s : spec) {
-    if (s.name == name) return &s;
-  }
-  return nullptr;
-}
-
-std::string channel_names(const std::vector<sim::ArraySpec>& spec) {
-  std::string s;
-  for (const sim::ArraySpec& c : spec) s += (s.empty() ? "" : ", ") + c.name;
-  return s;
-}
-
-// One observation, in buffers sized by the environment's spec.
-struct ObservationBuffers {
-  explicit ObservationBuffers(const std::vector<sim::ArraySpec>& spec) {
+// One observation, in buffers sized by the environment's spec, and the same as a Sample.
+class ObservationBuffers {
+ public:
+  explicit ObservationBuffers(const std::vector<sim::ArraySpec>& spec) : spec_(spec) {
     for (const sim::ArraySpec& s : spec) {
-      if (s.name == "image") image.resize(s.size());
-      if (s.name == "ir") ir.resize(s.size());
-      if (s.name == "pose") pose.resize(s.size());
-      if (s.name == "fork") fork.resize(s.size());
+      if (s.dtype == "uint8") {
+        image_.resize(s.size());
+        camera_ = s.name;
+      } else {
+        values_[s.name].resize(s.size());
+      }
     }
   }
-  sim::Observation pointers() { return {image.data(), ir.data(), pose.data(), fork.data()}; }
-  const std::vector<float>& values(const std::string& channel) const {
-    return channel == "ir" ? ir : channel == "pose" ? pose : fork;
+  sim::Observation pointers() {
+    return {image_.data(), values_["ir"].data(), values_["pose"].data(), values_["fork"].data()};
   }
-  std::vector<uint8_t> image;
-  std::vector<float> ir, pose, fork;
+  // the observation's channels under the spec's names
+  Sample sample() const {
+    Sample out;
+    for (const sim::ArraySpec& s : spec_) {
+      if (s.dtype == "uint8") {
+        out.add_image(s.name, static_cast<int>(s.shape[0]), static_cast<int>(s.shape[1]), static_cast<int>(s.shape[2]),
+                      image_.data());
+      } else {
+        out.add(s.name, ValueType::kF32, s.shape, values_.at(s.name).data());
+      }
+    }
+    return out;
+  }
+  const std::string& camera() const { return camera_; }
+
+ private:
+  std::vector<sim::ArraySpec> spec_;
+  std::vector<uint8_t> image_;
+  std::map<std::string, std::vector<float>> values_;
+  std::string camera_;
 };
 
-// The model's preprocessing applied to an observation: the camera image through an
-// image transform, or each part of a fused transform from the channel it names (as
-// Preprocess.apply_sample does in Python).
+// The model's preprocessing applied to an observation, by Preprocess::apply(Sample), the
+// path every caller takes.
 class ObservationFeatures {
  public:
   // Throws std::invalid_argument, saying what the model expects and what the
   // environment gives, when the preprocessing does not fit its observation.
-  ObservationFeatures(const Preprocess& pre, const std::vector<sim::ArraySpec>& spec) : pre_(pre) {
+  ObservationFeatures(const Preprocess& pre, const ObservationBuffers& obs) : pre_(pre) {
+    const Sample sample = obs.sample();
     for (const PreprocessPart& part : pre.parts()) {
-      const sim::ArraySpec* channel = find_channel(spec, part.channel);
-      if (!channel) {
-        throw std::invalid_argument("the model's preprocess reads channel '" + part.channel +
-                                    "', the environment's observation has " + channel_names(spec));
+      try {
+        camera_ = camera_ || sample.channel_for(part.channel, part.image).name == obs.camera();
+      } catch (const std::invalid_argument& e) {
+        throw std::invalid_argument(std::string("the model's preprocessing does not fit the observation: ") + e.what());
       }
-      const bool is_image = channel->dtype == "uint8";
-      if (part.image || pre.is_image()) {
-        if (!is_image) {
-          throw std::invalid_argument("the model's preprocess reads channel '" + channel->name +
-                                      "' as an image, the environment's '" + channel->name + "' is " +
-                                      shape_text(channel->shape) + " " + channel->dtype + " values");
-        }
-        const std::vector<int64_t> expected = {part.source_height, part.source_width, part.source_channels};
-        if (expected != channel->shape) {
-          throw std::invalid_argument(
-              "the model's preprocess expects the '" + channel->name + "' channel as " +
-              shape_text(expected) + " (height x width x channels), the environment gives " +
-              shape_text(channel->shape) + " (--height " + std::to_string(channel->shape[0]) + " --width " +
-              std::to_string(channel->shape[1]) + ")");
-        }
-      } else if (part.size != channel->size()) {
-        throw std::invalid_argument("the model's preprocess expects " + std::to_string(part.size) +
-                                    " values from channel '" + channel->name + "', the environment's '" +
-                                    channel->name + "' has " + std::to_string(channel->size()));
-      }
-      channels_.push_back(channel->name);
-      camera_ = camera_ || channel->name == "image";
     }
-    if (pre.is_fused()) {
-      numbers_.resize(pre.parts().size());
-      floats_.resize(pre.output_size());
-    } else if (channels_[0] != "image") {
-      floats_.resize(pre.output_size());
+    bytes_ = pre.outputs_uint8(sample);
+    if (bytes_) {
+      u8_.resize(pre.output_size());
     } else {
-      bytes_.resize(pre.output_size());
+      f32_.resize(pre.output_size());
+    }
+    try {
+      apply(sample);  // the transform checks every channel it reads
+    } catch (const std::invalid_argument& e) {
+      throw std::invalid_argument(std::string(e.what()) + " (the camera's size is set by --height and --width)");
     }
   }
 
@@ -111,56 +92,30 @@ class ObservationFeatures {
   bool needs_camera() const { return camera_; }
 
   Recognition recognize(const Recognizer& recognizer, const ObservationBuffers& obs) {
-    const auto& image = obs.image;
-    if (pre_.is_fused()) {
-      std::vector<Preprocess::PartInput> inputs(channels_.size());
-      for (size_t i = 0; i < channels_.size(); ++i) {
-        const PreprocessPart& part = pre_.parts()[i];
-        if (part.image) {
-          inputs[i].image = image.data();
-          inputs[i].height = part.source_height;
-          inputs[i].width = part.source_width;
-          inputs[i].channels = part.source_channels;
-        } else if (channels_[i] == "image") {
-          numbers_[i].assign(image.begin(), image.end());
-        } else {
-          const std::vector<float>& v = obs.values(channels_[i]);
-          numbers_[i].assign(v.begin(), v.end());
-        }
-        if (!part.image) {
-          inputs[i].values = numbers_[i].data();
-          inputs[i].size = static_cast<int64_t>(numbers_[i].size());
-        }
-      }
-      pre_.apply(inputs, floats_.data());
-      return recognizer.recognize(floats_.data(), static_cast<int64_t>(floats_.size()));
-    }
-    if (pre_.is_image()) {
-      pre_.apply(image.data(), pre_.source_height(), pre_.source_width(), pre_.source_channels(),
-                 bytes_.data());
-      return recognizer.recognize(bytes_.data(), static_cast<int64_t>(bytes_.size()));
-    }
-    // a plain vector: the camera's bytes, or a numeric channel's values, unchanged
-    if (channels_[0] == "image") {
-      return recognizer.recognize(image.data(), static_cast<int64_t>(image.size()));
-    }
-    const std::vector<float>& v = obs.values(channels_[0]);
-    return recognizer.recognize(v.data(), static_cast<int64_t>(v.size()));
+    apply(obs.sample());
+    if (bytes_) return recognizer.recognize(u8_.data(), static_cast<int64_t>(u8_.size()));
+    return recognizer.recognize(f32_.data(), static_cast<int64_t>(f32_.size()));
   }
 
  private:
+  void apply(const Sample& sample) {
+    if (bytes_) {
+      pre_.apply(sample, u8_.data());
+    } else {
+      pre_.apply(sample, f32_.data());
+    }
+  }
+
   const Preprocess& pre_;
-  std::vector<std::string> channels_;  // the observation channel of each part
-  bool camera_ = false;
-  std::vector<std::vector<double>> numbers_;
-  std::vector<uint8_t> bytes_;
-  std::vector<float> floats_;
+  bool camera_ = false, bytes_ = false;
+  std::vector<uint8_t> u8_;
+  std::vector<float> f32_;
 };
 
 // The camera a model was learned on: its image part's source size.
 void default_camera(const Preprocess& pre, int& width, int& height) {
   for (const PreprocessPart& part : pre.parts()) {
-    if ((part.image || pre.is_image()) && (part.channel.empty() || part.channel == "image")) {
+    if (part.image && (part.channel.empty() || part.channel == "camera")) {
       if (width == 0) width = part.source_width;
       if (height == 0) height = part.source_height;
     }
@@ -216,7 +171,7 @@ int run_sim_loop(const Recognizer& recognizer, const SimLoopOptions& options, st
                                   " values, the forklift's action has " + std::to_string(action.size()) +
                                   " (velocity, angular velocity, fork target)");
     }
-    features = std::make_unique<ObservationFeatures>(pre, spec);
+    features = std::make_unique<ObservationFeatures>(pre, *buffers);
     env_options.camera = features->needs_camera();
     // llvmpipe drawing on the stepping thread is the fastest at small images (docs/simulation.md)
     setenv("LP_NUM_THREADS", "0", 0);

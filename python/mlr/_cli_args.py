@@ -37,3 +37,13 @@ def fusion(text: str) -> List[tuple]:
         return out
     except ValueError:
         raise argparse.ArgumentTypeError(f"expected CHANNEL[:WEIGHT],..., got {text!r}") from None
+
+
+def inputs(text: str) -> List[tuple]:
+    """CHANNEL[:WEIGHT],... as (channel, weight or None) pairs: mlr.Model.learn's inputs."""
+    from mlr.model import parse_inputs
+
+    try:
+        return parse_inputs(text)
+    except ValueError as e:
+        raise argparse.ArgumentTypeError(str(e).replace("Model.learn: ", "")) from None

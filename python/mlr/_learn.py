@@ -18,6 +18,7 @@ def learn(
     n_components: Optional[int] = None,
     retained_variance: Optional[float] = None,
     method: str = "auto",
+    max_components: Optional[int] = None,
     *,
     oversampling: int = 10,
     power_iterations: Optional[int] = None,
@@ -39,6 +40,10 @@ def learn(
     retained_variance : float, optional
         Keep the fewest components whose eigenvalues sum to at least this
         fraction (0, 1] of the total variance. With neither argument, 0.95.
+    max_components : int, optional
+        With retained_variance (or its default): keep at most this many
+        components, whichever limit is reached first (the paper's rule). A cap
+        above min(t - 1, d) is that bound. Not with n_components.
     method : {"auto", "exact", "randomized"}
         "exact" builds the Gram matrix of the smaller side of X (exactly
         centred; for uint8 in integer arithmetic), finds its top eigenpairs and
@@ -80,6 +85,14 @@ def learn(
             raise TypeError(f"learn: n_components must be an integer, got {n_components!r}")
         if n_components < 1:
             raise ValueError(f"learn: n_components must be >= 1, got {n_components}")
+    if max_components is not None:
+        if n_components is not None:
+            raise ValueError(f"learn: max_components caps a retained_variance rule; give it without "
+                             f"n_components (got {n_components!r} and {max_components!r})")
+        if isinstance(max_components, bool) or not isinstance(max_components, numbers.Integral):
+            raise TypeError(f"learn: max_components must be an integer, got {max_components!r}")
+        if max_components < 1:
+            raise ValueError(f"learn: max_components must be >= 1, got {max_components}")
     if retained_variance is not None:
         if isinstance(retained_variance, bool) or not isinstance(retained_variance, numbers.Real):
             raise TypeError(f"learn: retained_variance must be a number, got {retained_variance!r}")
@@ -103,6 +116,7 @@ def learn(
             X,
             n_components=int(n_components or 0),
             retained_variance=float(retained_variance or 0.0),
+            max_components=int(max_components or 0),
             method=method,
             oversampling=int(oversampling),
             power_iterations=-1 if power_iterations is None else int(power_iterations),

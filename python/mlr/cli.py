@@ -14,10 +14,16 @@ import numpy as np
 
 import mlr
 from mlr import _core
-from mlr._cli_args import CliError, fusion, size
+from mlr._cli_args import CliError, fusion, inputs, size
 from mlr._cli_memory import add_memory_parser
 from mlr._cli_run import add_run_parsers
 from mlr._progress import ProgressBar
+from mlr.model import Model
+
+# `mlr learn ROOT`'s defaults, chosen by bench/defaults_sweep.py (README: choosing the defaults)
+DEFAULT_RESIZE = (30, 40)
+DEFAULT_RETAINED_VARIANCE = 0.95
+DEFAULT_MAX_COMPONENTS = 20
 
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".ppm", ".tif", ".tiff", ".webp"}
 
@@ -55,53 +61,6 @@ def _is_memory(folder: Path) -> bool:
     if (folder / "recording.json").is_file():
         return True
     return any((p / "recording.json").is_file() for p in folder.iterdir() if p.is_dir())
-
-
-def _load_memory(root: Path, gray: bool, resize: Optional[tuple], quiet: bool, channel: Optional[str] = None,
-                 fuse: Optional[List[tuple]] = None):
-    """The inputs of every recording under a memory root, through the memory's cache:
-    one image channel (gray, resized), or fused with numeric channels and weights."""
-    if (root / "recording.json").is_file():
-        raise CliError(f"{root} is one recording: learn from its memory root, {root.parent}")
-    memory = mlr.Memory.open(root)
-    if not memory.recordings:
-        raise CliError(f"{root}: no readable recordings ({'; '.join(memory.skipped)})")
-    schema = memory.recordings[0].schema
-    images = [c for c in schema.channels if c.kind == "image"]
-    if channel is not None:
-        images = [c for c in images if c.name == channel]
-        if not images:
-            raise CliError(f"{root}: no image channel {channel!r} (the recordings have "
-                           f"{', '.join(c.name for c in schema.channels)})")
-    if len(images) != 1:
-        raise CliError(f"{root}: expected one image channel, got {len(images)}: name one with --channel")
-    image = images[0]
-    h, w, c = image.shape
-    out_h, out_w = resize if resize else (0, 0)
-    if fuse:
-        parts = [mlr.Preprocess.image_part(image.name, h, w, c, gray=gray and c == 3, out_height=out_h,
-                                           out_width=out_w)]
-        for name, weight in fuse:
-            if name == "image":
-                parts[0] = mlr.Preprocess.image_part(image.name, h, w, c, gray=gray and c == 3, out_height=out_h,
-                                                     out_width=out_w, weight=weight)
-                continue
-            try:
-                numeric = schema.channel(name)
-            except ValueError as e:
-                raise CliError(f"--fuse: {e}") from None
-            if numeric.kind != "numeric":
-                raise CliError(f"--fuse: channel {name!r} is an image; fuse numeric channels")
-            parts.append(mlr.Preprocess.vector_part(name, numeric.size, weight=weight))
-        pre = mlr.Preprocess.fused(parts)
-    else:
-        pre = mlr.Preprocess.image(h, w, c, gray=gray and c == 3, out_height=out_h, out_width=out_w,
-                                   channel=image.name)
-    X = memory.inputs(pre, progress=not quiet)
-    what = f"{len(memory)} samples of {h} x {w} x {c}"
-    if fuse:
-        what += " fused with " + ", ".join(f"{n} (weight {wt:g})" for n, wt in fuse)
-    return X, pre, f"{what} from {len(memory.recordings)} recording(s) in {root}", memory
 
 
 def _load_npy(path: Path, gray: bool, resize: Optional[tuple]):
@@ -156,21 +115,66 @@ def _describe(e: mlr.Eigenspace, limit: int = 8) -> str:
     )
 
 
+def _learn_memory(args: argparse.Namespace) -> int:
+    """`mlr learn ROOT`: a model (eigenspace, memory index, card) in one file."""
+    root = Path(args.input)
+    if (root / "recording.json").is_file():
+        raise CliError(f"{root} is one recording: learn from its memory root, {root.parent}")
+    inputs = args.inputs
+    if inputs is None and (args.channel or args.fuse):
+        # the older options: one image channel, fused with numeric ones
+        inputs = [(args.channel or _only_image(root), None)]
+        for name, weight in args.fuse or []:
+            if name == "image":
+                inputs[0] = (inputs[0][0], weight)
+            else:
+                inputs.append((name, weight))
+        if args.fuse and inputs[0][1] is None:
+            inputs[0] = (inputs[0][0], 1.0)
+    rule = dict(n_components=args.n_components, retained_variance=args.retained_variance,
+                max_components=args.max_components)
+    if args.n_components is None and args.retained_variance is None and args.max_components is None:
+        rule = dict(retained_variance=DEFAULT_RETAINED_VARIANCE, max_components=DEFAULT_MAX_COMPONENTS)
+    t0 = time.perf_counter()
+    model = Model.learn(root, inputs, args.outputs, resize=args.resize or DEFAULT_RESIZE, gray=not args.color,
+                        rule=args.rule, novelty_threshold=None if args.novelty_threshold < 0 else args.novelty_threshold,
+                        method=args.method, seed=args.seed, progress=not args.quiet, **rule)
+    card = model.card
+    print(f"learned from {card['samples']} samples of {card['recordings']} recording(s) in {root} in "
+          f"{time.perf_counter() - t0:.2f} s ({args.method} method, {mlr.cpu_info()['active']} kernels)")
+    print(_describe(model.eigenspace))
+    out = Path(args.out) if args.out else root.parent / "model.mlr"
+    model.save(out)
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB: the eigenspace, the memory index of "
+          f"{len(model)} samples -> {', '.join(card['outputs'])}, and the card)")
+    return 0
+
+
+def _only_image(root: Path) -> str:
+    memory = mlr.Memory.open(root)
+    if not memory.recordings:
+        raise CliError(f"{root}: no readable recordings ({'; '.join(memory.skipped)})")
+    images = [c.name for c in memory.recordings[0].schema.channels if c.kind == "image"]
+    if len(images) != 1:
+        raise CliError(f"{root}: expected one image channel, got {len(images)}: name one with --channel")
+    return images[0]
+
+
 def cmd_learn(args: argparse.Namespace) -> int:
     source = Path(args.input)
     if args.threads:
         mlr.set_num_threads(args.threads)
-    t0 = time.perf_counter()
-    memory = None
     if source.is_dir() and _is_memory(source):
-        X, pre, what, memory = _load_memory(source, gray=not args.color, resize=args.resize, quiet=args.quiet,
-                                            channel=args.channel, fuse=args.fuse)
-    elif source.is_dir():
+        return _learn_memory(args)
+    if args.inputs or args.fuse or args.channel or args.outputs:
+        raise CliError("--inputs, --fuse, --channel and --outputs are for memory roots (folders of recordings)")
+    t0 = time.perf_counter()
+    if source.is_dir():
         X, pre, what = _load_folder(source, gray=not args.color, resize=args.resize, quiet=args.quiet)
     elif source.suffix == ".npy":
         X, pre, what = _load_npy(source, gray=args.gray, resize=args.resize)
     elif source.exists():
-        raise CliError(f"{source}: expected a folder of images or a .npy file")
+        raise CliError(f"{source}: expected a memory root, a folder of images or a .npy file")
     else:
         raise CliError(f"{source}: no such file or folder")
     t_read = time.perf_counter() - t0
@@ -180,6 +184,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
         X,
         n_components=args.n_components,
         retained_variance=args.retained_variance,
+        max_components=args.max_components,
         method=args.method,
         seed=args.seed,
         preprocess=pre,
@@ -199,41 +204,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
     else:
         eigenspace.save(str(out))
     print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB)")
-    if memory is not None:
-        _write_index(memory, X, eigenspace, out, args)
     return 0
-
-
-def _write_index(memory, X, eigenspace, out: Path, args: argparse.Namespace) -> None:
-    """Beside a model learned from a memory: its memory index (the recorded actions as
-    outputs, with provenance) and a card saying where it came from."""
-    import json
-
-    from mlr.policy import index_path
-
-    names = [c.name for c in memory.recordings[0].schema.channels]
-    outputs = args.outputs or ("action" if "action" in names else "command" if "command" in names else None)
-    if outputs is None or outputs not in names:
-        raise CliError(f"{args.input}: no output channel to recognise ({'--outputs ' + outputs if outputs else 'none of action, command'}"
-                       f" in {', '.join(names)})")
-    Y = memory.outputs(outputs)
-    threshold = float("inf") if args.novelty_threshold < 0 else args.novelty_threshold
-    index = mlr.Recognizer(eigenspace, inputs=X, outputs=Y, provenance=memory.provenance, rule=args.rule,
-                           novelty_threshold=threshold)
-    index.save(str(index_path(out)))
-    source = {}
-    try:
-        source = json.loads(memory.recordings[0].info["source"])
-    except (ValueError, TypeError):
-        pass
-    image = [c for c in memory.recordings[0].schema.channels if c.kind == "image"]
-    card = {"memory": str(Path(args.input).resolve()), "outputs": outputs, "samples": len(memory),
-            "recordings": len(memory.recordings), "env": source.get("env"),
-            "task": (source.get("env_kwargs") or {}).get("task"),
-            "image_shape": list(image[0].shape) if image else None, "rule": args.rule,
-            "novelty_threshold": None if threshold == float("inf") else threshold}
-    out.with_suffix(".json").write_text(json.dumps(card, indent=2))
-    print(f"wrote {index_path(out)} (memory index: {len(memory)} samples -> {outputs}) and {out.with_suffix('.json')}")
 
 
 def cmd_example(args: argparse.Namespace) -> int:
@@ -270,7 +241,7 @@ def _read_commands(path: Path, count: int) -> np.ndarray:
 
 def cmd_index(args: argparse.Namespace) -> int:
     model_path, images = Path(args.model), Path(args.images)
-    e = _load_model(model_path)
+    e = _load_model(model_path)[0]
     if not images.is_dir():
         raise CliError(f"{images}: expected a folder of images")
     files = _image_files(images)
@@ -297,28 +268,47 @@ def cmd_index(args: argparse.Namespace) -> int:
     return 0
 
 
-def _load_model(path: Path, n_samples: Optional[int] = None) -> mlr.Eigenspace:
+def _load_model(path: Path, n_samples: Optional[int] = None):
+    """(eigenspace, Model or None): a model file, the three-file layout, an eigenspace
+    file alone, or a cv::PCA file."""
     if path.suffix == ".xml":
-        return mlr.Eigenspace.from_opencv(str(path), n_samples=n_samples)
-    return mlr.Eigenspace.load(str(path))
+        return mlr.Eigenspace.from_opencv(str(path), n_samples=n_samples), None
+    if _core.Model.file_kind(str(path)) == "eigenspace" and not path.with_suffix(".idx").is_file():
+        return mlr.Eigenspace.load(str(path)), None
+    model = Model.load(path)
+    return model.eigenspace, model
 
 
 def cmd_info(args: argparse.Namespace) -> int:
     path = Path(args.model)
-    e = _load_model(path, args.n_samples)
-    print(f"{path}: {e!r}")
+    e, model = _load_model(path, args.n_samples)
+    print(f"{path}: {model!r}" if model is not None else f"{path}: {e!r}")
     print(_describe(e, limit=args.limit))
+    if model is not None:
+        card = model.card
+        print(f"  memory            {len(model)} samples -> {', '.join(card.get('outputs') or ['?'])} "
+              f"(rule {model.recognizer.rule}, novelty threshold {model.recognizer.novelty_threshold})")
+        if card.get("memory"):
+            print(f"  learned from      {card['memory']} ({card.get('recordings')} recordings"
+                  + (f", {card['env']}" if card.get("env") else "") + ")")
     return 0
 
 
 def cmd_convert(args: argparse.Namespace) -> int:
+    """Between cv::PCA FileStorage and mlr's files; a model in the three-file layout
+    becomes one file."""
     src, dst = Path(args.input), Path(args.output)
-    e = _load_model(src, args.n_samples)
+    e, model = _load_model(src, args.n_samples)
     if dst.suffix in (".xml", ".yml", ".yaml", ".json"):
         e.to_opencv(str(dst))
+        print(f"wrote {dst} ({e.n_components} components of {e.n_features} features; the eigenspace alone)")
+    elif model is not None:
+        model.save(dst)
+        print(f"wrote {dst} (one file: {e.n_components} components of {e.n_features} features, "
+              f"{len(model)} samples in the memory index, the card)")
     else:
         e.save(str(dst))
-    print(f"wrote {dst} ({e.n_components} components of {e.n_features} features)")
+        print(f"wrote {dst} ({e.n_components} components of {e.n_features} features)")
     return 0
 
 
@@ -333,21 +323,29 @@ def build_parser() -> argparse.ArgumentParser:
                        "or a .npy array (t, d) or (t, h, w[, c])")
     learn.add_argument("-o", "--out", help="model file to write (.mlr; .xml writes cv::PCA's layout); "
                        "default: model.mlr beside the input")
-    keep = learn.add_mutually_exclusive_group()
-    keep.add_argument("-n", "--n-components", type=int, help="components to keep")
-    keep.add_argument("-r", "--retained-variance", type=float,
-                      help="fraction of the variance to keep (default 0.95)")
+    learn.add_argument("-n", "--n-components", type=int, help="components to keep (exactly)")
+    learn.add_argument("-r", "--retained-variance", type=float,
+                       help="keep components until this fraction of the variance (default "
+                            f"{DEFAULT_RETAINED_VARIANCE} with --max-components {DEFAULT_MAX_COMPONENTS} for memories)")
+    learn.add_argument("-m", "--max-components", type=int,
+                       help="with --retained-variance: at most this many components, whichever comes first")
     learn.add_argument("--method", choices=["auto", "exact", "randomized"], default="auto")
-    learn.add_argument("--resize", type=size, metavar="HxW", help="resize images to HEIGHTxWIDTH first")
+    learn.add_argument("--resize", type=size, metavar="HxW",
+                       help="resize images to HEIGHTxWIDTH first (memories: default "
+                            f"{DEFAULT_RESIZE[0]}x{DEFAULT_RESIZE[1]})")
     learn.add_argument("--color", action="store_true", help="keep colour (folders are made gray by default)")
     learn.add_argument("--gray", action="store_true", help="convert .npy colour images to gray")
     learn.add_argument("--seed", type=int, default=0)
     learn.add_argument("--threads", type=int, default=0, help="threads to use (default: all cores)")
     learn.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
-    learn.add_argument("--channel", help="memory roots: the image channel to learn from (default: the only one)")
+    learn.add_argument("--inputs", type=inputs, metavar="CH[:W],...",
+                       help="memory roots: the channels learned from, with weights, e.g. camera,ir:0.3,pose:0.05 "
+                            "or ir,pose (default: the image channels, else every numeric one but the outputs); "
+                            "a mix is fused, each channel scaled to unit variance, then weighted")
+    learn.add_argument("--channel", help="memory roots: the image channel to learn from (the same as --inputs CH)")
     learn.add_argument("--fuse", type=fusion, metavar="CH[:W],...",
-                       help="memory roots: fuse numeric channels into the input with weights, e.g. ir:0.5,pose:0.1 "
-                            "(pixels become p/255; image:W weights the camera)")
+                       help="memory roots: the image channel fused with these numeric channels "
+                            "(the same as --inputs IMAGE,CH:W,...; image:W weights the camera)")
     learn.add_argument("--outputs", help="memory roots: the channel to recognise (default action, else command)")
     learn.add_argument("--rule", default="vote", help="memory roots: the index's consensus rule (default vote)")
     learn.add_argument("--novelty-threshold", type=float, default=3.0,
@@ -379,7 +377,8 @@ def build_parser() -> argparse.ArgumentParser:
     index.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
     index.set_defaults(run=cmd_index)
 
-    convert = sub.add_parser("convert", help="convert a model between .mlr and cv::PCA FileStorage (.xml)")
+    convert = sub.add_parser("convert", help="convert a model between .mlr and cv::PCA FileStorage (.xml); "
+                             "a model in the three-file layout (.mlr, .idx, .json) becomes one file")
     convert.add_argument("input")
     convert.add_argument("output")
     convert.add_argument("--n-samples", type=int, help="for cv::PCA files that do not record it")

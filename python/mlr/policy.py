@@ -22,36 +22,16 @@ _PathLike = Union[str, "os.PathLike[str]"]
 
 
 def index_path(model_path: _PathLike) -> Path:
-    """Where `mlr learn` puts a model's memory index: beside it, suffix .idx."""
+    """Where the three-file layout (before one-file models) kept a model's memory index."""
     return Path(model_path).with_suffix(".idx")
-
-
-def features_of(pre, observation) -> np.ndarray:
-    """A model's input vector for an observation under its Preprocess `pre`: a dict of
-    channels (the parts name them, or the only uint8 image is the camera), an image, or
-    a vector."""
-    if isinstance(observation, dict):
-        if pre.kind == "fused" or any(p.channel for p in pre.parts):
-            return pre.apply_sample(observation)
-        if pre.kind == "image":
-            images = [v for v in observation.values() if np.asarray(v).dtype == np.uint8 and np.ndim(v) >= 2]
-            if len(images) != 1:
-                raise ValueError("MLRPolicy: the model reads one image but the observation has "
-                                 f"{len(images)} uint8 images; learn with a named channel")
-            return pre.apply(np.ascontiguousarray(images[0]))
-        raise ValueError("MLRPolicy: a vector model needs a vector observation, got a dict")
-    x = np.asarray(observation)
-    if pre.kind == "image":
-        return pre.apply(np.ascontiguousarray(x))
-    return np.ascontiguousarray(x.reshape(-1), dtype=np.float32 if x.dtype != np.uint8 else np.uint8)
 
 
 class MLRPolicy:
     """A policy that recognises the stored situation most like the present one and
     replays the command recorded with it.
 
-    model: an Eigenspace or a model file; index: a Recognizer or its file (default: the
-    model's path with suffix .idx, as `mlr learn` writes it). rule: the consensus rule
+    model: an mlr.Model or a model file (an Eigenspace with its Recognizer as
+    ``index`` works too). rule: the consensus rule
     of the four metrics for k = 1 (default: the index's own). k > 1: the average of the
     k best matches' actions under `metric` (weights "uniform" or "softmax"), or, for
     discrete actions, a vote among them. novelty_threshold: the gate (None: the index's;
@@ -76,17 +56,19 @@ class MLRPolicy:
         safe_action=None,
         discrete: bool = False,
     ) -> None:
+        from mlr.model import Model
+
         if isinstance(model, (str, os.PathLike)):
-            model_file = Path(model)
-            model = _core.Eigenspace.load(str(model_file))
-            if index is None:
-                index = index_path(model_file)
-        if index is None:
-            raise ValueError("MLRPolicy: expected a memory index (a Recognizer or the file `mlr learn` wrote)")
-        if isinstance(index, (str, os.PathLike)):
-            if not Path(index).exists():
-                raise FileNotFoundError(f"MLRPolicy: no memory index at {index} (mlr learn writes it beside the model)")
-            index = _core.Recognizer.load(str(index), model)
+            model = Model.load(model)
+        elif isinstance(model, _core.Eigenspace):
+            if isinstance(index, (str, os.PathLike)):
+                index = _core.Recognizer.load(str(index), model)
+            if not isinstance(index, _core.Recognizer):
+                raise ValueError("MLRPolicy: an Eigenspace needs its memory index (a Recognizer) as index=")
+            model = Model.from_recognizer(index)
+        elif not isinstance(model, Model):
+            raise TypeError(f"MLRPolicy: expected an mlr.Model or a model file, got {type(model).__name__}")
+        index = model.recognizer
         if int(k) < 1 or int(k) > len(index):
             raise ValueError(f"MLRPolicy: expected k in [1, {len(index)}], got {k}")
         if weights not in ("uniform", "softmax"):
@@ -103,14 +85,13 @@ class MLRPolicy:
             index.configure(rule if rule is not None else index.rule,
                             float("inf") if threshold is None else float(threshold),
                             None if safe_action is None else np.asarray(safe_action, np.float32))
-        self.preprocess = model.preprocess
         self.last = None
         self.gated = False
         self.reset_stats()
 
     @classmethod
     def load(cls, model_path: _PathLike, **options) -> "MLRPolicy":
-        """The policy of a model file and the index beside it."""
+        """The policy of a model file."""
         return cls(model_path, **options)
 
     def reset_stats(self) -> None:
@@ -118,7 +99,7 @@ class MLRPolicy:
 
     def features(self, observation) -> np.ndarray:
         """The model's input vector for an observation."""
-        return features_of(self.preprocess, observation)
+        return self.model.features(observation)
 
     def __call__(self, observation):
         start = time.perf_counter()
@@ -146,5 +127,5 @@ class MLRPolicy:
         return action
 
     def __repr__(self) -> str:
-        return (f"mlr.MLRPolicy({self.model.n_components} components, {len(self.recognizer)} samples, "
+        return (f"mlr.MLRPolicy({self.model.eigenspace.n_components} components, {len(self.recognizer)} samples, "
                 f"rule={self.recognizer.rule!r}, k={self.k})")

@@ -62,4 +62,57 @@ py::array readonly_view(const py::dtype& dtype, std::vector<py::ssize_t> shape, 
   return out;
 }
 
+namespace {
+
+void add_channel(SampleArrays& out, const std::string& name, const pybind11::handle& value, const std::string& what) {
+  namespace py = pybind11;
+  py::array a = py::array::ensure(value);
+  if (!a) {
+    throw std::invalid_argument(what + ": channel '" + name + "' must be an array of numbers, got " +
+                                py::str(py::type::handle_of(value).attr("__name__")).cast<std::string>());
+  }
+  const py::dtype dtype = a.dtype();
+  ValueType type = ValueType::kF64;
+  if (dtype.is(py::dtype::of<uint8_t>())) {
+    type = ValueType::kU8;
+  } else if (dtype.is(py::dtype::of<int32_t>())) {
+    type = ValueType::kI32;
+  } else if (dtype.is(py::dtype::of<int64_t>())) {
+    type = ValueType::kI64;
+  } else if (dtype.is(py::dtype::of<float>())) {
+    type = ValueType::kF32;
+  } else if (dtype.kind() != 'f' && dtype.kind() != 'i' && dtype.kind() != 'u' && dtype.kind() != 'b') {
+    throw std::invalid_argument(what + ": channel '" + name + "' must hold numbers, got dtype " + dtype_of(a));
+  }
+  a = type == ValueType::kF64 ? py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a)
+                              : py::array::ensure(a, py::array::c_style);
+  std::vector<int64_t> shape(a.shape(), a.shape() + a.ndim());
+  const bool image = type == ValueType::kU8 && (a.ndim() == 2 || (a.ndim() == 3 && (shape[2] == 1 || shape[2] == 3)));
+  if (image) {
+    out.sample.add_image(name, static_cast<int>(shape[0]), static_cast<int>(shape[1]),
+                         a.ndim() == 3 ? static_cast<int>(shape[2]) : 1, static_cast<const uint8_t*>(a.data()));
+  } else {
+    out.sample.add(name, type, shape, a.data());
+  }
+  out.keep.push_back(std::move(a));
+}
+
+}  // namespace
+
+SampleArrays as_sample(const pybind11::handle& observation, const std::string& what) {
+  namespace py = pybind11;
+  SampleArrays out;
+  if (py::isinstance<py::dict>(observation)) {
+    for (const auto& [key, value] : py::reinterpret_borrow<py::dict>(observation)) {
+      if (!py::isinstance<py::str>(key)) {
+        throw std::invalid_argument(what + ": channel names must be strings, got " + py::repr(key).cast<std::string>());
+      }
+      add_channel(out, key.cast<std::string>(), value, what);
+    }
+  } else {
+    add_channel(out, "observation", observation, what);
+  }
+  return out;
+}
+
 }  // namespace mlr::python

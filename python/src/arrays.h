@@ -9,6 +9,7 @@
 #include <string>
 #include <variant>
 
+#include "mlr/sample.h"
 #include "mlr/samples.h"
 
 namespace mlr::python {
@@ -27,6 +28,16 @@ struct Samples {
 /// Accepts (d,) or (m, d) arrays of uint8 or float32 (what: the argument's name, for
 /// errors). allow_single: whether a 1-D array means one sample.
 Samples as_samples(const pybind11::handle& obj, const std::string& what, bool allow_single = true);
+
+/// An observation as an mlr::Sample: a dict of arrays (each entry a channel by its
+/// key), or one array (the channel "observation", as mlr.collect records it).
+/// uint8 (h, w) and (h, w, 1 or 3) arrays are images; numbers of other dtypes are
+/// converted to float64. `keep` holds the arrays the sample views.
+struct SampleArrays {
+  Sample sample;
+  std::vector<pybind11::array> keep;
+};
+SampleArrays as_sample(const pybind11::handle& observation, const std::string& what);
 
 /// A read-only numpy view of memory owned by `owner`.
 pybind11::array readonly_view(const pybind11::dtype& dtype, std::vector<pybind11::ssize_t> shape,

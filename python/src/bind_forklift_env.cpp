@@ -48,14 +48,14 @@ py::dict info_dict(const sim::StepInfo& i) {
 
 // Fresh arrays for one observation, and the pointers the environment writes through.
 struct ObservationArrays {
-  py::array_t<uint8_t> image;
+  py::array_t<uint8_t> camera;
   py::array_t<float> ir, pose, fork;
   sim::Observation pointers() {
-    return {image.mutable_data(), ir.mutable_data(), pose.mutable_data(), fork.mutable_data()};
+    return {camera.mutable_data(), ir.mutable_data(), pose.mutable_data(), fork.mutable_data()};
   }
   py::dict dict() const {
     py::dict d;
-    d["image"] = image;
+    d["camera"] = camera;
     d["ir"] = ir;
     d["pose"] = pose;
     d["fork"] = fork;
@@ -86,7 +86,7 @@ void BindForkliftEnv(py::module_& m) {
   py::class_<ForkliftEnv>(s, "ForkliftEnv", R"doc(
 The forklift in its warehouse (see mlr.envs.ForkliftEnv for the gymnasium environment).
 reset(seed) -> (observation, info); step(action) -> (observation, reward, terminated,
-truncated, info). Observations are dicts of fresh numpy arrays: image (h, w, 3) uint8,
+truncated, info). Observations are dicts of fresh numpy arrays: camera (h, w, 3) uint8,
 ir (8,), pose (3,), fork (1,) float32.
 )doc")
       .def(py::init([](const std::string& task, int width, int height, double vertical_fov, double control_hz,

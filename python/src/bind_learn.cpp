@@ -21,13 +21,14 @@ LearnMethod parse_method(const std::string& name) {
 }  // namespace
 
 void BindLearn(py::module_& m) {
-  m.def("learn", [](const py::handle& x, int64_t n_components, double retained_variance,
+  m.def("learn", [](const py::handle& x, int64_t n_components, double retained_variance, int64_t max_components,
                     const std::string& method, int oversampling, int power_iterations, uint64_t seed,
                     const Preprocess* preprocess, const py::object& progress) {
     const Samples s = as_samples(x, "learn: X", false);
     LearnOptions o;
     o.n_components = n_components;
     o.retained_variance = retained_variance;
+    o.max_components = max_components;
     o.method = parse_method(method);
     o.oversampling = oversampling;
     o.power_iterations = power_iterations;
@@ -43,7 +44,7 @@ void BindLearn(py::module_& m) {
     py::gil_scoped_release release;
     return std::visit([&](const auto& v) { return learn(v, o); }, s.view);
   }, py::arg("X"), py::arg("n_components") = 0, py::arg("retained_variance") = 0.0,
-     py::arg("method") = "auto", py::arg("oversampling") = 10, py::arg("power_iterations") = -1,
+     py::arg("max_components") = 0, py::arg("method") = "auto", py::arg("oversampling") = 10, py::arg("power_iterations") = -1,
      py::arg("seed") = 0, py::arg("preprocess") = nullptr, py::arg("progress") = py::none());
 }
 

@@ -3,6 +3,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include "arrays.h"
 #include "bindings.h"
 #include "mlr/preprocess.h"
 
@@ -10,53 +11,87 @@ namespace py = pybind11;
 
 namespace mlr::python {
 
+namespace {
+
+// one number for the whole part, or one per value
+std::vector<double> as_numbers(const py::handle& value, const char* what) {
+  if (py::isinstance<py::float_>(value) || py::isinstance<py::int_>(value)) return {value.cast<double>()};
+  auto a = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(value);
+  if (!a || a.ndim() != 1 || a.size() == 0) {
+    throw std::invalid_argument(std::string("Preprocess.vector_part: ") + what +
+                                " must be a number or a 1-D sequence of numbers, got " +
+                                py::repr(value).cast<std::string>());
+  }
+  return std::vector<double>(a.data(), a.data() + a.size());
+}
+
+py::object numbers_of(const std::vector<double>& v) {
+  if (v.size() == 1) return py::float_(v[0]);
+  py::array_t<double> out(static_cast<py::ssize_t>(v.size()));
+  std::copy(v.begin(), v.end(), out.mutable_data());
+  return std::move(out);
+}
+
+}  // namespace
+
 void BindPreprocess(py::module_& m) {
   py::class_<PreprocessPart>(m, "PreprocessPart", "One channel's part of a fused transform.")
       .def_readonly("channel", &PreprocessPart::channel)
       .def_property_readonly("kind", [](const PreprocessPart& p) { return p.image ? "image" : "vector"; })
       .def_readonly("gray", &PreprocessPart::gray)
-      .def_readonly("offset", &PreprocessPart::offset)
-      .def_readonly("scale", &PreprocessPart::scale)
+      .def_property_readonly("offset", [](const PreprocessPart& p) { return numbers_of(p.offset); },
+                             "One offset for the part (a float), or one per value (an array).")
+      .def_property_readonly("scale", [](const PreprocessPart& p) { return numbers_of(p.scale); },
+                             "One scale for the part (a float), or one per value (an array).")
       .def_readonly("weight", &PreprocessPart::weight)
       .def_property_readonly("n_features", &PreprocessPart::output_size)
+      .def_property_readonly("source_shape", [](const PreprocessPart& p) -> py::tuple {
+        if (!p.image) return py::make_tuple(p.size);
+        return py::make_tuple(p.source_height, p.source_width, p.source_channels);
+      }, "The shape of the channel it reads: (height, width, channels) or (n,).")
       .def("__repr__", [](const PreprocessPart& p) {
         return "mlr.PreprocessPart(" + p.channel + ": " + (p.image ? "image" : "vector") + ", " +
-               std::to_string(p.output_size()) + " values, scale " + std::to_string(p.scale) + ", weight " +
-               std::to_string(p.weight) + ")";
+               std::to_string(p.output_size()) + " values, weight " + std::to_string(p.weight) + ")";
       });
 
   py::class_<Preprocess>(m, "Preprocess", R"doc(
-The transform from a raw observation to the uint8 feature vector an eigenspace is
+The transform from a raw observation to the feature vector an eigenspace is
 learned on. It is saved inside the model, so recognition applies exactly the
 transform that learning saw.
 
 Three kinds: ``Preprocess.vector(n)`` (no transform); ``Preprocess.image(...)``:
-an RGB or gray uint8 image, optionally converted to gray and resized (area
-interpolation), flattened row by row; and ``Preprocess.fused(parts)``: several
-recording channels (images and numeric ones), each as (v - offset) * scale *
-weight, concatenated into one float32 vector, the paper's fusion of camera, IR
-and pose. ``channel`` names the recording channel a part reads (for
-``Memory.inputs``); empty means the recordings' only channel of its kind.
+an RGB or gray uint8 image of source_height x source_width x source_channels,
+optionally converted to gray and resized (area interpolation) to height x width,
+flattened row by row (uint8); and ``Preprocess.fused(parts)``: several channels
+(images and numeric ones), value k of each as (v - offset[k]) * scale[k] * weight,
+concatenated into one float32 vector, the paper's fusion of camera, IR and pose.
+``channel`` names the channel a part reads; empty means the only channel of its
+kind (image or numeric).
 )doc")
       .def_static("vector", &Preprocess::vector, py::arg("n_features"), py::arg("channel") = "",
                   "A plain vector of n_features values (no transform).")
-      .def_static("image", &Preprocess::image, py::arg("height"), py::arg("width"),
-                  py::arg("channels") = 3, py::arg("gray") = true, py::arg("out_height") = 0,
-                  py::arg("out_width") = 0, py::arg("channel") = "", R"doc(
-An image transform for height x width x channels uint8 images (RGB when 3
-channels): gray conversion (channels must be 3) and a resize to out_height x
-out_width (0 x 0 keeps the size).
+      .def_static("image", &Preprocess::image, py::arg("source_height"), py::arg("source_width"),
+                  py::arg("source_channels") = 3, py::arg("gray") = true, py::arg("height") = 0,
+                  py::arg("width") = 0, py::arg("channel") = "", R"doc(
+An image transform for source_height x source_width x source_channels uint8
+images (RGB when 3 channels): gray conversion (3 channels only) and a resize to
+height x width (0 x 0 keeps the size).
 )doc")
       .def_static("fused", &Preprocess::fused, py::arg("parts"),
                   "A fused transform of parts from image_part() and vector_part().")
-      .def_static("image_part", &Preprocess::image_part, py::arg("channel"), py::arg("height"), py::arg("width"),
-                  py::arg("channels") = 3, py::arg("gray") = true, py::arg("out_height") = 0, py::arg("out_width") = 0,
-                  py::arg("scale") = 1.0 / 255.0, py::arg("weight") = 1.0, py::arg("offset") = 0.0,
+      .def_static("image_part", &Preprocess::image_part, py::arg("channel"), py::arg("source_height"),
+                  py::arg("source_width"), py::arg("source_channels") = 3, py::arg("gray") = true,
+                  py::arg("height") = 0, py::arg("width") = 0, py::arg("scale") = 1.0 / 255.0,
+                  py::arg("weight") = 1.0, py::arg("offset") = 0.0,
                   "An image channel's part of a fused transform: pixels become (p - offset) * scale * weight "
                   "(by default p / 255, in [0, 1]).")
-      .def_static("vector_part", &Preprocess::vector_part, py::arg("channel"), py::arg("size"), py::arg("scale") = 1.0,
-                  py::arg("weight") = 1.0, py::arg("offset") = 0.0,
-                  "A numeric channel's part of a fused transform: values become (v - offset) * scale * weight.")
+      .def_static("vector_part", [](std::string channel, int64_t size, const py::object& scale, double weight,
+                                    const py::object& offset) {
+        return Preprocess::vector_part(std::move(channel), size, as_numbers(scale, "scale"), weight,
+                                       as_numbers(offset, "offset"));
+      }, py::arg("channel"), py::arg("size"), py::arg("scale") = 1.0, py::arg("weight") = 1.0, py::arg("offset") = 0.0,
+                  "A numeric channel's part of a fused transform: value k becomes (v - offset[k]) * scale[k] * "
+                  "weight; offset and scale are one number, or one per value.")
       .def_property_readonly("kind", [](const Preprocess& p) {
         return p.is_fused() ? "fused" : (p.is_image() ? "image" : "vector");
       })
@@ -67,16 +102,17 @@ out_width (0 x 0 keeps the size).
       .def_property_readonly("input_shape", [](const Preprocess& p) -> py::tuple {
         if (!p.is_image()) return py::make_tuple(p.input_size());
         return py::make_tuple(p.source_height(), p.source_width(), p.source_channels());
-      }, "The shape of a raw input: (n,) or (height, width, channels).")
+      }, "The shape of a raw input: (n,) or (source_height, source_width, source_channels).")
       .def_property_readonly("output_shape", [](const Preprocess& p) -> py::tuple {
         if (!p.is_image()) return py::make_tuple(p.output_size());
         return py::make_tuple(p.height(), p.width(), p.channels());
-      }, "The shape of the transformed image (or (n,) for vectors), before flattening.")
+      }, "The shape of the transformed image (height, width, channels), or (n,), before flattening.")
       .def_property_readonly("n_features", &Preprocess::output_size, "Length of the feature vector.")
       .def_property_readonly("gray", &Preprocess::gray)
       .def("apply", [](const Preprocess& p, const py::array& image) {
         if (!p.is_image()) {
-          throw std::invalid_argument("Preprocess.apply: this is a vector transform; pass vectors as they are");
+          throw std::invalid_argument("Preprocess.apply: this is a " + std::string(p.is_fused() ? "fused" : "vector") +
+                                      " transform; use apply_sample");
         }
         if (!image.dtype().is(py::dtype::of<uint8_t>())) {
           throw std::invalid_argument("Preprocess.apply: expected a uint8 image, got dtype " +
@@ -96,64 +132,28 @@ out_width (0 x 0 keeps the size).
         }
         return out;
       }, py::arg("image"), "Transforms one image into its feature vector (n_features,) uint8.")
-      .def("apply_sample", [](const Preprocess& p, const py::dict& sample) {
-        // one sample's channels by name (a fused transform, or any kind given its channel)
-        std::vector<py::array> keep;
-        std::vector<std::vector<double>> numbers(p.parts().size());
-        std::vector<Preprocess::PartInput> inputs;
-        for (size_t i = 0; i < p.parts().size(); ++i) {
-          const PreprocessPart& part = p.parts()[i];
-          const std::string key = part.channel;
-          if (!sample.contains(key)) {
-            throw std::invalid_argument("Preprocess.apply_sample: expected channel '" + key + "' in the sample");
+      .def("apply_sample", [](const Preprocess& p, const py::handle& observation) -> py::array {
+        const SampleArrays in = as_sample(observation, "Preprocess.apply_sample");
+        if (p.outputs_uint8(in.sample)) {
+          py::array_t<uint8_t> out(p.output_size());
+          uint8_t* dst = out.mutable_data();
+          {
+            py::gil_scoped_release release;
+            p.apply(in.sample, dst);
           }
-          py::array a = py::reinterpret_borrow<py::array>(py::array::ensure(sample[py::str(key)]));
-          if (!a) throw std::invalid_argument("Preprocess.apply_sample: channel '" + key + "' is not an array");
-          Preprocess::PartInput in;
-          if (part.image) {
-            auto img = py::array_t<uint8_t, py::array::c_style>::ensure(a);
-            if (!img || !a.dtype().is(py::dtype::of<uint8_t>()) || (img.ndim() != 2 && img.ndim() != 3)) {
-              throw std::invalid_argument("Preprocess.apply_sample: channel '" + key +
-                                          "' must be a uint8 image (height, width[, channels])");
-            }
-            keep.push_back(img);
-            in.image = img.data();
-            in.height = static_cast<int>(img.shape(0));
-            in.width = static_cast<int>(img.shape(1));
-            in.channels = img.ndim() == 3 ? static_cast<int>(img.shape(2)) : 1;
-          } else {
-            auto values = py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a);
-            if (!values) throw std::invalid_argument("Preprocess.apply_sample: channel '" + key + "' must be numbers");
-            keep.push_back(values);
-            in.values = values.data();
-            in.size = values.size();
-          }
-          inputs.push_back(in);
+          return std::move(out);
         }
         py::array_t<float> out(p.output_size());
         float* dst = out.mutable_data();
-        if (p.is_fused()) {
+        {
           py::gil_scoped_release release;
-          p.apply(inputs, dst);
-        } else if (p.is_image()) {
-          std::vector<uint8_t> bytes(p.output_size());
-          const auto& in = inputs[0];
-          p.apply(in.image, in.height, in.width, in.channels, bytes.data());
-          py::array_t<uint8_t> u8(p.output_size());
-          std::copy(bytes.begin(), bytes.end(), u8.mutable_data());
-          return py::array(u8);
-        } else {
-          if (inputs[0].size != p.output_size()) {
-            throw std::invalid_argument("Preprocess.apply_sample: expected " + std::to_string(p.output_size()) +
-                                        " values, got " + std::to_string(inputs[0].size));
-          }
-          std::copy(inputs[0].values, inputs[0].values + inputs[0].size, dst);
+          p.apply(in.sample, dst);
         }
-        return py::array(out);
-      }, py::arg("sample"), R"doc(
-The feature vector of one sample given as a dict of its channels (images uint8,
-numeric channels any numbers): float32 for fused transforms, uint8 for image
-transforms, float32 for vectors.
+        return std::move(out);
+      }, py::arg("observation"), R"doc(
+The feature vector of one observation: a dict of channels (images uint8, numeric
+channels any numbers) or one array (the channel "observation"). uint8 for image
+transforms and vector transforms of a uint8 channel, float32 otherwise.
 )doc")
       .def("to_json", &Preprocess::to_json)
       .def_static("from_json", &Preprocess::from_json, py::arg("text"))

@@ -351,8 +351,10 @@ first, ties to the lowest index.
       }, py::arg("X"), py::arg("k") = 1, py::arg("metric") = "msd", py::arg("weights") = "uniform",
          py::arg("temperature") = 1.0, R"doc(
 k-NN commands: the average of the k best samples' outputs, with uniform weights
-or softmax weights exp(-distance / temperature) (exp(similarity / temperature)
-for mncs and smcs), VINN style. X is (d,) or (m, d); returns (m,) or (m, out_dim).
+or softmax weights exp(-|score - best| / (temperature * |best|)), VINN style. The
+temperature is relative to the nearest neighbour's score, so it means the same in
+any units: a neighbour (1 + temperature) times as far as the nearest weighs 1/e of
+it. X is (d,) (returns (out_dim,)) or (m, d) (returns (m, out_dim)).
 )doc")
       .def("save", [](const Recognizer& r, const py::object& path) {
         const std::string p = py::str(path);

@@ -12,6 +12,7 @@ void BindEigenspace(pybind11::module_& m);
 void BindLearn(pybind11::module_& m);
 void BindRecognizer(pybind11::module_& m);
 void BindMemory(pybind11::module_& m);
+void BindModel(pybind11::module_& m);
 void BindImages(pybind11::module_& m);
 void BindSeedLayout(pybind11::module_& m);
 void BindForkliftEnv(pybind11::module_& m);  // with MLR_WITH_SIM

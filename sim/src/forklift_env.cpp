@@ -82,7 +82,7 @@ void ForkliftOptions::validate() const {
 
 std::vector<ArraySpec> ForkliftEnv::observation_spec(const ForkliftOptions& o) {
   std::vector<ArraySpec> out;
-  ArraySpec image{"image", "uint8", {o.height, o.width, 3}, {0.0}, {255.0}, "", {}};
+  ArraySpec image{"camera", "uint8", {o.height, o.width, 3}, {0.0}, {255.0}, "", {}};
   image.low.assign(image.size(), 0.0);
   image.high.assign(image.size(), 255.0);
   out.push_back(std::move(image));
@@ -323,7 +323,7 @@ void ForkliftEnv::observe(const Observation& out) {
   out.pose[1] = static_cast<float>(forklift_.pose.y);
   out.pose[2] = static_cast<float>(forklift_.pose.yaw);
   out.fork[0] = static_cast<float>(forklift_.fork);
-  render(out.image);
+  render(out.camera);
 }
 
 std::vector<Box> ForkliftEnv::dynamic_boxes() const {

@@ -26,6 +26,10 @@ struct LearnOptions {
   /// Fraction of the total variance to keep, in (0, 1]; 0 means 0.95 when
   /// n_components is 0 too. Give at most one of the two.
   double retained_variance = 0.0;
+  /// With retained_variance (or its default): keep at most this many components,
+  /// whichever limit comes first (the paper's rule). 0: no cap. A cap above
+  /// min(t - 1, d) is that bound.
+  int64_t max_components = 0;
   LearnMethod method = LearnMethod::kAuto;
   /// Randomized: extra columns of the random sketch.
   int oversampling = 10;
@@ -47,7 +51,7 @@ struct LearnOptions {
 ///
 /// Throws std::invalid_argument, naming expected and actual values, for t < 2, d < 1,
 /// n_components outside [1, min(t - 1, d)], retained_variance outside (0, 1], both
-/// given, NaN or Inf values, or data with zero variance.
+/// given, n_components with max_components or max_components < 0, NaN or Inf values, or data with zero variance.
 Eigenspace learn(const SamplesRef<uint8_t>& x, const LearnOptions& options = {});
 Eigenspace learn(const SamplesRef<float>& x, const LearnOptions& options = {});
 Eigenspace learn(SampleView<uint8_t> x, const LearnOptions& options = {});

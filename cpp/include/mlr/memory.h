@@ -61,7 +61,7 @@ class Memory {
   };
   template <typename T>
   void fill(const Preprocess& preprocess, T* out, const std::function<void(double)>& progress) const;
-  std::string resolve(const PreprocessPart& part) const;
+  std::string resolve(const PreprocessPart& part, bool image) const;
 
   std::string root_;
   std::vector<RecordingReader> recordings_;

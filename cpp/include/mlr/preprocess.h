@@ -7,6 +7,8 @@
 #include <string>
 #include <vector>
 
+#include "mlr/sample.h"
+
 namespace mlr {
 
 /// One part of a transform: a named channel of a recording, numeric or image, and
@@ -20,11 +22,17 @@ struct PreprocessPart {
   int height = 0, width = 0;
   // numeric channels: their number of values
   int64_t size = 0;
-  // fused transforms only: each value v becomes (v - offset) * scale * weight
-  double offset = 0, scale = 1, weight = 1;
+  // fused transforms only: value k becomes (v - offset[k]) * scale[k] * weight, where
+  // offset and scale hold one value for the whole part or one per value (numeric
+  // parts standardised column by column)
+  std::vector<double> offset = {0}, scale = {1};
+  double weight = 1;
 
   /// Values this part contributes.
   int64_t output_size() const noexcept;
+  /// The offset and scale of value k.
+  double offset_at(int64_t k) const noexcept { return offset.size() == 1 ? offset[0] : offset[k]; }
+  double scale_at(int64_t k) const noexcept { return scale.size() == 1 ? scale[0] : scale[k]; }
   bool operator==(const PreprocessPart&) const = default;
 };
 
@@ -56,9 +64,10 @@ class Preprocess {
   static PreprocessPart image_part(std::string channel, int source_height, int source_width, int source_channels,
                                    bool gray, int height = 0, int width = 0, double scale = 1.0 / 255.0, double weight = 1,
                                    double offset = 0);
-  /// A numeric part for fused().
-  static PreprocessPart vector_part(std::string channel, int64_t size, double scale = 1, double weight = 1,
-                                    double offset = 0);
+  /// A numeric part for fused(): offset and scale hold one value, or one per value
+  /// (size), all finite, scales non-zero.
+  static PreprocessPart vector_part(std::string channel, int64_t size, std::vector<double> scale = {1},
+                                    double weight = 1, std::vector<double> offset = {0});
 
   Preprocess() = default;  ///< an empty vector transform; valid only once replaced
 
@@ -90,17 +99,16 @@ class Preprocess {
   /// shape differs from the source shape, naming both.
   void apply(const uint8_t* image, int height, int width, int channels, uint8_t* out) const;
 
-  /// The raw values of one part: an image (uint8, its source shape) or numbers.
-  struct PartInput {
-    const uint8_t* image = nullptr;
-    int height = 0, width = 0, channels = 0;
-    const double* values = nullptr;
-    int64_t size = 0;
-  };
-  /// Transforms one sample given per part (in the order of parts()) into
-  /// output_size() float32 values. Throws std::invalid_argument naming a part whose
-  /// input does not fit.
-  void apply(const std::vector<PartInput>& inputs, float* out) const;
+  /// Transforms one sample into output_size() values at out: each part reads the
+  /// channel Sample::channel_for names, an image through gray and resize, numbers as
+  /// they are (vector) or scaled and weighted (fused). Throws std::invalid_argument
+  /// naming the part and what it expected when a channel is missing or does not fit.
+  void apply(const Sample& sample, float* out) const;
+  /// The same as bytes: only for transforms whose output is uint8 (outputs_uint8).
+  void apply(const Sample& sample, uint8_t* out) const;
+  /// Whether this transform gives uint8 values for this sample: image transforms, and
+  /// vector transforms of a uint8 channel. Otherwise its values are float32.
+  bool outputs_uint8(const Sample& sample) const;
 
   /// A one-line JSON description with sorted keys, e.g.
   /// {"gray":true,"kind":"image","size":[60,80],"source":[480,640,3]}.

@@ -153,8 +153,10 @@ class Recognizer {
   void search(SampleView<T> queries, int k, Metric metric, int64_t* indices, float* scores) const;
 
   /// k-NN commands: the average of the k best samples' outputs, uniformly or with
-  /// softmax weights exp(-distance / temperature) (exp(similarity / temperature) for
-  /// the similarity metrics). out is m x output_size() row-major.
+  /// softmax weights exp(-|score - best| / (temperature * |best|)): the temperature is
+  /// relative to the nearest neighbour's score, so a neighbour (1 + T) times as far
+  /// as the nearest weighs 1/e of it in any units (when the best score is 0, the
+  /// largest gap among the k is the scale). out is m x output_size() row-major.
   enum class Weights { kUniform, kSoftmax };
   void predict_projected(const float* omega, int64_t m, int k, Metric metric, Weights weights,
                          double temperature, float* out) const;

@@ -23,7 +23,7 @@ def _box(spec: dict) -> spaces.Box:
 class ForkliftEnv(gymnasium.Env):
     """A forklift in a 20 x 20 m warehouse hall (see docs/simulation.md).
 
-    Observation: Dict(image uint8 (height, width, 3), ir float32 (8,) m, pose float32
+    Observation: Dict(camera uint8 (height, width, 3), ir float32 (8,) m, pose float32
     (3,) x, y m and yaw rad, fork float32 (1,) m). Action: float32 (3,) linear velocity
     in [-0.5, 1.5] m/s, angular velocity in [-1, 1] rad/s, fork target in [0, 1.5] m;
     values outside are clipped. Control at ``control_hz`` (10 Hz).
@@ -103,7 +103,7 @@ class ForkliftEnv(gymnasium.Env):
             return None
         if self._last is None:
             raise gymnasium.error.ResetNeeded("ForkliftEnv.render: call reset() first")
-        return self._last["image"]
+        return self._last["camera"]
 
     def render_map(self, width: int = 800, height: int = 800) -> np.ndarray:
         """The hall from above with the route, zones, pallets and the forklift."""

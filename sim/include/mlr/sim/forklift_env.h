@@ -48,7 +48,7 @@ struct ForkliftOptions {
 
 /// Caller-owned buffers an observation is written into (sizes as in the spec).
 struct Observation {
-  uint8_t* image = nullptr;  ///< height x width x 3
+  uint8_t* camera = nullptr;  ///< height x width x 3
   float* ir = nullptr;       ///< 8: front, l, ll, lll, rear, rrr, rr, r (m)
   float* pose = nullptr;     ///< 3: x, y (m), yaw (rad)
   float* fork = nullptr;     ///< 1: the fork's height (m)
@@ -83,7 +83,7 @@ class ForkliftEnv {
   ForkliftEnv(ForkliftEnv&&) noexcept;
   ForkliftEnv& operator=(ForkliftEnv&&) noexcept;
 
-  /// The observation's arrays, in order: image, ir, pose, fork.
+  /// The observation's arrays, in order: camera, ir, pose, fork.
   static std::vector<ArraySpec> observation_spec(const ForkliftOptions& options);
   /// The action: velocity in [-0.5, 1.5] m/s, angular velocity in [-1, 1] rad/s, fork
   /// target in [0, 1.5] m. Values outside are clipped.

@@ -1,0 +1,122 @@
+// Model: a recognizer (with its eigenspace) and its card, and the one-file model
+// ("MLRMODEL": the card, the eigenspace file and the memory index file as entries).
+// The three-file layout before it (model.mlr, model.idx, model.json) still loads.
+#include "mlr/model.h"
+
+#include <filesystem>
+#include <nlohmann/json.hpp>
+#include <stdexcept>
+
+#include "archive.h"
+#include "input_file.h"
+#include "json_text.h"
+#include "mlr/error.h"
+
+namespace mlr {
+namespace {
+
+constexpr const char* kKind = "MLRMODEL";
+constexpr size_t kMaxCardBytes = size_t{1} << 24;
+
+// the card as compact JSON with sorted keys; throws std::invalid_argument
+std::string canonical_card(const std::string& text) {
+  nlohmann::json j;
+  try {
+    j = detail::parse_json(text, kMaxCardBytes, 64);
+  } catch (const nlohmann::json::exception& e) {
+    throw std::invalid_argument(std::string("the card is not JSON (") + e.what() + ")");
+  }
+  if (!j.is_object()) throw std::invalid_argument(std::string("the card must be a JSON object, got ") + j.type_name());
+  return j.dump();
+}
+
+Model from_reader(const detail::ArchiveReader& r) {
+  const auto& e = r.get("eigenspace", detail::DType::kU8, 1);
+  const auto& i = r.get("index", detail::DType::kU8, 1);
+  auto eigenspace = std::make_shared<const Eigenspace>(Eigenspace::deserialize(
+      std::string(reinterpret_cast<const char*>(e.data), e.nbytes), r.name() + " (its eigenspace)"));
+  std::shared_ptr<Recognizer> recognizer;
+  try {
+    recognizer = std::make_shared<Recognizer>(Recognizer::deserialize(
+        std::string(reinterpret_cast<const char*>(i.data), i.nbytes), r.name() + " (its memory index)", eigenspace));
+  } catch (const std::invalid_argument& error) {
+    r.fail(error.what());  // inside one file, an index of another eigenspace is corruption
+  }
+  try {
+    return Model(std::move(recognizer), r.text("card"));
+  } catch (const std::invalid_argument& error) {
+    r.fail(error.what());
+  }
+}
+
+// model.mlr (an eigenspace) with model.idx and model.json beside it
+Model load_three_files(const std::string& path) {
+  namespace fs = std::filesystem;
+  const std::string index = fs::path(path).replace_extension(".idx").string();
+  const std::string card = fs::path(path).replace_extension(".json").string();
+  std::error_code error;
+  if (!fs::exists(index, error)) {
+    throw FormatError(path, "an eigenspace without a memory index: a model file holds both, or (the layout "
+                            "before one-file models) " + index + " lies beside it; build one with "
+                            "Recognizer(eigenspace, inputs, outputs) or `mlr learn ROOT`");
+  }
+  auto eigenspace = std::make_shared<const Eigenspace>(Eigenspace::load(path));
+  auto recognizer = std::make_shared<Recognizer>(Recognizer::load(index, eigenspace));
+  std::string text = "{}";
+  if (fs::exists(card, error)) text = detail::read_file(card, kMaxCardBytes);
+  try {
+    return Model(std::move(recognizer), text);
+  } catch (const std::invalid_argument& e) {
+    throw FormatError(card, e.what());
+  }
+}
+
+}  // namespace
+
+Model::Model(std::shared_ptr<Recognizer> recognizer, std::string card) : recognizer_(std::move(recognizer)) {
+  if (!recognizer_) throw std::invalid_argument("Model: expected a recognizer, got none");
+  try {
+    card_ = canonical_card(card);
+  } catch (const std::invalid_argument& e) {
+    throw std::invalid_argument(std::string("Model: ") + e.what());
+  }
+}
+
+std::string Model::card_string(const std::string& key) const {
+  const nlohmann::json j = nlohmann::json::parse(card_);
+  const auto it = j.find(key);
+  return it != j.end() && it->is_string() ? it->get<std::string>() : std::string();
+}
+
+std::string Model::serialize() const {
+  const std::string eigenspace = recognizer_->eigenspace().serialize();
+  const std::string index = recognizer_->serialize();
+  detail::ArchiveWriter w(kKind);
+  w.add_text("card", card_);
+  w.add("eigenspace", detail::DType::kU8, {eigenspace.size()}, eigenspace.data());
+  w.add("index", detail::DType::kU8, {index.size()}, index.data());
+  return w.bytes();
+}
+
+void Model::save(const std::string& path) const { detail::write_bytes_atomically(path, serialize()); }
+
+Model Model::deserialize(const std::string& bytes, const std::string& name) {
+  return from_reader(detail::ArchiveReader(bytes, name, kKind));
+}
+
+Model Model::load(const std::string& path) {
+  const std::string kind = detail::ArchiveReader::peek_kind(path);
+  if (kind == kKind) return from_reader(detail::ArchiveReader::open(path, kKind));
+  if (kind == "EIGSPACE") return load_three_files(path);
+  throw FormatError(path, "holds '" + detail::printable(kind) + "', expected a model ('" + kKind + "')");
+}
+
+std::string Model::file_kind(const std::string& path) {
+  const std::string kind = detail::ArchiveReader::peek_kind(path);
+  if (kind == kKind) return "model";
+  if (kind == "EIGSPACE") return "eigenspace";
+  if (kind == "RECOGIDX") return "memory index";
+  throw FormatError(path, "holds '" + detail::printable(kind) + "', expected a model ('" + kKind + "')");
+}
+
+}  // namespace mlr

@@ -1,0 +1,284 @@
+"""mlr.Model: the eigenspace, the memory index and the card (where it came from) in one
+file, learned from a memory with any mix of image and numeric channels as inputs."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+from typing import Dict, List, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+from mlr import _core
+from mlr._learn import learn
+from mlr.memory import Memory
+
+_PathLike = Union[str, "os.PathLike[str]"]
+InputSpec = Union[str, Sequence[Union[str, Tuple[str, float]]], Mapping[str, float]]
+
+CARD_FORMAT = 1
+
+
+def parse_inputs(spec: Optional[InputSpec]) -> Optional[List[Tuple[str, Optional[float]]]]:
+    """Channels and weights: "camera,ir:0.3,pose:0.05", a list of names or (name,
+    weight) pairs, or a dict name -> weight. A name without a weight has weight None
+    (1 in a fused input)."""
+    if spec is None:
+        return None
+    if isinstance(spec, str):
+        items: list = [s.strip() for s in spec.split(",") if s.strip()]
+    elif isinstance(spec, Mapping):
+        items = list(spec.items())
+    else:
+        items = list(spec)
+    out: List[Tuple[str, Optional[float]]] = []
+    for item in items:
+        if isinstance(item, str):
+            name, _, weight = item.partition(":")
+            pair = (name.strip(), weight.strip() if weight else None)
+        else:
+            pair = tuple(item)
+            if len(pair) != 2:
+                raise ValueError(f"Model.learn: expected inputs as names or (name, weight) pairs, got {item!r}")
+        name, weight = pair
+        try:
+            value = None if weight is None else float(weight)
+        except ValueError:
+            raise ValueError(f"Model.learn: input {name!r}: expected a number as its weight, got {weight!r}") from None
+        if not name or (value is not None and not (np.isfinite(value) and value >= 0)):
+            raise ValueError(f"Model.learn: expected CHANNEL[:WEIGHT] with a weight >= 0, got {item!r}")
+        if any(name == n for n, _ in out):
+            raise ValueError(f"Model.learn: channel {name!r} is named twice in the inputs")
+        out.append((name, value))
+    if not out:
+        raise ValueError(f"Model.learn: expected at least one input channel, got {spec!r}")
+    return out
+
+
+def _column_variance_sum(X: np.ndarray, chunk: int = 4096) -> float:
+    """The sum over columns of each column's variance, in float64, chunk by chunk."""
+    t = X.shape[0]
+    total, mean = 0.0, np.zeros(X.shape[1])
+    for start in range(0, t, chunk):
+        mean += X[start:start + chunk].sum(axis=0, dtype=np.float64)
+    mean /= t
+    for start in range(0, t, chunk):
+        block = X[start:start + chunk].astype(np.float64) - mean
+        total += float(np.einsum("ij,ij->", block, block))
+    return total / max(t - 1, 1)
+
+
+def _standardised(memory: Memory, schema, inputs, outputs: List[str], gray: bool,
+                  resize: Optional[Tuple[int, int]]) -> _core.Preprocess:
+    """The transform of the inputs: one image alone stays bytes (gray, resized); any
+    other mix is fused, each channel scaled by the recorded data to a total variance of
+    1 (numeric channels column by column), then multiplied by its weight."""
+    height, width = resize if resize else (0, 0)
+
+    def image(channel, **weights):
+        h, w, c = channel.shape
+        return dict(channel=channel.name, source_height=h, source_width=w, source_channels=c,
+                    gray=gray and c == 3, height=height, width=width, **weights)
+
+    channels = []
+    for name, weight in inputs:
+        try:
+            channel = schema.channel(name)
+        except ValueError as e:
+            raise ValueError(f"Model.learn: input {e}") from None
+        if name in outputs:
+            raise ValueError(f"Model.learn: channel {name!r} is the output; it cannot be an input too")
+        channels.append((channel, weight))
+    if len(channels) == 1 and channels[0][0].kind == "image" and channels[0][1] is None:
+        return _core.Preprocess.image(**image(channels[0][0]))
+    parts = []
+    for channel, weight in channels:
+        weight = 1.0 if weight is None else weight
+        if channel.kind == "image":
+            pixels = memory.inputs(_core.Preprocess.image(**image(channel)))
+            spread = np.sqrt(_column_variance_sum(pixels))
+            parts.append(_core.Preprocess.image_part(**image(channel), scale=1.0 / spread if spread > 0 else 1 / 255,
+                                                     weight=weight))
+        else:
+            values = memory.outputs(channel.name).astype(np.float64)
+            mean, sd = values.mean(axis=0), values.std(axis=0, ddof=1) if len(values) > 1 else np.zeros(values.shape[1])
+            varying = max(int(np.count_nonzero(sd > 0)), 1)
+            scale = np.where(sd > 0, 1.0 / np.where(sd > 0, sd, 1.0), 1.0) / np.sqrt(varying)
+            parts.append(_core.Preprocess.vector_part(channel.name, channel.size, scale=scale, weight=weight,
+                                                      offset=mean))
+    return _core.Preprocess.fused(parts)
+
+
+class Model:
+    """A learned model: the eigenspace, the memory index (the stored samples' coordinates,
+    their recorded outputs and provenance) and the card, in one file.
+
+    Learn one with ``Model.learn(memory)``; ``save`` and ``load`` it; drive with
+    ``model.policy()``. ``mlr-recognize --model FILE`` reads the same file. A model
+    saved as three files (model.mlr, model.idx and model.json beside it) loads too, and
+    ``save`` writes it as one.
+    """
+
+    def __init__(self, core: _core.Model) -> None:
+        if not isinstance(core, _core.Model):
+            raise TypeError(f"Model: expected a compiled model (use Model.learn or Model.load), got {type(core).__name__}")
+        self._core = core
+        self._card = json.loads(core.card)
+
+    @classmethod
+    def from_recognizer(cls, recognizer: _core.Recognizer, card: Optional[dict] = None) -> "Model":
+        """A model of a recognizer built by hand (and its eigenspace), with a card."""
+        card = {"format": CARD_FORMAT, **(card or {})}
+        return cls(_core.Model(recognizer, json.dumps(card, sort_keys=True)))
+
+    @classmethod
+    def learn(
+        cls,
+        memory: Union[Memory, _PathLike],
+        inputs: Optional[InputSpec] = None,
+        outputs: Union[str, Sequence[str], None] = None,
+        *,
+        n_components: Optional[int] = None,
+        retained_variance: Optional[float] = None,
+        max_components: Optional[int] = None,
+        resize: Optional[Tuple[int, int]] = None,
+        gray: bool = True,
+        rule: str = "vote",
+        novelty_threshold: Optional[float] = 3.0,
+        method: str = "auto",
+        seed: int = 0,
+        progress: bool = False,
+    ) -> "Model":
+        """Learns a model from a memory (an mlr.Memory or its root folder).
+
+        inputs: the channels learned from, with weights: "camera", "camera,ir:0.3,pose",
+        ["ir", "pose"], {"camera": 1, "ir": 0.5}. Default: the recordings' image channels,
+        or, if they have none, every numeric channel but the outputs. One image alone
+        (no weight) is learned as gray bytes, resized to ``resize`` (height, width).
+        Any other mix is fused: each channel is first scaled by the recorded data to a
+        total variance of 1 (numeric channels standardised column by column, an image
+        by one factor for all its pixels), then multiplied by its weight, so that
+        weights say how much each channel counts whatever its units or size: a
+        channel's share of the input's variance is weight**2 / sum(weights**2).
+        outputs: the channel(s) recognition hands back (default "action", else
+        "command"). n_components, retained_variance, max_components, method, seed: as
+        in mlr.learn (the paper's rule: retained_variance and max_components together,
+        whichever limit comes first). rule, novelty_threshold: the memory index's
+        consensus rule and novelty gate (None: no gate).
+        """
+        started = time.perf_counter()
+        if not isinstance(memory, Memory):
+            memory = Memory.open(memory)
+        if not memory.recordings:
+            raise ValueError(f"Model.learn: {memory.root} holds no readable recordings"
+                             + (f" ({'; '.join(memory.skipped)})" if memory.skipped else ""))
+        schema = memory.recordings[0].schema
+        names = [c.name for c in schema.channels]
+        if outputs is None:
+            outputs = next((n for n in ("action", "command") if n in names), None)
+            if outputs is None:
+                raise ValueError(f"Model.learn: no output channel (action or command) in {', '.join(names)}: "
+                                 "name it with outputs=")
+        output_names = [outputs] if isinstance(outputs, str) else list(outputs)
+        for name in output_names:
+            if name not in names:
+                raise ValueError(f"Model.learn: no output channel {name!r}: the recordings have {', '.join(names)}")
+        chosen = parse_inputs(inputs)
+        if chosen is None:
+            images = [c.name for c in schema.channels if c.kind == "image"]
+            chosen = [(n, None) for n in images] if images else [
+                (c.name, None) for c in schema.channels if c.kind != "image" and c.name not in output_names]
+            if not chosen:
+                raise ValueError(f"Model.learn: no input channels besides the outputs in {', '.join(names)}")
+        preprocess = _standardised(memory, schema, chosen, output_names, gray, resize)
+        X = memory.inputs(preprocess, progress=progress)
+        eigenspace = learn(X, n_components=n_components, retained_variance=retained_variance,
+                           max_components=max_components, method=method, seed=seed, preprocess=preprocess,
+                           progress=progress)
+        Y = memory.outputs(output_names)
+        threshold = float("inf") if novelty_threshold is None else float(novelty_threshold)
+        recognizer = _core.Recognizer(eigenspace, inputs=X, outputs=Y, provenance=memory.provenance, rule=rule,
+                                      novelty_threshold=threshold)
+        source: dict = {}
+        try:
+            source = json.loads(memory.recordings[0].info["source"])
+        except (ValueError, TypeError):
+            pass
+        env_kwargs = source.get("env_kwargs") or {}
+        card = {
+            "memory": str(memory.root.resolve()),
+            "recordings": len(memory.recordings),
+            "samples": len(memory),
+            "inputs": [{"channel": p.channel, "kind": p.kind, "weight": p.weight} for p in preprocess.parts],
+            "outputs": output_names,
+            "env": source.get("env"),
+            "env_kwargs": env_kwargs,
+            "task": env_kwargs.get("task"),
+            "learned": {"n_components": eigenspace.n_components,
+                        "retained_variance": float(eigenspace.explained_variance_ratio.sum()),
+                        "method": method, "seconds": round(time.perf_counter() - started, 3)},
+            "mlr_version": _core.__version__,
+        }
+        return cls.from_recognizer(recognizer, card)
+
+    @classmethod
+    def load(cls, path: _PathLike) -> "Model":
+        """Reads a model file (or the three-file layout: model.mlr, model.idx, model.json)."""
+        return cls(_core.Model.load(os.fspath(path)))
+
+    def save(self, path: _PathLike) -> Path:
+        """Writes the model as one file (checksummed, written atomically); returns the path."""
+        self._core.save(os.fspath(path))
+        return Path(path)
+
+    @property
+    def eigenspace(self) -> _core.Eigenspace:
+        return self._core.eigenspace
+
+    @property
+    def recognizer(self) -> _core.Recognizer:
+        """The memory index; its rule and gate may be changed with ``configure``."""
+        return self._core.recognizer
+
+    @property
+    def preprocess(self) -> _core.Preprocess:
+        return self._core.eigenspace.preprocess
+
+    @property
+    def card(self) -> Dict:
+        """Where the model came from: memory, recordings, samples, inputs (channel, kind,
+        weight), outputs, env, env_kwargs, task, learned (components, retained variance,
+        method, seconds). A copy."""
+        return json.loads(json.dumps(self._card))
+
+    @property
+    def inputs(self) -> List[str]:
+        """The channels the model reads, in order ("" for an unnamed one)."""
+        return [p.channel for p in self.preprocess.parts]
+
+    def features(self, observation) -> np.ndarray:
+        """The model's input vector for an observation (a dict of channels or one array)."""
+        return self.preprocess.apply_sample(observation)
+
+    def recognize(self, observation) -> _core.Recognition:
+        """Recognises one observation: each metric's match, the consensus, the novelty,
+        the output to give and its provenance."""
+        return self.recognizer.recognize(self.features(observation))
+
+    def policy(self, **options):
+        """An MLRPolicy driving by this model (options: rule, k, metric, weights,
+        temperature, novelty_threshold, safe_action, discrete)."""
+        from mlr.policy import MLRPolicy
+
+        return MLRPolicy(self, **options)
+
+    def __len__(self) -> int:
+        return len(self.recognizer)
+
+    def __repr__(self) -> str:
+        e = self.eigenspace
+        where = f", env={self._card['env']!r}" if self._card.get("env") else ""
+        return (f"mlr.Model({e.n_components} components of {e.n_features} features, {len(self)} samples, "
+                f"inputs={self.inputs}{where})")
