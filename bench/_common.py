@@ -1,15 +1,20 @@
-"""What bench/'s benchmarks share: the paper's workload and its data, child processes that
-report JSON, the CMake build of the C++ baselines, the BLAS under OpenCV, small formatting.
+"""What bench/'s benchmarks share: the command line and the child processes that report
+JSON, the paper's workload and its data, the CMake build of the C++ baselines, the BLAS
+under OpenCV, the JSON report, small formatting.
 
-Imported by bench/learn_bench.py and bench/recognize_bench.py, which run as scripts (their
-folder is then first on sys.path); nothing here runs on import.
+Imported by bench/learn_bench.py, memory_bench.py, recognize_bench.py and sim_bench.py,
+which run as scripts (their folder is then first on sys.path); nothing here runs on import.
+A benchmark declares its own options (on bench_parser's), its children and its
+measurements, and hands them to bench_main.
 """
 
 from __future__ import annotations
 
+import argparse
 import json
 import os
 import platform
+import signal
 import statistics
 import subprocess
 import sys
@@ -18,9 +23,11 @@ import threading
 import time
 from dataclasses import dataclass
 from pathlib import Path
+from typing import Callable
 
 REPO = Path(__file__).resolve().parent.parent
 DEFAULT_BUILD_DIR = REPO / "build" / "bench"
+RESULTS_DIR = REPO / "bench" / "results"
 CHILD_TIMEOUT_S = 600
 MB = 1e6
 
@@ -35,6 +42,140 @@ def set_log_name(name: str) -> None:
 
 def log(message: str) -> None:
     print(f"[{LOG_NAME}] {message}", file=sys.stderr, flush=True)
+
+
+# --------------------------------------------------------------------------------------------
+# the command line: the options every benchmark takes, and re-running itself as a child
+
+
+def positive_int(text: str) -> int:
+    """An argparse type: an integer of at least 1 (--repeats and such)."""
+    value = int(text)
+    if value < 1:
+        raise argparse.ArgumentTypeError(f"must be at least 1, got {value}")
+    return value
+
+
+def comma_separated(allowed: tuple) -> Callable[[str], list]:
+    """An argparse type: a non-empty comma-separated subset of allowed, as a list in the
+    order given (--engines, --parts and such)."""
+
+    def subset(text: str) -> list:
+        chosen = [part.strip() for part in text.split(",") if part.strip()]
+        unknown = sorted(set(chosen) - set(allowed))
+        if not chosen or unknown:
+            raise argparse.ArgumentTypeError(
+                f"expected some of {','.join(allowed)}, got {text!r}"
+                + (f" (unknown: {', '.join(unknown)})" if unknown else "")
+            )
+        return chosen
+
+    return subset
+
+
+def bench_parser(
+    doc: str,
+    results: str,
+    quick_help: str,
+    repeats_default: int | None = 3,
+    repeats_help: str = "timed runs per configuration (default 3)",
+) -> argparse.ArgumentParser:
+    """The options every benchmark takes: --repeats, --quick (a small workload for a smoke
+    run; quick_help says which) and --json (default bench/results/<results>). The
+    description is doc's first paragraph (the module docstring's)."""
+    parser = argparse.ArgumentParser(description=doc.split("\n\n")[0])
+    parser.add_argument("--repeats", type=positive_int, default=repeats_default, help=repeats_help)
+    parser.add_argument("--quick", action="store_true", help=quick_help)
+    parser.add_argument(
+        "--json",
+        default=str(RESULTS_DIR / results),
+        help=f"where to write the results (default bench/results/{results})",
+    )
+    return parser
+
+
+def add_seed_options(parser: argparse.ArgumentParser, seed_target: str) -> None:
+    """The options of the benchmarks with a C++ baseline built from bench/cpp: its build
+    folder, a prebuilt seed binary, and the BLAS under the seed's cv::PCA."""
+    parser.add_argument(
+        "--build-dir",
+        type=Path,
+        default=DEFAULT_BUILD_DIR,
+        help="CMake build folder for the C++ programs (default build/bench)",
+    )
+    parser.add_argument(
+        "--seed-binary", default=None, help=f"use this {seed_target} instead of building one"
+    )
+    parser.add_argument(
+        "--seed-blas",
+        action="append",
+        metavar="auto|system|DIR",
+        help="BLAS under the seed's cv::PCA, one row each (repeatable): auto = an OpenBLAS "
+        "libblas.so.3 (Debian's openblas-* folders, else BUILD_DIR/openblas, fetched there if "
+        "missing), else the system's; system = whatever libblas.so.3 resolves to; DIR = a "
+        "folder holding libblas.so.3 (default auto)",
+    )
+    parser.add_argument(
+        "--no-fetch-openblas",
+        action="store_true",
+        help="where auto finds no OpenBLAS, do not unpack Debian's libopenblas0-pthread into "
+        "BUILD_DIR/openblas (apt-get download + dpkg-deb -x; installs nothing)",
+    )
+
+
+def child_argv(script: str, kind: str, data=None, quick: bool = False, extra=()) -> list:
+    """The command that re-runs script as the child kind ("KIND" or "KIND:PARAMS"), on the
+    data at data (a path, or None), with extra hidden options."""
+    argv = [sys.executable, str(Path(script).resolve()), "--child", kind]
+    argv += ["--data", str(data)] if data is not None else []
+    return argv + list(extra) + (["--quick"] if quick else [])
+
+
+# a child: (the parsed options, the PARAMS of --child KIND:PARAMS) -> its JSON result
+Child = Callable[[argparse.Namespace, str], dict]
+
+
+def bench_main(
+    parser: argparse.ArgumentParser,
+    run_benchmark: Callable[[argparse.Namespace], int],
+    children: dict[str, Child] | None = None,
+    argv: list | None = None,
+) -> int:
+    """Parses argv (default sys.argv). As a child (the hidden --child KIND[:PARAMS] and
+    --data PATH that child_argv passes) runs children[KIND] and prints its result as the
+    one JSON line run_child reads; otherwise runs the benchmark. Returns the exit status."""
+    parser.add_argument("--child", help=argparse.SUPPRESS)
+    parser.add_argument("--data", help=argparse.SUPPRESS)
+    args = parser.parse_args(argv)
+    if not args.child:
+        return run_benchmark(args)
+    kind, _, params = args.child.partition(":")
+    if kind not in (children or {}):
+        raise ValueError(
+            f"{LOG_NAME}: unknown child {args.child!r}, expected one of {sorted(children or {})}"
+        )
+    print(json.dumps(children[kind](args, params)), flush=True)
+    return 0
+
+
+class Session:
+    """One benchmark invocation in the parent: SIGTERM unwinds like Ctrl-C (so that a running
+    child is killed and temporary folders are removed), the clock and the load average at
+    the start, and the JSON report that records both."""
+
+    def __init__(self) -> None:
+        signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
+        self.started = time.perf_counter()
+        self.load_before = warn_if_busy()
+
+    def write_report(self, path: str | Path, report: dict) -> None:
+        """Adds the total time and the load averages before and after, writes report."""
+        report["total_seconds"] = time.perf_counter() - self.started
+        report["load_average_before_after"] = [self.load_before[0], os.getloadavg()[0]]
+        json_path = Path(path)
+        json_path.parent.mkdir(parents=True, exist_ok=True)
+        json_path.write_text(json.dumps(report, indent=2) + "\n")
+        log(f"wrote {json_path} after {report['total_seconds']:.0f} s")
 
 
 # --------------------------------------------------------------------------------------------
@@ -122,9 +263,48 @@ class ChildRun:
 
 class RepeatedRuns:
     """What every benchmark's table row shares: its repeated child runs (`self.runs`),
-    the successful ones, and the median of a result value over them."""
+    how they are run, the successful ones, and the median of a result value over them.
+    A row names itself (`self.key`), keeps a `note`, and says what a run's progress line
+    shows (`progress`)."""
 
+    key: str
     runs: list  # ChildRun
+    note: str
+
+    def progress(self, run: ChildRun) -> str:
+        return f"{run.wall_seconds:.3f} s"
+
+    def measure(
+        self,
+        argv: list,
+        repeats: int,
+        env: dict | None = None,
+        before: Callable[[], None] | None = None,
+        normalise: Callable[[dict], None] | None = None,
+        slow_run_s: float = 0.0,
+    ):
+        """Runs argv repeats times, each in a fresh child with env, after before(); the
+        successful results pass through normalise. Stops at the first failure (a failing
+        configuration fails every time: no budget is spent on it) and, when slow_run_s is
+        set, after a run slower than that (with a note). Returns self."""
+        for i in range(repeats):
+            if before is not None:
+                before()
+            run = run_child(argv, env=env)
+            if run.ok and normalise is not None:
+                normalise(run.result)
+            self.runs.append(run)
+            if not run.ok:
+                log(f"{self.key} run {i + 1}/{repeats} FAILED: {run.error}")
+                break
+            log(f"{self.key} run {i + 1}/{repeats}: {self.progress(run)}")
+            if slow_run_s and run.wall_seconds > slow_run_s and i + 1 < repeats:
+                self.note = (
+                    f"not repeated: {run.wall_seconds:.0f} s a run > --slow-run-s {slow_run_s:g}"
+                )
+                log(f"{self.key}: {self.note}")
+                break
+        return self
 
     @property
     def good(self) -> list:

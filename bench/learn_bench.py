@@ -15,10 +15,7 @@ a missed speed or memory goal is printed as FAIL but is not an error (this is a 
 from __future__ import annotations
 
 import argparse
-import json
-import os
 import shutil
-import signal
 import statistics
 import sys
 import tempfile
@@ -28,15 +25,19 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/_common.py, however run
 from _common import (
-    RepeatedRuns,
-    DEFAULT_BUILD_DIR,
     MB,
     PAPER,
     QUICK,
-    REPO,
+    RepeatedRuns,
+    Session,
     Workload,
+    add_seed_options,
+    bench_main,
+    bench_parser,
     blas_label,
     build_targets,
+    child_argv,
+    comma_separated,
     fmt,
     generate_samples,
     log,
@@ -44,12 +45,10 @@ from _common import (
     run_child,
     seed_blas_setups,
     set_log_name,
-    warn_if_busy,
     with_library_path,
 )
 
 set_log_name("learn_bench")
-DEFAULT_JSON = REPO / "bench" / "results" / "learn.json"
 SEED_TARGET = "mlr_seed_pca_learn"
 
 # the goals this benchmark checks (bench/README.md says where they come from)
@@ -128,24 +127,22 @@ def child_sklearn(path: str, workload: Workload, solver: str, blas_threads: int 
     }
 
 
-def run_as_child(args: argparse.Namespace) -> int:
-    workload = QUICK if args.quick else PAPER
-    kind = args.child
-    if kind == "generate":
-        result = generate_samples(args.data, workload)
-    elif kind == "load-only":
-        result = child_load_only(args.data)
-    elif kind == "mlr":
-        result = child_mlr(args.data, workload, None)
-    elif kind.startswith("mlr:"):
-        result = child_mlr(args.data, workload, kind.split(":", 1)[1])
-    elif kind.startswith("sklearn:"):
-        _, solver, *threads = kind.split(":")
-        result = child_sklearn(args.data, workload, solver, int(threads[0]) if threads else None)
-    else:
-        raise ValueError(f"learn_bench: unknown child {kind!r}")
-    print(json.dumps(result), flush=True)
-    return 0
+def workload_of(args: argparse.Namespace) -> Workload:
+    return QUICK if args.quick else PAPER
+
+
+def sklearn_child(args: argparse.Namespace, params: str) -> dict:
+    solver, *threads = params.split(":")  # "SOLVER" or "SOLVER:BLAS_THREADS"
+    return child_sklearn(args.data, workload_of(args), solver, int(threads[0]) if threads else None)
+
+
+# --child KIND[:PARAMS]: "mlr" or "mlr:ISA", "sklearn:SOLVER[:BLAS_THREADS]"
+CHILDREN = {
+    "generate": lambda args, _: generate_samples(args.data, workload_of(args)),
+    "load-only": lambda args, _: child_load_only(args.data),
+    "mlr": lambda args, isa: child_mlr(args.data, workload_of(args), isa or None),
+    "sklearn": sklearn_child,
+}
 
 
 # --------------------------------------------------------------------------------------------
@@ -154,8 +151,7 @@ def run_as_child(args: argparse.Namespace) -> int:
 
 
 def python_child(kind: str, data: str, workload: Workload) -> list[str]:
-    argv = [sys.executable, str(Path(__file__).resolve()), "--child", kind, "--data", data]
-    return argv + (["--quick"] if workload is QUICK else [])
+    return child_argv(__file__, kind, data, quick=workload is QUICK)
 
 
 @dataclass
@@ -177,31 +173,10 @@ class Row(RepeatedRuns):
     def peak_rss_bytes(self) -> int | None:
         return max((r.peak_rss_bytes for r in self.good), default=None)
 
-
-def measure(
-    row: Row,
-    argv: list[str],
-    repeats: int,
-    slow_run_s: float = 0.0,
-    normalise=None,
-    env: dict | None = None,
-) -> Row:
-    for i in range(repeats):
-        run = run_child(argv, env=env)
-        if run.ok and normalise is not None:
-            normalise(run.result)
-        row.runs.append(run)
-        if not run.ok:
-            log(f"{row.key} run {i + 1}/{repeats} FAILED: {run.error}")
-            break  # a failing engine fails every time; do not spend the budget on it
+    def progress(self, run) -> str:
         seconds = run.result.get("seconds")
         timing = f"{seconds:.3f} s, " if seconds is not None else ""
-        log(f"{row.key} run {i + 1}/{repeats}: {timing}peak RSS {run.peak_rss_bytes / MB:.0f} MB")
-        if slow_run_s and run.wall_seconds > slow_run_s and i + 1 < repeats:
-            row.note = f"not repeated: {run.wall_seconds:.0f} s a run > --slow-run-s {slow_run_s:g}"
-            log(f"{row.key}: {row.note}")
-            break
-    return row
+        return f"{timing}peak RSS {run.peak_rss_bytes / MB:.0f} MB"
 
 
 def normalise_seed(workload: Workload):
@@ -272,7 +247,7 @@ def measure_sklearn(data: str, workload: Workload, args: argparse.Namespace):
     trial_rows: list[Row] = []
 
     def trial(name: str, kind: str) -> None:
-        row = measure(Row(f"sklearn:{name}", "", "", []), python_child(kind, data, workload), 1)
+        row = Row(f"sklearn:{name}", "", "", []).measure(python_child(kind, data, workload), 1)
         trial_rows.append(row)
         run = row.runs[0]
         if run.ok:
@@ -285,7 +260,7 @@ def measure_sklearn(data: str, workload: Workload, args: argparse.Namespace):
         else:
             trials[name] = {"kind": kind, "failed": run.error, "peak_rss_bytes": run.peak_rss_bytes}
 
-    for solver in args.sklearn_solvers.split(","):
+    for solver in args.sklearn_solvers:
         if solver == "covariance_eigh" and workload.d > workload.t:
             # it eigendecomposes the d x d feature covariance: O(d^3) work, d^2 doubles
             why = f"not applicable: needs a d x d covariance ({workload.d**2 * 8 / 1e9:.1f} GB)"
@@ -314,30 +289,16 @@ def measure_sklearn(data: str, workload: Workload, args: argparse.Namespace):
     row = Row(
         "sklearn", "scikit-learn PCA", f"svd_solver={shown(best)} (one trial each: {tried})", []
     )
-    measure(row, python_child(trials[best]["kind"], data, workload), args.repeats, args.slow_run_s)
+    row.measure(
+        python_child(trials[best]["kind"], data, workload), args.repeats, slow_run_s=args.slow_run_s
+    )
     return row, trial_rows, trials
 
 
 def run_benchmark(args: argparse.Namespace) -> int:
-    workload = QUICK if args.quick else PAPER
-    engines = [e.strip() for e in args.engines.split(",") if e.strip()]
-    unknown = sorted(set(engines) - set(ENGINES))
-    if unknown:
-        raise SystemExit(
-            f"learn_bench: unknown engines {unknown}, expected some of {list(ENGINES)}"
-        )
-    bad_solvers = sorted(set(args.sklearn_solvers.split(",")) - set(SKLEARN_SOLVERS))
-    if bad_solvers:
-        raise SystemExit(
-            f"learn_bench: unknown --sklearn-solvers {bad_solvers}, "
-            f"expected some of {list(SKLEARN_SOLVERS)}"
-        )
-    if args.repeats < 1:
-        raise SystemExit(f"learn_bench: --repeats must be >= 1, got {args.repeats}")
-    # SIGTERM unwinds like Ctrl-C, so that the child is killed and the temp folder removed
-    signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
-    started = time.perf_counter()
-    load_before = warn_if_busy()
+    workload = workload_of(args)
+    engines = args.engines
+    session = Session()
     log(
         f"workload {workload.name}: t = {workload.t} samples of d = {workload.height} x "
         f"{workload.width} = {workload.d} uint8 ({workload.input_bytes / MB:.1f} MB), "
@@ -371,7 +332,7 @@ def run_benchmark(args: argparse.Namespace) -> int:
         floor = Row(
             "load-only", "(load only)", "python, numpy, import mlr, np.load", [], timed=False
         )
-        measure(floor, python_child("load-only", data, workload), 1)
+        floor.measure(python_child("load-only", data, workload), 1)
         cpu_info = floor.good[0].result["cpu_info"] if floor.good else None
 
         rows: list[Row] = []
@@ -379,19 +340,20 @@ def run_benchmark(args: argparse.Namespace) -> int:
         if "mlr" in engines:
             active = cpu_info["active"] if cpu_info else "default"
             mlr_row = Row("mlr", "mlr", f'learn(method="exact"), {active} kernels', [])
-            rows.append(measure(mlr_row, python_child("mlr", data, workload), args.repeats))
+            rows.append(mlr_row.measure(python_child("mlr", data, workload), args.repeats))
         if "mlr-avx2" in engines:
             if cpu_info and "avx2" not in cpu_info["supported"]:
                 log("mlr-avx2 skipped: this CPU has no AVX2")
             else:
                 row = Row("mlr-avx2", "mlr", 'learn(method="exact"), set_max_isa("avx2")', [])
-                rows.append(measure(row, python_child("mlr:avx2", data, workload), args.repeats))
+                rows.append(row.measure(python_child("mlr:avx2", data, workload), args.repeats))
 
         for i, folder in enumerate(seed_setups):
             env = with_library_path(folder)
             row = Row("cv" if i == 0 else f"cv-{i + 1}", "cv::PCA (seed)", "", [])
             argv = [str(seed_binary), data, str(workload.n_components)]
-            measure(row, argv, args.repeats, args.slow_run_s, normalise_seed(workload), env)
+            row.measure(argv, args.repeats, env, normalise=normalise_seed(workload),
+                        slow_run_s=args.slow_run_s)
             row.config = "DATA_AS_COL on a d x t CV_32F"
             if row.good:
                 first = row.good[0].result
@@ -519,13 +481,8 @@ def run_benchmark(args: argparse.Namespace) -> int:
         "sklearn_solver_trials": selection,
         "agreement": agree,
         "goals": goals,
-        "total_seconds": time.perf_counter() - started,
-        "load_average_before_after": [load_before[0], os.getloadavg()[0]],
     }
-    json_path = Path(args.json)
-    json_path.parent.mkdir(parents=True, exist_ok=True)
-    json_path.write_text(json.dumps(report, indent=2) + "\n")
-    log(f"wrote {json_path} after {report['total_seconds']:.0f} s")
+    session.write_report(args.json, report)
 
     # a solver trial that failed (say, out of memory) is reported, not an error of the benchmark
     failed = [row.key for row in [floor] + rows if not row.runs or not all(r.ok for r in row.runs)]
@@ -535,20 +492,15 @@ def run_benchmark(args: argparse.Namespace) -> int:
 
 
 def main(argv: list | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--repeats", type=int, default=3, help="timed runs per engine (default 3)")
-    parser.add_argument(
-        "--quick",
-        action="store_true",
-        help="a small workload (t = 200, d = 160 x 120) for a smoke run",
-    )
-    parser.add_argument(
-        "--json",
-        default=str(DEFAULT_JSON),
-        help="where to write the results (default bench/results/learn.json)",
+    parser = bench_parser(
+        __doc__,
+        "learn.json",
+        "a small workload (t = 200, d = 160 x 120) for a smoke run",
+        repeats_help="timed runs per engine (default 3)",
     )
     parser.add_argument(
         "--engines",
+        type=comma_separated(ENGINES),
         default=",".join(ENGINES),
         help=f"comma-separated subset of {','.join(ENGINES)} (default all)",
     )
@@ -560,40 +512,13 @@ def main(argv: list | None = None) -> int:
         "(default 120; 0: always repeat)",
     )
     parser.add_argument(
-        "--build-dir",
-        type=Path,
-        default=DEFAULT_BUILD_DIR,
-        help="CMake build folder for the cv::PCA baseline (default build/bench)",
-    )
-    parser.add_argument(
         "--sklearn-solvers",
+        type=comma_separated(SKLEARN_SOLVERS),
         default=",".join(SKLEARN_SOLVERS),
         help=f"scikit-learn svd_solver values to try (default {','.join(SKLEARN_SOLVERS)})",
     )
-    parser.add_argument(
-        "--seed-binary", default=None, help=f"use this {SEED_TARGET} instead of building one"
-    )
-    parser.add_argument(
-        "--seed-blas",
-        action="append",
-        metavar="auto|system|DIR",
-        help="BLAS under cv::PCA, one row each (repeatable): auto = an OpenBLAS libblas.so.3 "
-        "(Debian's openblas-* folders, else BUILD_DIR/openblas, fetched there if missing), else "
-        "the system's; system = "
-        "whatever libblas.so.3 resolves to; DIR = a folder holding libblas.so.3 (default auto)",
-    )
-    parser.add_argument(
-        "--no-fetch-openblas",
-        action="store_true",
-        help="where auto finds no OpenBLAS, do not unpack Debian's libopenblas0-pthread into "
-        "BUILD_DIR/openblas (apt-get download + dpkg-deb -x; installs nothing)",
-    )
-    parser.add_argument("--child", help=argparse.SUPPRESS)
-    parser.add_argument("--data", help=argparse.SUPPRESS)
-    args = parser.parse_args(argv)
-    if args.child:
-        return run_as_child(args)
-    return run_benchmark(args)
+    add_seed_options(parser, SEED_TARGET)
+    return bench_main(parser, run_benchmark, CHILDREN, argv)
 
 
 if __name__ == "__main__":

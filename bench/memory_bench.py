@@ -25,10 +25,8 @@ from __future__ import annotations
 import argparse
 import ctypes
 import importlib.util
-import json
 import os
 import shutil
-import signal
 import statistics
 import sys
 import tempfile
@@ -38,21 +36,24 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/_common.py, however run
 from _common import (
-    RepeatedRuns,
     MB,
-    REPO,
+    RepeatedRuns,
+    Session,
     Workload,
+    bench_main,
+    bench_parser,
+    child_argv,
+    comma_separated,
     fmt,
     log,
     machine_info,
     percentile,
+    positive_int,
     run_child,
     set_log_name,
-    warn_if_busy,
 )
 
 set_log_name("memory_bench")
-DEFAULT_JSON = REPO / "bench" / "results" / "memory.json"
 
 # the forklift camera: Schema.forklift(height, width)
 PAPER = Workload("paper", t=600, height=700, width=900)
@@ -478,27 +479,29 @@ def child_inflate(directory: Path) -> dict:
     }
 
 
-def run_as_child(args: argparse.Namespace) -> int:
-    workload = QUICK if args.quick else PAPER
-    directory = Path(args.data)
-    kind, _, rest = args.child.partition(":")
-    if kind == "render":
-        result = child_render(directory, workload)
-    elif kind == "record":
-        policy, root, samples, list_files = rest.split("|")
-        result = child_record(directory, workload, policy, root, int(samples), list_files == "1")
-    elif kind == "mlr":
-        result = child_mlr(directory, workload, rest, args.reference)
-    elif kind == "cv2":
-        result = child_cv2(directory, workload, rest, args.reference)
-    elif kind == "inflate":
-        result = child_inflate(directory)
-    elif kind == "stages":
-        result = child_stages(directory, workload)
-    else:
-        raise ValueError(f"memory_bench: unknown child {args.child!r}")
-    print(json.dumps(result), flush=True)
-    return 0
+def workload_of(args: argparse.Namespace) -> Workload:
+    return QUICK if args.quick else PAPER
+
+
+def record_child(args: argparse.Namespace, params: str) -> dict:
+    policy, root, samples, list_files = params.split("|")
+    return child_record(
+        Path(args.data), workload_of(args), policy, root, int(samples), list_files == "1"
+    )
+
+
+# --child KIND[:PARAMS], each on the folder --data: "record:POLICY|ROOT|SAMPLES|LIST_FILES",
+# "mlr:MODE", "cv2:VARIANT"
+CHILDREN = {
+    "render": lambda args, _: child_render(Path(args.data), workload_of(args)),
+    "record": record_child,
+    "mlr": lambda args, mode: child_mlr(Path(args.data), workload_of(args), mode, args.reference),
+    "cv2": lambda args, variant: child_cv2(
+        Path(args.data), workload_of(args), variant, args.reference
+    ),
+    "inflate": lambda args, _: child_inflate(Path(args.data)),
+    "stages": lambda args, _: child_stages(Path(args.data), workload_of(args)),
+}
 
 
 # --------------------------------------------------------------------------------------------
@@ -506,10 +509,8 @@ def run_as_child(args: argparse.Namespace) -> int:
 
 
 def python_child(kind: str, data: Path, workload: Workload, reference: str | None = None) -> list:
-    argv = [sys.executable, str(Path(__file__).resolve()), "--child", kind, "--data", str(data)]
-    if reference:
-        argv += ["--reference", reference]
-    return argv + (["--quick"] if workload is QUICK else [])
+    extra = ["--reference", reference] if reference else []
+    return child_argv(__file__, kind, data, quick=workload is QUICK, extra=extra)
 
 
 @dataclass
@@ -527,19 +528,8 @@ class Row(RepeatedRuns):
     def median_s(self) -> float | None:
         return self.median_of(self.value)
 
-
-def measure(row: Row, argv: list, repeats: int, before=None) -> Row:
-    for i in range(repeats):
-        if before is not None:
-            before()
-        run = run_child(argv)
-        row.runs.append(run)
-        if not run.ok:
-            log(f"{row.key} run {i + 1}/{repeats} FAILED: {run.error}")
-            break  # a failing configuration fails every time
-        seconds = run.result.get("seconds")
-        log(f"{row.key} run {i + 1}/{repeats}: {seconds:.3f} s")
-    return row
+    def progress(self, run) -> str:
+        return f"{run.result.get('seconds'):.3f} s"
 
 
 def filesystem_of(path: Path) -> dict:
@@ -657,17 +647,17 @@ def run_inputs(args, workload: Workload, folder: Path) -> tuple:
 
     # first the cache mlr writes: its matrix is the reference every other row must match
     row = Row("mlr-cache-write", *MLR_ROWS["mlr-cache-write"])
-    rows[row.key] = measure(row, python_child("mlr:cache-write", folder, workload),
-                            args.repeats, before=drop_cache)
+    rows[row.key] = row.measure(python_child("mlr:cache-write", folder, workload),
+                                args.repeats, before=drop_cache)
     if not row.good or not row.good[-1].result.get("cache_file"):
         raise SystemExit("memory_bench: mlr wrote no cache, nothing to compare with")
     reference = row.good[-1].result["cache_file"]
 
     row = Row("mlr-nocache", *MLR_ROWS["mlr-nocache"])
-    rows[row.key] = measure(row, python_child("mlr:nocache", folder, workload, reference),
-                            args.repeats)
+    rows[row.key] = row.measure(python_child("mlr:nocache", folder, workload, reference),
+                                args.repeats)
     cached = Row("mlr-cached-read", *MLR_ROWS["mlr-cached-read"])
-    measure(cached, python_child("mlr:cached", folder, workload), args.repeats)
+    cached.measure(python_child("mlr:cached", folder, workload), args.repeats)
     rows["mlr-cached-open"] = Row("mlr-cached-open", *MLR_ROWS["mlr-cached-open"],
                                   runs=cached.runs, value="open_only_seconds")
     rows[cached.key] = cached
@@ -679,7 +669,7 @@ def run_inputs(args, workload: Workload, folder: Path) -> tuple:
             row.note = "skipped: cv2 is not installed (pip install opencv-python-headless)"
         else:
             variant = key.removeprefix("cv2-")
-            measure(row, python_child(f"cv2:{variant}", folder, workload, reference), args.repeats)
+            row.measure(python_child(f"cv2:{variant}", folder, workload, reference), args.repeats)
         rows[key] = row
 
     # then from the disk: the files evicted from the page cache before each run
@@ -690,8 +680,8 @@ def run_inputs(args, workload: Workload, folder: Path) -> tuple:
                 row.note = "skipped: cv2 is not installed"
             else:
                 engine, _, mode = key.partition("-")
-                measure(row, python_child(f"{engine}:{mode}", folder, workload, reference),
-                        args.repeats)
+                row.measure(python_child(f"{engine}:{mode}", folder, workload, reference),
+                            args.repeats)
             rows[key] = row
 
     inflate = run_child(python_child("inflate", folder, workload))
@@ -878,17 +868,9 @@ def where_time_goes(rows: dict, workload: Workload, floors: dict, inflate, stage
 
 
 def run_benchmark(args: argparse.Namespace) -> int:
-    workload = QUICK if args.quick else PAPER
-    parts = [p.strip() for p in args.parts.split(",") if p.strip()]
-    if not parts or sorted(set(parts) - set(PARTS)):
-        raise SystemExit(f"memory_bench: --parts must be some of {list(PARTS)}, got {args.parts!r}")
-    if args.repeats < 1:
-        raise SystemExit(f"memory_bench: --repeats must be >= 1, got {args.repeats}")
-    if args.every_samples is not None and args.every_samples < 1:
-        raise SystemExit(f"memory_bench: --every-samples must be >= 1, got {args.every_samples}")
-    signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
-    started = time.perf_counter()
-    load_before = warn_if_busy()
+    workload = workload_of(args)
+    parts = args.parts
+    session = Session()
     frame_bytes = workload.d * 3
     log(
         f"workload {workload.name}: t = {workload.t} frames of {workload.width} x "
@@ -1006,13 +988,8 @@ def run_benchmark(args: argparse.Namespace) -> int:
         "mlr_stages": stages.result if stages is not None and stages.ok else None,
         "floors": floors,
         "agreement": agree,
-        "total_seconds": time.perf_counter() - started,
-        "load_average_before_after": [load_before[0], os.getloadavg()[0]],
     }
-    json_path = Path(args.json)
-    json_path.parent.mkdir(parents=True, exist_ok=True)
-    json_path.write_text(json.dumps(report, indent=2) + "\n")
-    log(f"wrote {json_path} after {report['total_seconds']:.0f} s")
+    session.write_report(args.json, report)
 
     every_row = list(input_rows.values()) + record_rows
     failed = [row.key for row in every_row if not row.note and
@@ -1026,29 +1003,20 @@ def run_benchmark(args: argparse.Namespace) -> int:
 
 
 def main(argv: list | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument("--repeats", type=int, default=3,
-                        help="timed runs per configuration (default 3)")
-    parser.add_argument("--quick", action="store_true",
-                        help="a small workload (t = 40 frames of 160 x 120) for a smoke run")
-    parser.add_argument("--parts", default=",".join(PARTS),
+    parser = bench_parser(
+        __doc__, "memory.json", "a small workload (t = 40 frames of 160 x 120) for a smoke run"
+    )
+    parser.add_argument("--parts", type=comma_separated(PARTS), default=",".join(PARTS),
                         help=f"comma-separated subset of {','.join(PARTS)} (default both)")
-    parser.add_argument("--json", default=str(DEFAULT_JSON),
-                        help="where to write the results (default bench/results/memory.json)")
     parser.add_argument("--dir", default=None,
                         help="where to make the temporary folder of recordings: the disk "
                         "being measured (default the system's temporary folder)")
-    parser.add_argument("--every-samples", type=int, default=None,
+    parser.add_argument("--every-samples", type=positive_int, default=None,
                         help='samples per run for durability "every" (default t: all of them)')
     parser.add_argument("--no-evict", action="store_true",
                         help="leave out the rows that evict the files from the page cache")
-    parser.add_argument("--child", help=argparse.SUPPRESS)
-    parser.add_argument("--data", help=argparse.SUPPRESS)
-    parser.add_argument("--reference", help=argparse.SUPPRESS)
-    args = parser.parse_args(argv)
-    if args.child:
-        return run_as_child(args)
-    return run_benchmark(args)
+    parser.add_argument("--reference", help=argparse.SUPPRESS)  # a child's matrix to compare with
+    return bench_main(parser, run_benchmark, CHILDREN, argv)
 
 
 if __name__ == "__main__":

@@ -21,10 +21,8 @@ disagree; a missed goal is printed as FAIL but is not an error (this is a benchm
 from __future__ import annotations
 
 import argparse
-import json
 import os
 import shutil
-import signal
 import statistics
 import sys
 import tempfile
@@ -34,15 +32,19 @@ from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/_common.py, however run
 from _common import (
-    RepeatedRuns,
-    DEFAULT_BUILD_DIR,
     MB,
     PAPER,
     QUICK,
-    REPO,
+    RepeatedRuns,
+    Session,
     Workload,
+    add_seed_options,
+    bench_main,
+    bench_parser,
     blas_label,
     build_targets,
+    child_argv,
+    comma_separated,
     fmt,
     generate_samples,
     log,
@@ -51,12 +53,10 @@ from _common import (
     run_child,
     seed_blas_setups,
     set_log_name,
-    warn_if_busy,
     with_library_path,
 )
 
 set_log_name("recognize_bench")
-DEFAULT_JSON = REPO / "bench" / "results" / "recognize.json"
 SEED_TARGET = "mlr_seed_recognize"
 BANDWIDTH_TARGET = "mlr_read_bandwidth"
 
@@ -396,28 +396,32 @@ def child_scan_faiss(size: int, spec: ScaleWorkload, threads: int | None) -> dic
     }
 
 
-def run_as_child(args: argparse.Namespace) -> int:
-    paper, scale = workloads(args.quick)
-    kind, *params = args.child.split(":")
-    folder = Path(args.data) if args.data else None
-    if kind == "generate":
-        result = child_generate(folder, paper)
-    elif kind == "learn":
-        result = child_learn(folder, paper)
-    elif kind == "mlr":
-        result = child_mlr(folder, paper, params[0] if params else None)
-    elif kind == "sklearn":
-        result = child_sklearn(folder, paper, int(params[0]) if params else None)
-    elif kind == "scan-mlr":
-        result = child_scan_mlr(int(params[0]), scale, int(params[1]) if len(params) > 1 else None)
-    elif kind == "scan-faiss":
-        result = child_scan_faiss(
-            int(params[0]), scale, int(params[1]) if len(params) > 1 else None
-        )
-    else:
-        raise ValueError(f"recognize_bench: unknown child {args.child!r}")
-    print(json.dumps(result), flush=True)
-    return 0
+def paper_of(args: argparse.Namespace) -> PaperQueries:
+    return workloads(args.quick)[0]
+
+
+def scan_child(child):
+    """child(size, spec, threads) as a child of the scale part: PARAMS = "N[:THREADS]"."""
+
+    def run(args: argparse.Namespace, params: str) -> dict:
+        size, *threads = params.split(":")
+        return child(int(size), workloads(args.quick)[1], int(threads[0]) if threads else None)
+
+    return run
+
+
+# --child KIND[:PARAMS], the paper part's on the folder --data: "mlr[:ISA]",
+# "sklearn[:BLAS_THREADS]", "scan-mlr:N[:THREADS]", "scan-faiss:N[:THREADS]"
+CHILDREN = {
+    "generate": lambda args, _: child_generate(Path(args.data), paper_of(args)),
+    "learn": lambda args, _: child_learn(Path(args.data), paper_of(args)),
+    "mlr": lambda args, isa: child_mlr(Path(args.data), paper_of(args), isa or None),
+    "sklearn": lambda args, threads: child_sklearn(
+        Path(args.data), paper_of(args), int(threads) if threads else None
+    ),
+    "scan-mlr": scan_child(child_scan_mlr),
+    "scan-faiss": scan_child(child_scan_faiss),
+}
 
 
 # --------------------------------------------------------------------------------------------
@@ -434,6 +438,11 @@ class Row(RepeatedRuns):
     runs: list = field(default_factory=list)  # ChildRun
     latency_key: str = "latencies_s"
     note: str = ""
+
+    def progress(self, run) -> str:
+        p50 = percentile(run.result[self.latency_key], 50) * 1e3
+        p99 = percentile(run.result[self.latency_key], 99) * 1e3
+        return f"p50 {p50:.3f} ms, p99 {p99:.3f} ms"
 
     @property
     def failed(self) -> bool:
@@ -457,22 +466,7 @@ class Row(RepeatedRuns):
 
 
 def python_child(kind: str, folder: Path | None, quick: bool) -> list:
-    argv = [sys.executable, str(Path(__file__).resolve()), "--child", kind]
-    argv += ["--data", str(folder)] if folder is not None else []
-    return argv + (["--quick"] if quick else [])
-
-
-def measure(row: Row, argv: list, repeats: int, env: dict | None = None) -> Row:
-    for i in range(repeats):
-        run = run_child(argv, env=env)
-        row.runs.append(run)
-        if not run.ok:
-            log(f"{row.key} run {i + 1}/{repeats} FAILED: {run.error}")
-            break  # a failing engine fails every time; do not spend the budget on it
-        p50 = percentile(run.result[row.latency_key], 50) * 1e3
-        p99 = percentile(run.result[row.latency_key], 99) * 1e3
-        log(f"{row.key} run {i + 1}/{repeats}: p50 {p50:.3f} ms, p99 {p99:.3f} ms")
-    return row
+    return child_argv(__file__, kind, folder, quick)
 
 
 def missing_module(name: str) -> str | None:
@@ -569,19 +563,19 @@ def run_paper(
         mlr_row = Row(
             "mlr", "mlr", f"recognize(x).output, {active} kernels, {info['mlr_threads']} threads"
         )
-        rows.append(measure(mlr_row, python_child("mlr", folder, args.quick), args.repeats))
+        rows.append(mlr_row.measure(python_child("mlr", folder, args.quick), args.repeats))
     if "mlr-avx2" in engines:
         if "avx2" not in info["cpu_info"]["supported"]:
             log("mlr-avx2 skipped: this CPU has no AVX2")
         else:
             row = Row("mlr-avx2", "mlr", 'recognize(x).output, set_max_isa("avx2")')
-            rows.append(measure(row, python_child("mlr:avx2", folder, args.quick), args.repeats))
+            rows.append(row.measure(python_child("mlr:avx2", folder, args.quick), args.repeats))
     for i, blas_folder in enumerate(seed_setups):
         row = Row("cv" if i == 0 else f"cv-{i + 1}", "seed: cv::PCA + cv::Mat loop (C++)", "")
         argv = [str(binaries[SEED_TARGET])]
         argv += [str(folder / name) for name in ("model.xml", "samples.npy", "outputs.npy")]
         argv += [str(folder / "queries.npy"), str(spec.warmup)]
-        measure(row, argv, args.repeats, with_library_path(blas_folder))
+        row.measure(argv, args.repeats, with_library_path(blas_folder))
         row.config = "pca.project of the query + per-sample cv::Mat metrics"
         if row.good:
             first = row.good[0].result
@@ -605,7 +599,7 @@ def run_paper(
             if why:
                 row.note = why
             else:
-                measure(row, python_child(f"sklearn{suffix}", folder, args.quick), args.repeats)
+                row.measure(python_child(f"sklearn{suffix}", folder, args.quick), args.repeats)
                 if row.good:
                     row.config += f" ({row.good[0].result['neighbours_algorithm']})"
             rows.append(row)
@@ -922,12 +916,12 @@ def run_scale(args, engines, bandwidth: Bandwidth) -> dict:
         if "mlr" in engines:
             mlr_row = Row(f"mlr@{size}", "mlr", "recognize_projected(w): 4 metrics, one pass")
             rows.append(
-                measure(mlr_row, python_child(f"scan-mlr:{size}", None, args.quick), args.repeats)
+                mlr_row.measure(python_child(f"scan-mlr:{size}", None, args.quick), args.repeats)
             )
         if "mlr-1thread" in engines:
             row = Row(f"mlr-1thread@{size}", "mlr", "the same, set_num_threads(1)")
             rows.append(
-                measure(row, python_child(f"scan-mlr:{size}:1", None, args.quick), args.repeats)
+                row.measure(python_child(f"scan-mlr:{size}:1", None, args.quick), args.repeats)
             )
         # faiss splits its work over queries: for a single query one thread can be faster
         faiss_rows = []
@@ -939,7 +933,7 @@ def run_scale(args, engines, bandwidth: Bandwidth) -> dict:
                 row.note = faiss_missing + " (pip install faiss-cpu)"
             else:
                 argv = python_child(f"scan-faiss:{size}{suffix}", None, args.quick)
-                measure(row, argv, args.repeats)
+                row.measure(argv, args.repeats)
             faiss_rows.append(row)
         rows += faiss_rows
         these = scan_lines(size, rows, scan_bytes[size], mlr_bytes[size])
@@ -1060,26 +1054,10 @@ def row_json(row: Row) -> dict:
 
 
 def run_benchmark(args: argparse.Namespace) -> int:
-    engines = [e.strip() for e in args.engines.split(",") if e.strip()]
-    unknown = sorted(set(engines) - set(ENGINES))
-    if unknown:
-        raise SystemExit(
-            f"recognize_bench: unknown engines {unknown}, expected some of {list(ENGINES)}"
-        )
-    parts = [p.strip() for p in args.parts.split(",") if p.strip()]
-    bad_parts = sorted(set(parts) - set(PARTS))
-    if bad_parts or not parts:
-        raise SystemExit(
-            f"recognize_bench: --parts must be some of {list(PARTS)}, got {args.parts!r}"
-        )
+    engines, parts = args.engines, args.parts
     if args.repeats is None:
         args.repeats = 1 if args.quick else 3
-    if args.repeats < 1:
-        raise SystemExit(f"recognize_bench: --repeats must be >= 1, got {args.repeats}")
-    # SIGTERM unwinds like Ctrl-C, so that the child is killed and the temp folder removed
-    signal.signal(signal.SIGTERM, lambda signum, frame: sys.exit(128 + signum))
-    started = time.perf_counter()
-    load_before = warn_if_busy()
+    session = Session()
 
     targets = []
     if "paper" in parts and "cv" in engines and not args.seed_binary:
@@ -1139,12 +1117,7 @@ def run_benchmark(args: argparse.Namespace) -> int:
         f"machine: {machine['cpu_model']}, {machine['logical_cpus']} logical CPUs; mlr.cpu_info() = {cpu_info}"
     )
     report["machine"] = machine
-    report["total_seconds"] = time.perf_counter() - started
-    report["load_average_before_after"] = [load_before[0], os.getloadavg()[0]]
-    json_path = Path(args.json)
-    json_path.parent.mkdir(parents=True, exist_ok=True)
-    json_path.write_text(json.dumps(report, indent=2) + "\n")
-    log(f"wrote {json_path} after {report['total_seconds']:.0f} s")
+    session.write_report(args.json, report)
 
     failed = [key for part in PARTS if part in report for key in report[part]["failed"]]
     disagree = [
@@ -1162,66 +1135,35 @@ def run_benchmark(args: argparse.Namespace) -> int:
 
 
 def main(argv: list | None = None) -> int:
-    parser = argparse.ArgumentParser(description=__doc__.split("\n\n")[0])
-    parser.add_argument(
-        "--repeats", type=int, default=None, help="runs per engine (default 3; 1 with --quick)"
-    )
-    parser.add_argument(
-        "--quick",
-        action="store_true",
-        help="a small smoke run: t = 200 of 160 x 120 and 60 queries; N = 10^4",
-    )
-    parser.add_argument(
-        "--json",
-        default=str(DEFAULT_JSON),
-        help="where to write the results (default bench/results/recognize.json)",
+    parser = bench_parser(
+        __doc__,
+        "recognize.json",
+        "a small smoke run: t = 200 of 160 x 120 and 60 queries; N = 10^4",
+        repeats_default=None,
+        repeats_help="runs per engine (default 3; 1 with --quick)",
     )
     parser.add_argument(
         "--parts",
+        type=comma_separated(PARTS),
         default=",".join(PARTS),
         help="comma-separated subset of paper,scale (default both)",
     )
     parser.add_argument(
         "--engines",
+        type=comma_separated(ENGINES),
         default=",".join(ENGINES),
         help=f"comma-separated subset of {','.join(ENGINES)} (default all; mlr-avx2, cv and "
         "sklearn(-1blas) run in the paper part, mlr-1thread and faiss(-1thread) in the scale "
         "part, "
         "mlr in both)",
     )
-    parser.add_argument(
-        "--build-dir",
-        type=Path,
-        default=DEFAULT_BUILD_DIR,
-        help="CMake build folder for the C++ programs (default build/bench)",
-    )
-    parser.add_argument(
-        "--seed-binary", default=None, help=f"use this {SEED_TARGET} instead of building one"
-    )
+    add_seed_options(parser, SEED_TARGET)
     parser.add_argument(
         "--bandwidth-binary",
         default=None,
         help=f"use this {BANDWIDTH_TARGET} instead of building one",
     )
-    parser.add_argument(
-        "--seed-blas",
-        action="append",
-        metavar="auto|system|DIR",
-        help="BLAS under cv::PCA::project, one row each (repeatable), as in learn_bench.py "
-        "(default auto: an OpenBLAS libblas.so.3 where one is found or can be unpacked)",
-    )
-    parser.add_argument(
-        "--no-fetch-openblas",
-        action="store_true",
-        help="where auto finds no OpenBLAS, do not unpack Debian's libopenblas0-pthread into "
-        "BUILD_DIR/openblas (apt-get download + dpkg-deb -x; installs nothing)",
-    )
-    parser.add_argument("--child", help=argparse.SUPPRESS)
-    parser.add_argument("--data", help=argparse.SUPPRESS)
-    args = parser.parse_args(argv)
-    if args.child:
-        return run_as_child(args)
-    return run_benchmark(args)
+    return bench_main(parser, run_benchmark, CHILDREN, argv)
 
 
 if __name__ == "__main__":

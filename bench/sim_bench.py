@@ -10,56 +10,71 @@ what rendering costs.
 from __future__ import annotations
 
 import argparse
-import json
 import statistics
 import sys
+import time
 from pathlib import Path
 
-from _common import REPO, fmt, log, machine_info, run_child, set_log_name, warn_if_busy
+sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/_common.py, however run
+from _common import (
+    Session,
+    bench_main,
+    bench_parser,
+    child_argv,
+    fmt,
+    log,
+    machine_info,
+    run_child,
+    set_log_name,
+)
 
 set_log_name("sim_bench")
 
 GOALS = {(700, 900): 150.0, (120, 160): 1000.0}  # steps/s for one environment
 
-CHILD = r"""
-import json, sys, time
-import numpy as np
-import gymnasium as gym
-from mlr.envs import ForkliftEnv
-height, width, n_envs, steps, camera = int(sys.argv[1]), int(sys.argv[2]), int(sys.argv[3]), int(sys.argv[4]), sys.argv[5] == "1"
-make = lambda: ForkliftEnv(width=width, height=height, camera=camera)
-if n_envs == 1:
-    env = make()
-    env.reset(seed=0)
-    action = np.array([0.6, 0.25, 0.2], np.float32)
-    def step():
-        obs, r, term, trunc, info = env.step(action)
-        if term or trunc:
-            env.reset(seed=int(info["steps"]))
-else:
-    env = gym.vector.SyncVectorEnv([make for _ in range(n_envs)])
-    env.reset(seed=list(range(n_envs)))
-    action = np.tile(np.array([[0.6, 0.25, 0.2]], np.float32), (n_envs, 1))
-    def step():
-        env.step(action)
-for _ in range(20):
-    step()  # warm up: the GL context, caches
-t0 = time.perf_counter()
-for _ in range(steps):
-    step()
-wall = time.perf_counter() - t0
-print(json.dumps({"wall_s": wall, "steps": steps * n_envs}))
-"""
+
+def child_steps(args: argparse.Namespace, params: str) -> dict:
+    """--child steps:HEIGHT:WIDTH:ENVS:STEPS:CAMERA (CAMERA 1 or 0): the wall time of STEPS
+    steps after 20 untimed ones."""
+    import gymnasium as gym
+    import numpy as np
+
+    from mlr.envs import ForkliftEnv
+
+    height, width, n_envs, steps, camera = (int(v) for v in params.split(":"))
+
+    def make():
+        return ForkliftEnv(width=width, height=height, camera=camera == 1)
+
+    if n_envs == 1:
+        env = make()
+        env.reset(seed=0)
+        action = np.array([0.6, 0.25, 0.2], np.float32)
+
+        def step():
+            _, _, term, trunc, info = env.step(action)
+            if term or trunc:
+                env.reset(seed=int(info["steps"]))
+    else:
+        env = gym.vector.SyncVectorEnv([make for _ in range(n_envs)])
+        env.reset(seed=list(range(n_envs)))
+        action = np.tile(np.array([[0.6, 0.25, 0.2]], np.float32), (n_envs, 1))
+
+        def step():
+            env.step(action)
+
+    for _ in range(20):
+        step()  # warm up: the GL context, caches
+    t0 = time.perf_counter()
+    for _ in range(steps):
+        step()
+    wall = time.perf_counter() - t0
+    return {"wall_s": wall, "steps": steps * n_envs}
 
 
-def main() -> int:
-    parser = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    parser.add_argument("--quick", action="store_true", help="fewer steps and one repeat")
-    parser.add_argument("--repeats", type=int, default=3)
-    parser.add_argument("--json", default=str(REPO / "bench" / "results" / "sim.json"))
-    args = parser.parse_args()
+def run_benchmark(args: argparse.Namespace) -> int:
     repeats = 1 if args.quick else args.repeats
-    load_before = warn_if_busy()
+    session = Session()
     configs = []
     for (h, w) in ((700, 900), (120, 160)):
         for n_envs in (1, 2):
@@ -74,8 +89,8 @@ def main() -> int:
         runs = []
         for r in range(repeats):
             log(f"{c['width']} x {c['height']}, {c['envs']} env(s), camera {'on' if c['camera'] else 'off'}, run {r + 1}")
-            run = run_child([sys.executable, "-c", CHILD, str(c["height"]), str(c["width"]), str(c["envs"]),
-                             str(c["steps"]), "1" if c["camera"] else "0"])
+            kind = f"steps:{c['height']}:{c['width']}:{c['envs']}:{c['steps']}:{int(c['camera'])}"
+            run = run_child(child_argv(__file__, kind))
             if not run.ok:
                 failed.append(f"{c}: {run.error}")
                 continue
@@ -98,12 +113,15 @@ def main() -> int:
                 print(f"\n{row['width']} x {row['height']}: rendering and read-back take {render_ms:.2f} ms of "
                       f"{1000.0 / row['median']:.2f} ms a step (physics and sensors alone: "
                       f"{base['median']:.0f} steps/s)")
-    Path(args.json).parent.mkdir(parents=True, exist_ok=True)
-    Path(args.json).write_text(json.dumps({"rows": rows, "failed": failed, "machine": machine_info(None),
-                                           "load_before": load_before}, indent=2))
+    session.write_report(args.json, {"rows": rows, "failed": failed, "machine": machine_info(None)})
     for f in failed:
         log(f"failed: {f}")
     return 1 if failed else 0
+
+
+def main(argv: list | None = None) -> int:
+    parser = bench_parser(__doc__, "sim.json", "fewer steps and one repeat")
+    return bench_main(parser, run_benchmark, {"steps": child_steps}, argv)
 
 
 if __name__ == "__main__":

@@ -1,6 +1,6 @@
 """Type stubs of mlr._core, the compiled core (use the mlr package instead). Written by
-pybind11-stubgen from the built module; the forklift simulation, mlr._core.sim, is
-typed as Any here."""
+scripts/make_stub.py (pybind11-stubgen) from the built module: rerun it, do not edit this.
+Submodules (mlr._core.sim) are typed as Any here: a stub is one file."""
 from __future__ import annotations
 import collections.abc
 import numpy

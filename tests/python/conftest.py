@@ -1,4 +1,9 @@
-"""Shared fixtures: seeded data and every CPU kernel level this machine runs."""
+"""Shared fixtures: seeded data, every CPU kernel level this machine runs, and the two
+command-line programs (mlr, mlr-recognize) run as a user runs them."""
+
+import shutil
+import subprocess
+import sys
 
 import numpy as np
 import pytest
@@ -17,6 +22,36 @@ def isa(request):
     _core.set_max_isa(request.param)
     yield request.param
     _core.set_max_isa("amx")
+
+
+@pytest.fixture(scope="session")
+def mlr_cli():
+    """Runs the mlr command, `python -m mlr ARGS...` (each str()-ed), and returns the
+    completed process, text out. With check=True (the default) a non-zero exit fails the
+    test with the command's output; check=False leaves the exit status to the test."""
+
+    def run(*args, check=True):
+        command = [sys.executable, "-m", "mlr", *map(str, args)]
+        result = subprocess.run(command, capture_output=True, text=True, check=False)
+        if check and result.returncode != 0:
+            pytest.fail(f"mlr {' '.join(map(str, args))} failed:\n{result.stdout}\n{result.stderr}")
+        return result
+
+    return run
+
+
+@pytest.fixture(scope="session")
+def mlr_recognize():
+    """Runs the standalone mlr-recognize binary on PATH with ARGS (each str()-ed), stdin
+    bytes and env as given, and returns the completed process, bytes out; the exit status
+    is the test's to check."""
+    binary = shutil.which("mlr-recognize")
+    assert binary is not None, "pip install . puts mlr-recognize on PATH"
+
+    def run(*args, stdin=None, env=None):
+        return subprocess.run([binary, *map(str, args)], input=stdin, env=env, capture_output=True, check=False)
+
+    return run
 
 
 def centred_svd(X):

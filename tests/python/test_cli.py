@@ -1,27 +1,17 @@
 """The mlr command: example data, learn from images and .npy, info, convert, errors."""
 
-import subprocess
-import sys
-
 import numpy as np
 import pytest
 
 import mlr
 
 
-def run(*args, check=True):
-    result = subprocess.run([sys.executable, "-m", "mlr", *map(str, args)], capture_output=True, text=True)
-    if check and result.returncode != 0:
-        raise AssertionError(f"mlr {' '.join(map(str, args))} failed:\n{result.stdout}\n{result.stderr}")
-    return result
-
-
-def test_example_then_learn(tmp_path):
-    out = run("example", tmp_path / "ex", "--frames", 60, "--size", "36x48")
+def test_example_then_learn(tmp_path, mlr_cli):
+    out = mlr_cli("example", tmp_path / "ex", "--frames", 60, "--size", "36x48")
     assert "wrote 60 frames" in out.stdout
     images = tmp_path / "ex" / "images"
     assert len(list(images.glob("*.png"))) == 60
-    out = run("learn", images, "-n", 5)
+    out = mlr_cli("learn", images, "-n", 5)
     assert "read 60 images of 36 x 48 x 3" in out.stdout
     assert "components        5 of 1728 features" in out.stdout
     model = mlr.Eigenspace.load(tmp_path / "ex" / "model.mlr")
@@ -29,23 +19,23 @@ def test_example_then_learn(tmp_path):
     assert model.preprocess.output_shape == (36, 48, 1)
 
 
-def test_learn_npy_resize_and_retained_variance(tmp_path, rng):
+def test_learn_npy_resize_and_retained_variance(tmp_path, rng, mlr_cli):
     frames = rng.integers(0, 256, (30, 20, 24, 3), dtype=np.uint8)
     np.save(tmp_path / "frames.npy", frames)
-    out = run("learn", tmp_path / "frames.npy", "--gray", "--resize", "10x12", "-r", 0.8,
-              "-o", tmp_path / "m.mlr")
+    out = mlr_cli("learn", tmp_path / "frames.npy", "--gray", "--resize", "10x12", "-r", 0.8,
+                  "-o", tmp_path / "m.mlr")
     assert "wrote" in out.stdout
     model = mlr.Eigenspace.load(tmp_path / "m.mlr")
     assert model.n_features == 120 and model.explained_variance_ratio.sum() >= 0.8
 
 
-def test_info_and_convert(tmp_path, rng):
+def test_info_and_convert(tmp_path, rng, mlr_cli):
     X = rng.integers(0, 256, (20, 30), dtype=np.uint8)
     np.save(tmp_path / "x.npy", X)
-    run("learn", tmp_path / "x.npy", "-n", 3, "-q")
-    assert "components        3 of 30" in run("info", tmp_path / "x.mlr").stdout
-    run("convert", tmp_path / "x.mlr", tmp_path / "x.xml")
-    run("convert", tmp_path / "x.xml", tmp_path / "back.mlr")
+    mlr_cli("learn", tmp_path / "x.npy", "-n", 3, "-q")
+    assert "components        3 of 30" in mlr_cli("info", tmp_path / "x.mlr").stdout
+    mlr_cli("convert", tmp_path / "x.mlr", tmp_path / "x.xml")
+    mlr_cli("convert", tmp_path / "x.xml", tmp_path / "back.mlr")
     a, b = mlr.Eigenspace.load(tmp_path / "x.mlr"), mlr.Eigenspace.load(tmp_path / "back.mlr")
     np.testing.assert_array_equal(a.components, b.components)
 
@@ -59,38 +49,38 @@ def test_info_and_convert(tmp_path, rng):
         (["info", "{tmp}/x.npy"], 1, "not an mlr file"),
     ],
 )
-def test_errors_are_one_line_without_traceback(tmp_path, args, code, message):
+def test_errors_are_one_line_without_traceback(tmp_path, args, code, message, mlr_cli):
     np.save(tmp_path / "x.npy", np.zeros((5, 4), np.uint8) + np.arange(4, dtype=np.uint8))
-    result = run(*[a.format(tmp=tmp_path) for a in args], check=False)
+    result = mlr_cli(*[a.format(tmp=tmp_path) for a in args], check=False)
     assert result.returncode == code
     assert message in result.stderr
     assert "Traceback" not in result.stderr
 
 
-def test_version():
-    assert run("--version").stdout.strip() == f"mlr {mlr.__version__}"
+def test_version(mlr_cli):
+    assert mlr_cli("--version").stdout.strip() == f"mlr {mlr.__version__}"
 
 
-def test_index_then_recognize(tmp_path):
+def test_index_then_recognize(tmp_path, mlr_cli, mlr_recognize):
     import json
-    import shutil
 
-    run("example", tmp_path / "ex", "--frames", 40, "--size", "24x32")
+    mlr_cli("example", tmp_path / "ex", "--frames", 40, "--size", "24x32")
     images = tmp_path / "ex" / "images"
-    run("learn", images, "-n", 6, "-q")
-    out = run("index", tmp_path / "ex" / "model.mlr", images, "--commands", tmp_path / "ex" / "commands.csv", "-q")
+    mlr_cli("learn", images, "-n", 6, "-q")
+    out = mlr_cli("index", tmp_path / "ex" / "model.mlr", images, "--commands", tmp_path / "ex" / "commands.csv", "-q")
     assert "indexed 40 frames with 2 command values" in out.stdout
     r = mlr.Recognizer.load(tmp_path / "ex" / "memory.idx", mlr.Eigenspace.load(tmp_path / "ex" / "model.mlr"))
     assert len(r) == 40 and r.outputs.shape == (40, 2)
-    answer = subprocess.run([shutil.which("mlr-recognize"), "--model", tmp_path / "ex" / "model.mlr", "--index",
-                             tmp_path / "ex" / "memory.idx", images / "frame_0007.png"], capture_output=True, text=True)
+    answer = mlr_recognize("--model", tmp_path / "ex" / "model.mlr", "--index", tmp_path / "ex" / "memory.idx",
+                           images / "frame_0007.png")
     assert json.loads(answer.stdout)["consensus"] == 7
 
 
-def test_index_checks_the_commands(tmp_path):
-    run("example", tmp_path / "ex", "--frames", 10, "--size", "16x16")
-    run("learn", tmp_path / "ex" / "images", "-n", 3, "-q")
+def test_index_checks_the_commands(tmp_path, mlr_cli):
+    mlr_cli("example", tmp_path / "ex", "--frames", 10, "--size", "16x16")
+    mlr_cli("learn", tmp_path / "ex" / "images", "-n", 3, "-q")
     short = tmp_path / "short.csv"
     short.write_text("frame,v\n0,1\n1,2\n")
-    result = run("index", tmp_path / "ex" / "model.mlr", tmp_path / "ex" / "images", "--commands", short, check=False)
+    result = mlr_cli("index", tmp_path / "ex" / "model.mlr", tmp_path / "ex" / "images", "--commands", short,
+                     check=False)
     assert result.returncode == 2 and "expected 10 rows of commands (one per image), got 2" in result.stderr

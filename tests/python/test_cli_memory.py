@@ -2,8 +2,6 @@
 Python, and `mlr learn` from a memory root."""
 
 import os
-import subprocess
-import sys
 
 import numpy as np
 import pytest
@@ -12,12 +10,6 @@ import mlr
 
 H, W = 12, 16
 
-
-def run(*args, check=True):
-    result = subprocess.run([sys.executable, "-m", "mlr", *map(str, args)], capture_output=True, text=True)
-    if check and result.returncode != 0:
-        raise AssertionError(f"mlr {' '.join(map(str, args))} failed:\n{result.stdout}\n{result.stderr}")
-    return result
 
 
 def frame(i):
@@ -48,53 +40,53 @@ def memory(tmp_path):
     return root
 
 
-def test_ls_and_info(memory):
-    out = run("memory", "ls", memory).stdout
+def test_ls_and_info(memory, mlr_cli):
+    out = mlr_cli("memory", "ls", memory).stdout
     assert "2026-12-13_10-00-00  8" in out and "2026-12-13_11-00-00  5" in out
     assert "2 recording(s), 13 samples" in out
     assert "skipped (not a recording)" in out and "notes" in out
-    info = run("memory", "info", memory / "2026-12-13_10-00-00").stdout
+    info = mlr_cli("memory", "info", memory / "2026-12-13_10-00-00").stdout
     assert "samples     8" in info
     assert "camera       image   uint8" in info and "12 x 16 x 3" in info
     assert "(front, l, ll, lll, rear, rrr, rr, r)" in info
-    assert "2 recording(s) under" in run("memory", "info", memory).stdout
+    assert "2 recording(s) under" in mlr_cli("memory", "info", memory).stdout
 
 
-def test_check_and_repair_agree_and_say_what_they_did(memory):
+def test_check_and_repair_agree_and_say_what_they_did(memory, mlr_cli):
     rec = memory / "2026-12-13_10-00-00"
-    assert run("memory", "check", memory, "-q").returncode == 0
+    assert mlr_cli("memory", "check", memory, "-q").returncode == 0
     journal = rec / "journal.bin"
     with open(journal, "ab") as f:
         f.write(b"\x01" * 37)  # an interrupted append
     (rec / "images" / "camera" / "000008.png.tmp").write_bytes(b"half")
-    check = run("memory", "check", memory, "-q", check=False)
+    check = mlr_cli("memory", "check", memory, "-q", check=False)
     assert check.returncode == 1
     assert "torn tail (repair removes it)" in check.stdout and "37 bytes" in check.stdout
     assert "orphan file (repair removes it)" in check.stdout and "000008.png.tmp" in check.stdout
-    dry = run("memory", "repair", memory, "--dry-run")
+    dry = mlr_cli("memory", "repair", memory, "--dry-run")
     assert "would remove torn tail" in dry.stdout
     assert (rec / "images" / "camera" / "000008.png.tmp").exists()
     size_before = journal.stat().st_size
-    out = run("memory", "repair", memory)
+    out = mlr_cli("memory", "repair", memory)
     assert "removed torn tail" in out.stdout and "removed orphan file" in out.stdout
     assert "removed 2 item(s)" in out.stdout
     assert journal.stat().st_size == size_before - 37
     assert not (rec / "images" / "camera" / "000008.png.tmp").exists()
-    assert run("memory", "check", memory, "-q").returncode == 0
+    assert mlr_cli("memory", "check", memory, "-q").returncode == 0
     assert len(mlr.Recording.open(rec)) == 8
 
 
-def test_repair_leaves_what_it_cannot_fix_and_says_so(memory):
+def test_repair_leaves_what_it_cannot_fix_and_says_so(memory, mlr_cli):
     rec = memory / "2026-12-13_11-00-00"
     (rec / "images" / "camera" / "000002.png").unlink()
-    out = run("memory", "repair", rec, check=False)
+    out = mlr_cli("memory", "repair", rec, check=False)
     assert out.returncode == 1
     assert "left missing image (repair does not remove it)" in out.stdout
     assert len(mlr.Recording.open(rec)) == 5
 
 
-def test_seed_round_trip_through_the_command_line(memory, tmp_path):
-    out = run("memory", "export-seed", memory, tmp_path / "seed", "-q").stdout
+def test_seed_round_trip_through_the_command_line(memory, tmp_path, mlr_cli):
+    out = mlr_cli("memory", "export-seed", memory, tmp_path / "seed", "-q").stdout
     assert "exported 2 recording(s), 13 samples" in out
     seed = tmp_path / "seed" / "2026-12-13_10-00-00"
     assert sorted(os.listdir(seed))[:2] == ["camera_images", "data_0000.xml"]
@@ -102,7 +94,7 @@ def test_seed_round_trip_through_the_command_line(memory, tmp_path):
     text = (seed / "data_0003.xml").read_text()
     for key in mlr.seed_layout.SEED_KEYS:
         assert f"<{key}>" in text
-    out = run("memory", "import-seed", tmp_path / "seed", tmp_path / "back", "-q").stdout
+    out = mlr_cli("memory", "import-seed", tmp_path / "seed", tmp_path / "back", "-q").stdout
     assert "imported 2 recording(s), 13 samples" in out
     for label in ("2026-12-13_10-00-00", "2026-12-13_11-00-00"):
         a, b = mlr.Recording.open(memory / label), mlr.Recording.open(tmp_path / "back" / label)
@@ -113,7 +105,7 @@ def test_seed_round_trip_through_the_command_line(memory, tmp_path):
         for i in range(len(a)):
             np.testing.assert_array_equal(a.image("camera", i), b.image("camera", i))
     # importing again would overwrite: refused, nothing changed
-    again = run("memory", "import-seed", tmp_path / "seed", tmp_path / "back", "-q", check=False)
+    again = mlr_cli("memory", "import-seed", tmp_path / "seed", tmp_path / "back", "-q", check=False)
     assert again.returncode == 1 and "exists already" in again.stderr
 
 
@@ -136,7 +128,7 @@ def test_native_to_seed_to_native_is_lossless(tmp_path, dtype):
             assert (seed / name).read_bytes() == (again / name).read_bytes(), name
 
 
-def test_import_seed_bad_sample_policy(tmp_path):
+def test_import_seed_bad_sample_policy(tmp_path, mlr_cli):
     rec, _ = record(tmp_path / "m", "r", 5)
     seed = mlr.export_seed(rec, tmp_path / "s")
     text = (seed / "data_0002.xml").read_text()
@@ -146,25 +138,25 @@ def test_import_seed_bad_sample_policy(tmp_path):
     with pytest.raises(mlr.FormatError, match=r"data_0002.xml.*desired_velocity"):
         mlr.import_seed(seed, tmp_path / "n")
     assert not (tmp_path / "n" / "r").exists()
-    out = run("memory", "import-seed", seed, tmp_path / "n", "--skip-bad", "-q").stdout
+    out = mlr_cli("memory", "import-seed", seed, tmp_path / "n", "--skip-bad", "-q").stdout
     assert "skipped" in out and "data_0002.xml" in out and "1 bad sample(s) skipped" in out
     assert len(mlr.Recording.open(tmp_path / "n" / "r")) == 4
     # a truncated file: the strict import names it and writes nothing
     (seed / "data_0002.xml").write_text(text[: len(text) // 2])
-    failed = run("memory", "import-seed", seed, tmp_path / "strict", "-q", check=False)
+    failed = mlr_cli("memory", "import-seed", seed, tmp_path / "strict", "-q", check=False)
     assert failed.returncode == 1 and "data_0002.xml" in failed.stderr
     assert not (tmp_path / "strict" / "r").exists()
 
 
-def test_export_seed_needs_the_forklift_channels(tmp_path):
+def test_export_seed_needs_the_forklift_channels(tmp_path, mlr_cli):
     with mlr.Recording.create(tmp_path / "m", mlr.Schema([mlr.Channel.numeric("speed", [1])]), label="x") as rec:
         rec.append(speed=1.0)
-    out = run("memory", "export-seed", tmp_path / "m" / "x", tmp_path / "s", check=False)
+    out = mlr_cli("memory", "export-seed", tmp_path / "m" / "x", tmp_path / "s", check=False)
     assert out.returncode == 1 and "needs the forklift's channel 'camera'" in out.stderr
 
 
-def test_learn_from_a_memory_root(memory, tmp_path):
-    out = run("learn", memory, "-n", 3, "-q", "-o", tmp_path / "m.mlr").stdout
+def test_learn_from_a_memory_root(memory, tmp_path, mlr_cli):
+    out = mlr_cli("learn", memory, "-n", 3, "-q", "-o", tmp_path / "m.mlr").stdout
     assert "read 13 samples of 12 x 16 x 3 from 2 recording(s)" in out
     e = mlr.Eigenspace.load(tmp_path / "m.mlr")
     assert e.n_samples == 13 and e.preprocess.output_shape == (12, 16, 1)
@@ -184,7 +176,7 @@ def test_learn_from_a_memory_root(memory, tmp_path):
         (["memory", "export-seed", "{tmp}/empty", "{tmp}/x"], "no recordings here"),
     ],
 )
-def test_user_errors_exit_2_with_a_message(tmp_path, args, message):
+def test_user_errors_exit_2_with_a_message(tmp_path, args, message, mlr_cli):
     (tmp_path / "empty").mkdir()
-    out = run(*[a.replace("{tmp}", str(tmp_path)) for a in args], check=False)
+    out = mlr_cli(*[a.replace("{tmp}", str(tmp_path)) for a in args], check=False)
     assert out.returncode == 2 and message in out.stderr and "Traceback" not in out.stderr

@@ -3,8 +3,6 @@ measure; MLRPolicy and collect on other environments (Discrete actions, image an
 observations); the command line's collect, learn, evaluate and demo."""
 
 import json
-import subprocess
-import sys
 
 import gymnasium as gym
 import numpy as np
@@ -19,12 +17,6 @@ from mlr.policy import MLRPolicy
 
 H, W = 48, 64
 
-
-def run(*args, check=True):
-    result = subprocess.run([sys.executable, "-m", "mlr", *map(str, args)], capture_output=True, text=True)
-    if check and result.returncode != 0:
-        raise AssertionError(f"mlr {' '.join(map(str, args))} failed:\n{result.stdout}\n{result.stderr}")
-    return result
 
 
 @pytest.fixture(scope="module")
@@ -178,19 +170,19 @@ def test_collect_refuses_what_it_cannot_record(tmp_path):
         mlr.collect(Corridor(), lambda env: 0, 2, tmp_path, seeds=[1])
 
 
-def test_command_line_collect_learn_evaluate(tmp_path):
-    out = run("collect", "--episodes", 4, "--size", f"{H}x{W}", "--root", tmp_path / "mem", "-q").stdout
+def test_command_line_collect_learn_evaluate(tmp_path, mlr_cli):
+    out = mlr_cli("collect", "--episodes", 4, "--size", f"{H}x{W}", "--root", tmp_path / "mem", "-q").stdout
     assert "recorded 4 episodes" in out and "expert success 4/4" in out
-    out = run("learn", tmp_path / "mem", "-o", tmp_path / "m.mlr", "-n", 15, "--resize", "24x32", "-q").stdout
+    out = mlr_cli("learn", tmp_path / "mem", "-o", tmp_path / "m.mlr", "-n", 15, "--resize", "24x32", "-q").stdout
     assert "memory index" in out
     assert (tmp_path / "m.idx").is_file() and (tmp_path / "m.json").is_file()
-    out = run("evaluate", "--model", tmp_path / "m.mlr", "--episodes", 3, "--seed", 2000,
-              "--baselines", "replay", "-q", "-o", tmp_path / "ev").stdout
+    out = mlr_cli("evaluate", "--model", tmp_path / "m.mlr", "--episodes", 3, "--seed", 2000,
+                  "--baselines", "replay", "-q", "-o", tmp_path / "ev").stdout
     assert "| mlr (eigenspace recognition) |" in out and "| open-loop replay of a demonstration |" in out
     result = json.loads((tmp_path / "ev" / "result.json").read_text())
     assert [r["name"] for r in result["results"]][0].startswith("mlr")
     assert result["results"][0]["summary"]["episodes"] == 3
     for name in ("report.md", "success.png", "trajectories.png", "memory_index.png"):
         assert (tmp_path / "ev" / name).is_file(), name
-    bad = run("evaluate", "--model", tmp_path / "nothing.mlr", check=False)
+    bad = mlr_cli("evaluate", "--model", tmp_path / "nothing.mlr", check=False)
     assert bad.returncode == 2 and "no such model file" in bad.stderr

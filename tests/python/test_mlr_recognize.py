@@ -4,15 +4,12 @@ float32 queries on stdin give the same answers as mlr.Recognizer in Python."""
 import json
 import os
 import shutil
-import subprocess
 
 import numpy as np
 import pytest
 
 import mlr
 from mlr.examples import corridor_drive
-
-BINARY = shutil.which("mlr-recognize")
 
 
 @pytest.fixture(scope="module")
@@ -31,23 +28,19 @@ def memory(tmp_path_factory):
     return root, e, r, X
 
 
-def run(*args, stdin=None):
-    return subprocess.run([BINARY, *map(str, args)], input=stdin, capture_output=True)
-
-
 def lines(result):
     return [json.loads(line) for line in result.stdout.decode().splitlines()]
 
 
-def test_binary_is_on_path():
-    assert BINARY is not None, "pip install . puts mlr-recognize on PATH"
-    assert run("--version").stdout.decode().strip() == f"mlr-recognize {mlr.__version__}"
-    assert "usage: mlr-recognize" in run("--help").stdout.decode()
+def test_binary_is_on_path(mlr_recognize):
+    assert shutil.which("mlr-recognize") is not None, "pip install . puts mlr-recognize on PATH"
+    assert mlr_recognize("--version").stdout.decode().strip() == f"mlr-recognize {mlr.__version__}"
+    assert "usage: mlr-recognize" in mlr_recognize("--help").stdout.decode()
 
 
-def test_images_and_folders(memory):
+def test_images_and_folders(memory, mlr_recognize):
     root, e, r, X = memory
-    result = run("--model", root / "model.mlr", "--index", root / "memory.idx", root / "queries")
+    result = mlr_recognize("--model", root / "model.mlr", "--index", root / "memory.idx", root / "queries")
     assert result.returncode == 0, result.stderr
     answers = lines(result)
     assert [a["query"].rsplit("/", 1)[1] for a in answers] == ["q00.png", "q17.png", "q42.png"]
@@ -64,45 +57,47 @@ def test_images_and_folders(memory):
         assert answer["provenance"] == {"recording": "drive", "index": i, "time_stamp": pytest.approx(0.1 * i)}
 
 
-def test_raw_vectors_on_stdin(memory):
+def test_raw_vectors_on_stdin(memory, mlr_recognize):
     root, e, r, X = memory
     queries = X[[5, 6]].astype(np.float32)
-    result = run("--model", root / "model.mlr", "--index", root / "memory.idx", "--stdin", stdin=queries.tobytes())
+    result = mlr_recognize("--model", root / "model.mlr", "--index", root / "memory.idx", "--stdin",
+                           stdin=queries.tobytes())
     assert result.returncode == 0, result.stderr
     answers = lines(result)
     assert [a["query"] for a in answers] == [0, 1]
     assert [a["consensus"] for a in answers] == [5, 6]
 
 
-def test_projected_vectors_and_rule_override(memory):
+def test_projected_vectors_and_rule_override(memory, mlr_recognize):
     root, e, r, X = memory
     omega = e.project(X[[9]])
-    result = run("--model", root / "model.mlr", "--index", root / "memory.idx", "--stdin", "--projected",
-                 "--rule", "agree", "--novelty-threshold", "none", stdin=omega.tobytes())
+    result = mlr_recognize("--model", root / "model.mlr", "--index", root / "memory.idx", "--stdin", "--projected",
+                           "--rule", "agree", "--novelty-threshold", "none", stdin=omega.tobytes())
     answers = lines(result)
     assert answers[0]["consensus"] == 9 and answers[0]["novelty"] is None
 
 
-def test_errors(memory, tmp_path):
+def test_errors(memory, tmp_path, mlr_recognize):
     root, e, r, X = memory
     model, index = root / "model.mlr", root / "memory.idx"
-    assert run("--model", model).returncode == 2
-    assert run("--model", model, "--index", index, "--bogus", "x").returncode == 2
-    missing = run("--model", tmp_path / "none.mlr", "--index", index, root / "queries")
+    assert mlr_recognize("--model", model).returncode == 2
+    assert mlr_recognize("--model", model, "--index", index, "--bogus", "x").returncode == 2
+    missing = mlr_recognize("--model", tmp_path / "none.mlr", "--index", index, root / "queries")
     assert missing.returncode == 2 and b"none.mlr" in missing.stderr
     corrupt = tmp_path / "bad.idx"
     corrupt.write_bytes(index.read_bytes()[:100])
-    result = run("--model", model, "--index", corrupt, root / "queries")
+    result = mlr_recognize("--model", model, "--index", corrupt, root / "queries")
     assert result.returncode == 2 and b"truncated" in result.stderr
     # a bad query is reported on its line; the others are still answered
     (tmp_path / "q").mkdir()
     mlr.write_image(tmp_path / "q" / "a.png", np.zeros((24, 32, 3), np.uint8))
     mlr.write_image(tmp_path / "q" / "b.png", np.zeros((10, 10, 3), np.uint8))
-    result = run("--model", model, "--index", index, tmp_path / "q")
+    result = mlr_recognize("--model", model, "--index", index, tmp_path / "q")
     answers = lines(result)
     assert result.returncode == 1 and "consensus" in answers[0]
     assert "expected an image of 24 x 32 x 3, got 10 x 10 x 3" in answers[1]["error"]
-    short = run("--model", model, "--index", index, "--stdin", stdin=np.zeros(10, np.float32).tobytes())
+    short = mlr_recognize("--model", model, "--index", index, "--stdin",
+                          stdin=np.zeros(10, np.float32).tobytes())
     assert short.returncode == 1 and "ended inside query 0" in lines(short)[0]["error"]
 
 
@@ -113,9 +108,10 @@ WALL_CLOCK = ("latency_us_p50", "latency_us_p99", "wall_s", "steps_per_s")
 
 
 @pytest.fixture(scope="module")
-def forklift_memory(tmp_path_factory):
+def forklift_memory(tmp_path_factory, mlr_recognize):
     # the package builds with the simulation (MLR_BUILD_SIM is on by default)
-    assert b"built without the simulation" not in run("--model", "m", "--index", "i", "--sim").stderr
+    built = mlr_recognize("--model", "m", "--index", "i", "--sim")
+    assert b"built without the simulation" not in built.stderr
     import mlr.envs as envs
     root = tmp_path_factory.mktemp("sim")
     env = envs.ForkliftEnv(width=64, height=48)
@@ -140,16 +136,21 @@ def forklift_memory(tmp_path_factory):
     return root, env, pre, r
 
 
-def run_sim(root, *args, env=None):
-    command = [BINARY, "--model", root / "model.mlr", "--index", root / "memory.idx", *args]
-    return subprocess.run(list(map(str, command)), capture_output=True, env=env, check=False)
+@pytest.fixture(scope="module")
+def run_sim(mlr_recognize):
+    """mlr-recognize on forklift_memory's model and index (root), with args."""
+
+    def run(root, *args, env=None):
+        return mlr_recognize("--model", root / "model.mlr", "--index", root / "memory.idx", *args, env=env)
+
+    return run
 
 
 def without_wall_clock(line):
     return {k: v for k, v in line.items() if k not in WALL_CLOCK}
 
 
-def test_sim_closed_loop_is_deterministic(forklift_memory):
+def test_sim_closed_loop_is_deterministic(forklift_memory, run_sim):
     root = forklift_memory[0]
     first, second = run_sim(root, *SIM), run_sim(root, *SIM, "--json")
     assert first.returncode == 0, first.stderr
@@ -175,7 +176,7 @@ def test_sim_closed_loop_is_deterministic(forklift_memory):
     assert [without_wall_clock(line) for line in lines(first)] == same
 
 
-def test_sim_drives_as_the_python_loop_does(forklift_memory):
+def test_sim_drives_as_the_python_loop_does(forklift_memory, run_sim):
     root, env, pre, r = forklift_memory
     obs, _ = env.reset(seed=100)
     steps, route_distance, done = 0, 0.0, False
@@ -194,7 +195,7 @@ def test_sim_drives_as_the_python_loop_does(forklift_memory):
     assert episode["mean_route_distance"] == pytest.approx(route_distance / steps, rel=1e-9)
 
 
-def test_sim_errors(forklift_memory):
+def test_sim_errors(forklift_memory, run_sim):
     root = forklift_memory[0]
     # a model learned on 64 x 48 images and a camera of 160 x 120
     wrong_size = run_sim(root, "--sim", "--width", 160, "--height", 120)
