@@ -4,7 +4,9 @@ from __future__ import annotations
 
 import argparse
 import json
+import sys
 import time
+import warnings
 from functools import partial
 from pathlib import Path
 from typing import List, Optional
@@ -14,11 +16,13 @@ import numpy as np
 import mlr
 from mlr._cli_args import CliError, floats, size
 from mlr.collect import collect
-from mlr.evaluate import (RawNearestPolicy, ReplayPolicy, demonstrations_of, expert_policy, run_episodes,
-                          table)
+from mlr.evaluate import (RawNearestPolicy, ReplayPolicy, SeedIgnoredWarning, demonstrations_of, expert_policy,
+                          mean_interval, run_episodes, success_count, table)
+from mlr.experts import SUGGESTED, load_expert
 from mlr.policy import MLRPolicy, features_of, index_path
 
 FORKLIFT = "mlr/Forklift-v0"
+FORKLIFT_NOISE = [0.1, 0.3, 0.0]
 
 
 def _make_env(env_id: str, task: Optional[str], size: Optional[tuple], **extra):
@@ -44,20 +48,58 @@ def model_card(model: Path) -> dict:
     return json.loads(card.read_text()) if card.is_file() else {}
 
 
+def _expert(spec: str):
+    """The expert a --expert module:function names (mlr.experts' loader)."""
+    try:
+        return load_expert(spec)
+    except ValueError as e:
+        raise CliError(str(e)) from None
+
+
+def _no_expert(env_id: str) -> str:
+    return (f"{env_id} has no built-in expert: give --expert module:function "
+            f"(for example {SUGGESTED.get(env_id, 'mlr.experts:cartpole for CartPole-v1')})")
+
+
+def _returns_text(returns: List[float]) -> str:
+    interval = mean_interval(returns)
+    ci = f" (95% t-interval {interval[0]:.1f} to {interval[1]:.1f})" if interval else ""
+    return f"{float(np.mean(returns)):.1f}{ci}"
+
+
 def cmd_collect(args: argparse.Namespace) -> int:
+    if args.env != FORKLIFT:
+        for option, value in (("--task", args.task), ("--size", args.size), ("--noise", args.noise)):
+            if value is not None:
+                raise CliError(f"{option} is for the forklift ({FORKLIFT}), got --env {args.env}")
     env = _make_env(args.env, args.task, args.size)
-    expert = None
-    if args.env == FORKLIFT:
+    if args.expert:
+        if args.noise is not None:
+            raise CliError("--noise is for the forklift's own expert, not for --expert")
+        expert = _expert(args.expert)
+    elif args.env == FORKLIFT:
         from mlr.envs import ForkliftExpert
 
-        expert = ForkliftExpert(noise=args.noise, seed=args.seed)
+        expert = ForkliftExpert(noise=args.noise if args.noise is not None else FORKLIFT_NOISE, seed=args.seed)
+    else:
+        raise CliError(_no_expert(args.env))
     seeds = list(range(args.seed, args.seed + args.episodes))
     t0 = time.perf_counter()
-    summaries = collect(env, expert, args.episodes, args.root, seeds=seeds, label=args.label, progress=not args.quiet)
+    with warnings.catch_warnings(record=True) as caught:
+        warnings.simplefilter("always", SeedIgnoredWarning)  # said below, as a line of its own
+        summaries = collect(env, expert, args.episodes, args.root, seeds=seeds, label=args.label,
+                            progress=not args.quiet)
+    for w in caught:
+        if not issubclass(w.category, SeedIgnoredWarning):
+            warnings.showwarning(w.message, w.category, w.filename, w.lineno)
     steps = sum(s["steps"] for s in summaries)
-    ok = sum(s["success"] for s in summaries)
-    print(f"recorded {len(summaries)} episodes ({steps} samples, expert success {ok}/{len(summaries)}) "
-          f"into {args.root} in {time.perf_counter() - t0:.1f} s")
+    counted = success_count(summaries)
+    success = (f"expert success {counted[0]}/{counted[1]}" if counted
+               else "expert success not reported by the environment")
+    print(f"recorded {len(summaries)} episodes ({steps} samples, {success}, return "
+          f"{_returns_text([s['return'] for s in summaries])}) into {args.root} in {time.perf_counter() - t0:.1f} s")
+    for message in dict.fromkeys(str(w.message) for w in caught if issubclass(w.category, SeedIgnoredWarning)):
+        print(f"warning: {message}", file=sys.stderr)
     print(f"next: mlr learn {args.root} -o model.mlr")
     return 0
 
@@ -70,13 +112,18 @@ def _mlr_row(name: str, result: dict) -> dict:
 
 def evaluate_model(model: Path, *, env_id: str, task: Optional[str], episodes: int, seed: int,
                    baselines: List[str], memory_root: Optional[Path], rule: Optional[str], k: int,
-                   novelty_threshold: Optional[float], quiet: bool, size: Optional[tuple] = None) -> dict:
+                   novelty_threshold: Optional[float], quiet: bool, size: Optional[tuple] = None,
+                   expert: Optional[str] = None) -> dict:
+    """Runs the model and the baselines on the held-out seeds. expert: the expert
+    baseline's module:function (default: the forklift's scripted expert; other
+    environments without one skip that baseline, with a note)."""
     card = model_card(model)
     e = mlr.Eigenspace.load(str(model))
     pre = e.preprocess
     if size is None and card.get("image_shape"):
         size = tuple(card["image_shape"][:2])
     env = _make_env(env_id, task or card.get("task"), size)
+    expert_given = _expert(expert) if expert is not None else None  # a wrong spec stops before any run
     seeds = list(range(seed, seed + episodes))
     policy_options = {"rule": rule, "k": k}
     if novelty_threshold is not None:
@@ -84,18 +131,23 @@ def evaluate_model(model: Path, *, env_id: str, task: Optional[str], episodes: i
     results = [_mlr_row("mlr (eigenspace recognition)",
                         run_episodes(env, lambda env: MLRPolicy(model, **policy_options), seeds, name="mlr",
                                      progress=not quiet))]
-    memory = None
+    memory, notes = None, []
     root = memory_root or (Path(card["memory"]) if card.get("memory") else None)
     if root is not None and root.is_dir():
         memory = mlr.Memory.open(root)
     for b in baselines:
         if b == "expert":
-            if env_id != FORKLIFT:
-                continue
-            from mlr.envs import ForkliftExpert
+            if expert_given is not None:
+                baseline, label = expert_given, f"expert ({expert})"
+            elif env_id == FORKLIFT:
+                from mlr.envs import ForkliftExpert
 
-            results.append(dict(run_episodes(env, expert_policy(ForkliftExpert()), seeds, name="expert",
-                                             progress=not quiet), name="expert (scripted, true state)"))
+                baseline, label = ForkliftExpert(), "expert (scripted, true state)"
+            else:
+                notes.append(f"no expert baseline: {_no_expert(env_id)}")
+                continue
+            results.append(dict(run_episodes(env, expert_policy(baseline), seeds, name="expert",
+                                             progress=not quiet), name=label))
         elif b == "replay":
             if memory is None:
                 raise CliError("the replay baseline needs the demonstrations: --memory ROOT")
@@ -110,17 +162,23 @@ def evaluate_model(model: Path, *, env_id: str, task: Optional[str], episodes: i
             features = partial(features_of, pre)
             results.append(dict(run_episodes(env, lambda env, X=X, Y=Y, features=features: RawNearestPolicy(X, Y, features), seeds,
                                              name="raw 1-NN", progress=not quiet),
-                                name=f"1-NN on raw pixels ({pre.n_features} values, no PCA)"))
+                                name=f"1-NN on raw {'pixels' if pre.kind == 'image' else 'inputs'} "
+                                     f"({pre.n_features} values, no PCA)"))
         else:
             raise CliError(f"unknown baseline {b!r}: expected expert, replay or raw-nn")
     demos = None
     if memory is not None:
         demos = [r.numeric("pose")[:, :2] for r in memory.recordings if "pose" in [c.name for c in r.schema.channels]]
-    return {"env": env, "results": results, "demonstrations": demos, "seeds": seeds,
-            "setup": {"model": str(model), "components": e.n_components, "features": e.n_features,
-                      "memory": str(root) if root else None, "samples": len(memory) if memory else None,
-                      "env": env_id, "task": task or card.get("task"), "seeds": f"{seeds[0]}..{seeds[-1]}",
-                      "episodes": episodes}}
+    # one warning for an environment that ignores the seed, however many runs saw it
+    found = list(dict.fromkeys(w for r in results for w in r.get("warnings", [])))[:1]
+    setup = {"model": str(model), "components": e.n_components, "features": e.n_features,
+             "memory": str(root) if root else None, "samples": len(memory) if memory else None,
+             "env": env_id, "task": task or card.get("task"), "seeds": f"{seeds[0]}..{seeds[-1]}",
+             "episodes": episodes}
+    if found:
+        setup["warning"] = found[0]
+    return {"env": env, "results": results, "demonstrations": demos, "seeds": seeds, "setup": setup,
+            "warnings": found, "notes": notes}
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
@@ -132,10 +190,17 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     if not index_path(model).is_file():
         raise CliError(f"{index_path(model)}: no memory index beside the model (mlr learn ROOT writes both)")
     baselines = [] if args.baselines in ("", "none") else args.baselines.split(",")
+    if args.expert and "expert" not in baselines:
+        raise CliError(f"--expert is for the expert baseline, which --baselines {args.baselines!r} leaves out")
     t0 = time.perf_counter()
-    run = evaluate_model(model, env_id=args.env, task=args.task, episodes=args.episodes, seed=args.seed,
-                         baselines=baselines, memory_root=Path(args.memory) if args.memory else None, rule=args.rule,
-                         k=args.k, novelty_threshold=args.novelty_threshold, quiet=args.quiet)
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", SeedIgnoredWarning)  # said below, once
+        run = evaluate_model(model, env_id=args.env, task=args.task, episodes=args.episodes, seed=args.seed,
+                             baselines=baselines, memory_root=Path(args.memory) if args.memory else None,
+                             rule=args.rule, k=args.k, novelty_threshold=args.novelty_threshold, quiet=args.quiet,
+                             expert=args.expert)
+    for line in run["notes"] + [f"warning: {w}" for w in run["warnings"]]:
+        print(line, file=sys.stderr)
     print(table(run["results"]))
     out = Path(args.out) if args.out else model.parent / "evaluation"
     paths = write_report(out, run["results"], title=f"Evaluation of {model.name}", setup=run["setup"],
@@ -189,20 +254,28 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
 def add_run_parsers(sub) -> None:
     c = sub.add_parser("collect", help="record expert demonstrations from a gymnasium environment into a memory")
-    c.add_argument("--env", default=FORKLIFT, help=f"a gymnasium id (default {FORKLIFT})")
+    c.add_argument("--env", default=FORKLIFT,
+                   help=f"a gymnasium id, or module:id to import its module first (default {FORKLIFT})")
+    c.add_argument("--expert", metavar="MODULE:FUNCTION",
+                   help="the expert: a function of (env), (env, observation) or (observation), or a class to "
+                        "make with no arguments, e.g. mlr.experts:cartpole (default: the forklift's own)")
     c.add_argument("--task", choices=["route", "pallet"], help="the forklift's task (default route)")
     c.add_argument("--size", type=size, metavar="HxW", help="the forklift camera (default 120x160)")
     c.add_argument("--episodes", type=int, default=10)
     c.add_argument("--seed", type=int, default=0, help="the first episode's seed (then +1 each)")
     c.add_argument("--root", default="memory", help="the memory root to record into (default ./memory)")
     c.add_argument("--label", default="demo", help="recordings are LABEL-<seed> (default demo)")
-    c.add_argument("--noise", type=floats, default=[0.1, 0.3, 0.0],
-                   help="the expert's action noise, std of velocity, angular velocity, fork (default 0.1,0.3,0)")
+    c.add_argument("--noise", type=floats,
+                   help="the forklift expert's action noise, std of velocity, angular velocity, fork "
+                        "(default 0.1,0.3,0)")
     c.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     c.set_defaults(run=cmd_collect)
 
     e = sub.add_parser("evaluate", help="closed-loop runs of a model on held-out seeds, with baselines and a report")
-    e.add_argument("--env", default=FORKLIFT)
+    e.add_argument("--env", default=FORKLIFT, help=f"a gymnasium id, or module:id (default {FORKLIFT})")
+    e.add_argument("--expert", metavar="MODULE:FUNCTION",
+                   help="the expert baseline, as for mlr collect (default: the forklift's own; other "
+                        "environments: none)")
     e.add_argument("--model", required=True, help="the model (mlr learn ROOT writes MODEL and its .idx and .json)")
     e.add_argument("--task", choices=["route", "pallet"], help="default: the task the memory was recorded on")
     e.add_argument("--episodes", type=int, default=20)

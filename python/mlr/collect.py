@@ -3,7 +3,6 @@ every step into Memory, one recording per episode."""
 
 from __future__ import annotations
 
-import inspect
 import json
 import os
 from pathlib import Path
@@ -12,6 +11,8 @@ from typing import Callable, Dict, List, Optional, Sequence, Union
 import numpy as np
 
 from mlr._progress import ProgressBar
+from mlr.evaluate import EpisodeOutcome, StartCheck, env_name, warn_same_start
+from mlr.experts import SUGGESTED, expert_caller, expert_name, load_expert
 from mlr.memory import Channel, Recording, Schema
 
 _PathLike = Union[str, "os.PathLike[str]"]
@@ -64,17 +65,6 @@ def _values(observation, schema: Schema) -> Dict[str, np.ndarray]:
     return out
 
 
-def _caller(expert: Callable) -> Callable:
-    """expert(env) or expert(env, observation)."""
-    try:
-        parameters = [p for p in inspect.signature(expert).parameters.values()
-                      if p.kind in (p.POSITIONAL_ONLY, p.POSITIONAL_OR_KEYWORD) and p.default is p.empty]
-        takes_observation = len(parameters) >= 2
-    except (TypeError, ValueError):
-        takes_observation = False
-    return (lambda env, obs: expert(env, obs)) if takes_observation else (lambda env, obs: expert(env))
-
-
 def collect(
     env,
     expert: Optional[Callable] = None,
@@ -90,13 +80,18 @@ def collect(
     """Runs `expert` for `episodes` episodes of `env` and records each as
     ROOT/<label>-<seed>/: every observation entry and the expert's action.
 
-    env: a gymnasium environment or an id (gymnasium.make). expert: called as
-    expert(env) or expert(env, observation), returning an action; default: the
-    forklift's scripted expert with action noise for mlr/Forklift-v0. If the expert has
+    env: a gymnasium environment or an id (gymnasium.make). expert: a callable or a
+    ``module:function`` spec, called as expert(env), expert(env, observation) or
+    expert(observation) (see mlr.experts), returning an action; default: the forklift's
+    scripted expert with action noise for mlr/Forklift-v0. If the expert has
     ``perturb(action)``, the perturbed action is executed and the clean one recorded,
     so the demonstrations show recoveries from small mistakes. seeds: one per episode
     (default 0, 1, ...), recorded in each recording's episode.json with its steps,
-    return, success and end. Returns those summaries.
+    return, success (None where the environment never reports it; see
+    mlr.evaluate.EpisodeOutcome), success_step, collision and end. An episode that
+    started from the same observation as an earlier seed's names that seed under
+    ``same_first_observation_as``; when all of them did (an environment that ignores the
+    seed), a SeedIgnoredWarning is issued, once. Returns those summaries.
     """
     import gymnasium
 
@@ -111,27 +106,34 @@ def collect(
         from mlr.envs import ForkliftEnv, ForkliftExpert
 
         if not isinstance(env.unwrapped, ForkliftEnv):
-            raise ValueError("collect: expected an expert for this environment (only the forklift has one built in)")
+            hint = f"; mlr has {SUGGESTED[env_name(env)]}" if env_name(env) in SUGGESTED else ""
+            raise ValueError(f"collect: expected an expert for {env_name(env)} (only the forklift has one built in"
+                             f"{hint})")
         expert = ForkliftExpert(noise=[0.1, 0.3, 0.0], seed=seeds[0])
-    call = _caller(expert)
+    elif isinstance(expert, str):
+        expert = load_expert(expert)
+    call = expert_caller(expert)
     perturb = getattr(expert, "perturb", None)
     schema = schema_of(env)
     discrete = isinstance(env.action_space, gymnasium.spaces.Discrete)
     rate = float(env.metadata.get("render_fps") or 0)
-    env_id = env.spec.id if env.spec is not None else type(env.unwrapped).__name__
+    env_id = env_name(env)
     env_kwargs = {k: v for k, v in (env.spec.kwargs if env.spec is not None else {}).items()
                   if isinstance(v, (str, int, float, bool))}
-    if hasattr(env.unwrapped, "task"):
-        env_kwargs.setdefault("task", env.unwrapped.task)
+    task = getattr(env.unwrapped, "task", None)  # the forklift's; other suites' tasks may be any object
+    if isinstance(task, (str, int, float, bool)):
+        env_kwargs.setdefault("task", task)
     Path(root).mkdir(parents=True, exist_ok=True)
     bar = ProgressBar("collecting") if progress else None
-    summaries = []
+    summaries, starts = [], StartCheck()
     try:
         for k, seed in enumerate(seeds):
             source = json.dumps({"env": env_id, "env_kwargs": env_kwargs, "seed": seed,
-                                 "expert": type(expert).__name__})
+                                 "expert": expert_name(expert)})
             name = f"{label}-{seed:06d}" if seed >= 0 else f"{label}-n{-seed:06d}"
             observation, info = env.reset(seed=seed)
+            earlier = starts.add(seed, observation)
+            outcome = EpisodeOutcome()
             total, steps, end = 0.0, 0, "running"
             with Recording.create(root, schema, label=name, rate_hz=rate, source=source,
                                   durability=durability) as recording:
@@ -146,12 +148,15 @@ def collect(
                         int(clean[0]) if discrete and perturb is None else executed)
                     total += float(reward)
                     steps += 1
+                    outcome.update(steps, info)
                     if terminated or truncated or (max_steps is not None and steps >= max_steps):
                         end = "terminated" if terminated else "truncated"
                         break
             summary = {"recording": str(recording.path), "seed": seed, "steps": steps, "return": total,
-                       "success": bool(info.get("is_success", False)), "collision": bool(info.get("collision", False)),
-                       "end": end}
+                       "success": outcome.success, "success_step": outcome.success_step,
+                       "collision": outcome.collision, "end": end}
+            if earlier is not None:
+                summary["same_first_observation_as"] = earlier
             _write_json(Path(recording.path) / "episode.json", summary)
             summaries.append(summary)
             if bar:
@@ -159,6 +164,8 @@ def collect(
     finally:
         if bar:
             bar.close()
+    if starts.ignored():
+        warn_same_start(env, *starts.ignored())
     return summaries
 
 

@@ -1,12 +1,15 @@
 """Closed-loop evaluation: run policies on held-out seeds and measure them (success with
-a 95% confidence interval, collisions, distance from the route, episode time,
+a 95% confidence interval where the environment reports it, the return with its 95%
+t-interval always, collisions where reported, distance from the route, episode time,
 recognition latency, novelty gate), beside the baselines that show what the eigenspace
 buys: the expert, open-loop replay of a demonstration, and 1-NN on raw pixels."""
 
 from __future__ import annotations
 
+import hashlib
 import math
 import time
+import warnings
 from typing import Callable, List, Optional, Sequence
 
 import numpy as np
@@ -25,19 +28,153 @@ def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple:
     return (max(0.0, centre - half), min(1.0, centre + half))
 
 
+# Student's t, 97.5% quantile, for 1..30 degrees of freedom (scipy.stats.t.ppf)
+_T975 = (12.7062, 4.3027, 3.1824, 2.7764, 2.5706, 2.4469, 2.3646, 2.306, 2.2622, 2.2281, 2.201, 2.1788, 2.1604,
+         2.1448, 2.1314, 2.1199, 2.1098, 2.1009, 2.093, 2.086, 2.0796, 2.0739, 2.0687, 2.0639, 2.0595, 2.0555,
+         2.0518, 2.0484, 2.0452, 2.0423)
+
+
+def t_quantile_975(df: int) -> float:
+    """Student's t 97.5% quantile: a table to 30 degrees of freedom, then the
+    Cornish-Fisher expansion (within 2e-6 of the exact value there)."""
+    if df < 1:
+        raise ValueError(f"t_quantile_975: expected df >= 1, got {df}")
+    if df <= len(_T975):
+        return _T975[df - 1]
+    z, v = 1.959963984540054, float(df)
+    return (z + (z ** 3 + z) / (4 * v) + (5 * z ** 5 + 16 * z ** 3 + 3 * z) / (96 * v ** 2)
+            + (3 * z ** 7 + 19 * z ** 5 + 17 * z ** 3 - 15 * z) / (384 * v ** 3))
+
+
+def mean_interval(values: Sequence[float]) -> Optional[tuple]:
+    """The 95% t-interval of the mean, (low, high): mean ± t(0.975, n-1) · sd / sqrt(n),
+    sd with n - 1. None for fewer than two values."""
+    x = np.asarray(values, np.float64)
+    if len(x) < 2:
+        return None
+    half = t_quantile_975(len(x) - 1) * float(x.std(ddof=1)) / math.sqrt(len(x))
+    return (float(x.mean()) - half, float(x.mean()) + half)
+
+
+# ---- what an episode came to ----
+
+def _flag(info: dict, keys) -> Optional[bool]:
+    """Whether any of `keys` is truthy in info; None when info has none of them."""
+    present = [info[k] for k in keys if k in info]
+    if not present:
+        return None
+    return any(bool(np.any(v)) if isinstance(v, np.ndarray) else bool(v) for v in present)
+
+
+class EpisodeOutcome:
+    """Success and collision as an environment reports them, step by step: the one rule.
+
+    Success: ``info["is_success"]`` or ``info["success"]`` truthy at any step (many
+    environments go on after succeeding, or report it under either name); the first such
+    step (1: after the first step) is kept. None (unknown) when the episode never
+    reported either key. Collision: ``info["collision"]`` truthy at any step, None when
+    never reported. The info of reset() does not count.
+    """
+
+    def __init__(self) -> None:
+        self.success: Optional[bool] = None
+        self.success_step: Optional[int] = None
+        self.collision: Optional[bool] = None
+
+    def update(self, step: int, info: dict) -> None:
+        success = _flag(info, ("is_success", "success"))
+        if success is not None:
+            if success and not self.success:
+                self.success_step = int(step)
+            self.success = bool(self.success) or success
+        collision = _flag(info, ("collision",))
+        if collision is not None:
+            self.collision = bool(self.collision) or collision
+
+
+def success_count(episodes: List[dict]) -> Optional[tuple]:
+    """(successes, episodes), counting an episode that never reported success as a
+    failure once any episode did (an environment may report the key only on success);
+    None when none reported it."""
+    if not any(e["success"] is not None for e in episodes):
+        return None
+    return sum(e["success"] is True for e in episodes), len(episodes)
+
+
+class SeedIgnoredWarning(UserWarning):
+    """Every episode started from the same observation, whatever its seed."""
+
+
+class StartCheck:
+    """Catches an environment that ignores reset(seed=...): notes each episode's first
+    observation. Two seeds may share a start by chance where starts are few (a grid of
+    positions), so only every seed starting alike counts as ignoring the seed."""
+
+    def __init__(self) -> None:
+        self._first_seed: dict = {}  # observation digest -> the first seed that gave it
+        self._seeds: list = []
+
+    def add(self, seed: int, observation) -> Optional[int]:
+        """The earlier, different seed whose episode started from this observation, or None."""
+        digest = hashlib.blake2b(digest_size=16)
+        items = sorted(observation.items()) if isinstance(observation, dict) else [("", observation)]
+        for key, value in items:
+            value = np.ascontiguousarray(value)
+            digest.update(f"{key}:{value.dtype.str}:{value.shape};".encode())
+            digest.update(value.tobytes())
+        if int(seed) not in self._seeds:
+            self._seeds.append(int(seed))
+        earlier = self._first_seed.setdefault(digest.digest(), int(seed))
+        return earlier if earlier != int(seed) else None
+
+    def ignored(self) -> Optional[list]:
+        """[first seed, second seed] when two or more different seeds all started from
+        one observation; None otherwise."""
+        if len(self._seeds) >= 2 and len(self._first_seed) == 1:
+            return self._seeds[:2]
+        return None
+
+
+def env_name(env) -> str:
+    """A gymnasium environment's id, or its class name when it was not made by id."""
+    spec = getattr(env, "spec", None)
+    return spec.id if spec is not None else type(getattr(env, "unwrapped", env)).__name__
+
+
+def warn_same_start(env, first: int, second: int) -> str:
+    """Issues the SeedIgnoredWarning for seeds that all started alike; gives its message."""
+    message = (f"seeds {first}, {second}, ... all started from the same observation: {env_name(env)} seems to "
+               "ignore reset(seed=...) (some suites fix the task when the environment is made), so its episodes "
+               "may repeat one another; make one environment per task, or check how it is seeded")
+    warnings.warn(message, SeedIgnoredWarning, stacklevel=3)
+    return message
+
+
+def _discrete_action(action) -> int:
+    return round(float(np.asarray(action).reshape(-1)[0]))
+
+
 def run_episodes(env, make_policy: Callable, seeds: Sequence[int], *, name: str = "policy",
                  progress: bool = True, max_steps: Optional[int] = None) -> dict:
     """Runs one policy for an episode per seed. make_policy(env) gives a callable
     observation -> action, made once; it may have ``reset(observation)`` (called at each
     episode's start), ``gated`` (whether its last action came from the novelty gate) and
-    ``last`` (its last Recognition). Returns the per-episode results and a summary."""
+    ``last`` (its last Recognition). For a Discrete action space the action is given to
+    the environment as an int. Success and collision follow EpisodeOutcome. Returns the
+    per-episode results, a summary and ``warnings`` (a SeedIgnoredWarning, issued once,
+    when all the different seeds start from the same observation; see StartCheck)."""
+    from gymnasium import spaces
+
     policy = make_policy(env)
-    episodes = []
+    discrete = isinstance(env.action_space, spaces.Discrete)
+    episodes, starts, repeated = [], StartCheck(), 0
     bar = ProgressBar(f"evaluating {name}") if progress else None
     try:
         for k, seed in enumerate(seeds):
             observation, info = env.reset(seed=int(seed))
+            repeated += starts.add(seed, observation) is not None
             wall = time.perf_counter()
+            outcome = EpisodeOutcome()
             if hasattr(policy, "reset"):
                 policy.reset(observation)
             steps, gated, distances, latencies, trajectory, matched = 0, 0, [], [], [], []
@@ -52,9 +189,11 @@ def run_episodes(env, make_policy: Callable, seeds: Sequence[int], *, name: str 
                     matched.append(int(last.consensus[0]) if isinstance(last.consensus, tuple) else int(last.consensus))
                 if isinstance(observation, dict) and "pose" in observation:
                     trajectory.append([float(v) for v in np.asarray(observation["pose"])[:2]])
-                observation, reward, terminated, truncated, info = env.step(action)
+                observation, reward, terminated, truncated, info = env.step(
+                    _discrete_action(action) if discrete else action)
                 total += float(reward)
                 steps += 1
+                outcome.update(steps, info)
                 if "route_distance" in info:
                     distances.append(float(info["route_distance"]))
                 if terminated or truncated or (max_steps is not None and steps >= max_steps):
@@ -65,8 +204,9 @@ def run_episodes(env, make_policy: Callable, seeds: Sequence[int], *, name: str 
             rate = float(env.metadata.get("render_fps") or 0)
             episodes.append({
                 "seed": int(seed),
-                "success": bool(info.get("is_success", False)),
-                "collision": bool(info.get("collision", False)),
+                "success": outcome.success,
+                "success_step": outcome.success_step,
+                "collision": outcome.collision,
                 "steps": steps,
                 "time": float(info.get("time", steps / rate if rate else steps)),
                 "return": total,
@@ -84,21 +224,36 @@ def run_episodes(env, make_policy: Callable, seeds: Sequence[int], *, name: str 
     finally:
         if bar:
             bar.close()
-    return {"name": name, "episodes": episodes, "summary": summarize(episodes)}
+    summary = summarize(episodes)
+    found = starts.ignored()
+    summary["same_first_observation"] = found  # every seed alike: the environment ignores the seed
+    summary["repeated_starts"] = repeated  # episodes that started where an earlier seed's did
+    result = {"name": name, "episodes": episodes, "summary": summary, "warnings": []}
+    if found:
+        result["warnings"].append(warn_same_start(env, *found))
+    return result
 
 
 def summarize(episodes: List[dict]) -> dict:
+    """Success (count, rate, 95% Wilson interval; None where no episode reported it),
+    return (mean, sd, 95% t-interval), collisions (None where never reported), route
+    distance, time, gate and latency over a run's episodes."""
     n = len(episodes)
-    successes = sum(e["success"] for e in episodes)
+    counted = success_count(episodes)
     steps = sum(e["steps"] for e in episodes)
-    low, high = wilson_interval(successes, n)
+    returns = [e["return"] for e in episodes]
+    interval = mean_interval(returns)
     finite = [e["mean_route_distance"] for e in episodes if not math.isnan(e["mean_route_distance"])]
+    reported_collisions = [e["collision"] for e in episodes if e["collision"] is not None]
     return {
         "episodes": n,
-        "successes": successes,
-        "success_rate": successes / n if n else 0.0,
-        "success_ci95": [low, high],
-        "collisions": sum(e["collision"] for e in episodes),
+        "successes": counted[0] if counted else None,
+        "success_rate": (counted[0] / n if n else 0.0) if counted else None,
+        "success_ci95": list(wilson_interval(*counted)) if counted else None,
+        "return_mean": float(np.mean(returns)) if n else None,
+        "return_sd": float(np.std(returns, ddof=1)) if n > 1 else None,
+        "return_ci95": list(interval) if interval else None,
+        "collisions": sum(reported_collisions) if reported_collisions else None,
         "mean_route_distance": float(np.mean(finite)) if finite else None,
         "mean_time": float(np.mean([e["time"] for e in episodes])) if n else None,
         "gate_fire_rate": sum(e["gate_fires"] for e in episodes) / steps if steps else 0.0,
@@ -113,9 +268,14 @@ def summarize(episodes: List[dict]) -> dict:
 # ---- the baselines ----
 
 def expert_policy(expert) -> Callable:
-    """The scripted expert, which reads the environment's true state."""
+    """The expert as a policy: a callable or a module:function spec (mlr.experts'
+    loader and calling convention), given the environment and the observation."""
+    from mlr.experts import expert_caller, load_expert
+
+    call = expert_caller(load_expert(expert) if isinstance(expert, str) else expert)
+
     def make(env):
-        return lambda observation: expert(env)
+        return lambda observation: call(env, observation)
     return make
 
 
@@ -181,18 +341,35 @@ def demonstrations_of(memory) -> List[dict]:
     return out
 
 
+def return_text(summary: dict) -> str:
+    """The mean return with its 95% t-interval, for tables and messages."""
+    if summary.get("return_mean") is None:
+        return "—"
+    interval = summary.get("return_ci95")
+    ci = f" ({interval[0]:.1f} to {interval[1]:.1f})" if interval else ""
+    return f"{summary['return_mean']:.1f}{ci}"
+
+
+def success_text(summary: dict) -> str:
+    """successes/episodes (rate), or "not reported"."""
+    if summary.get("success_rate") is None:
+        return "not reported"
+    return f"{summary['successes']}/{summary['episodes']} ({100 * summary['success_rate']:.0f}%)"
+
+
 def table(results: List[dict]) -> str:
-    """The evaluation table, Markdown."""
-    lines = ["| policy | success | 95% CI | collisions | mean distance from route (m) | mean episode time (s) "
-             "| policy time a step, p50 (ms) | novelty gate | faster than real time |",
-             "|---|---:|---|---:|---:|---:|---:|---:|---:|"]
+    """The evaluation table, Markdown: success where the environment reports it, and the
+    return (mean, 95% t-interval) beside it always."""
+    lines = [("| policy | success | 95% CI | return, mean (95% CI) | collisions | mean distance from route (m) "
+              "| mean episode time (s) | policy time a step, p50 (ms) | novelty gate | faster than real time |"),
+             "|---|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
     for r in results:
         s = r["summary"]
-        low, high = s["success_ci95"]
+        ci = "—" if s["success_ci95"] is None else f"{100 * s['success_ci95'][0]:.0f}–{100 * s['success_ci95'][1]:.0f}%"
+        collisions = "—" if s["collisions"] is None else str(s["collisions"])
         distance = "—" if s["mean_route_distance"] is None else f"{s['mean_route_distance']:.2f}"
         latency = f"{s['latency_ms_p50']:.3f}"
         gate = f"{100 * s['gate_fire_rate']:.1f}% of steps" if r.get("recognizes") else "—"
-        lines.append(f"| {r['name']} | {s['successes']}/{s['episodes']} ({100 * s['success_rate']:.0f}%) | "
-                     f"{100 * low:.0f}–{100 * high:.0f}% | {s['collisions']} | {distance} | {s['mean_time']:.1f} | "
-                     f"{latency} | {gate} | {s['realtime_factor']:.0f}x |")
+        lines.append(f"| {r['name']} | {success_text(s)} | {ci} | {return_text(s)} | {collisions} | {distance} | "
+                     f"{s['mean_time']:.1f} | {latency} | {gate} | {s['realtime_factor']:.0f}x |")
     return "\n".join(lines)

@@ -22,6 +22,16 @@ def _pyplot():
     return plt
 
 
+def _color(episode: dict) -> str:
+    """green: success, red: collision, yellow: neither (time out), grey: the
+    environment reports no success."""
+    if episode["success"]:
+        return "#2a9d46"
+    if episode["collision"]:
+        return "#c0392b"
+    return "#9e9e9e" if episode["success"] is None else "#e0a800"
+
+
 def write_report(out: Path, results: List[dict], *, title: str, setup: dict, env=None,
                  demonstrations: Optional[List[np.ndarray]] = None) -> dict:
     """Writes OUT/result.json, OUT/report.md and its plots; returns the paths."""
@@ -36,10 +46,10 @@ def write_report(out: Path, results: List[dict], *, title: str, setup: dict, env
     fig, ax = plt.subplots(figsize=(8, 0.5 + 0.45 * len(results)))
     for row, r in enumerate(results):
         seeds = [e["seed"] for e in r["episodes"]]
-        colors = ["#2a9d46" if e["success"] else ("#c0392b" if e["collision"] else "#e0a800") for e in r["episodes"]]
+        colors = [_color(e) for e in r["episodes"]]
         ax.scatter(range(len(seeds)), [row] * len(seeds), c=colors, marker="s", s=60)
     ax.set_yticks(range(len(results)), [r["name"] for r in results])
-    ax.set_xlabel("held-out episode (green: success, red: collision, yellow: time out)")
+    ax.set_xlabel("held-out episode (green: success, red: collision, yellow: time out, grey: not reported)")
     ax.set_ylim(-0.7, len(results) - 0.3)
     fig.tight_layout()
     fig.savefig(out / "success.png", dpi=100)
@@ -60,7 +70,7 @@ def write_report(out: Path, results: List[dict], *, title: str, setup: dict, env
             for e in r["episodes"]:
                 t = np.asarray(e["trajectory"])
                 if len(t):
-                    color = "#2a9d46" if e["success"] else ("#c0392b" if e["collision"] else "#e0a800")
+                    color = _color(e)
                     ax.plot(t[:, 0] * scale, size - t[:, 1] * scale, color=color, linewidth=1.2)
             ax.set_title(r["name"], fontsize=10)
             ax.axis("off")
