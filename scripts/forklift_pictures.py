@@ -22,7 +22,7 @@ def main() -> int:
     out.mkdir(parents=True, exist_ok=True)
     env = ForkliftEnv(preset="paper")
     obs, _ = env.reset(seed=args.seed)
-    mlr.write_image(str(out / "forklift_camera.png"), obs["image"])
+    mlr.write_image(str(out / "forklift_camera.png"), obs["camera"])
     mlr.write_image(str(out / "forklift_map.png"), env.render_map(args.map_size, args.map_size))
     print(f"wrote {out / 'forklift_camera.png'} and {out / 'forklift_map.png'}")
     return 0

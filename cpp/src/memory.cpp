@@ -102,6 +102,10 @@ Sample schema_sample(const Schema& schema) {
 
 std::string Memory::resolve(const PreprocessPart& part, bool image) const {
   if (recordings_.empty()) throw std::invalid_argument("Memory: " + root_ + " holds no recordings");
+  if (!part.channel.empty()) {
+    for (const RecordingReader& rec : recordings_) (void)rec.schema().channel(part.channel);  // names the channels
+    return part.channel;
+  }
   std::string name;
   try {
     name = schema_sample(recordings_[0].schema()).channel_for(part.channel, image).name;
@@ -132,11 +136,16 @@ void Memory::fill(const Preprocess& preprocess, T* out, const std::function<void
     // the transform itself checks each row's channels against what it expects
     names.push_back(resolve(part, part.image));
   }
-  // numeric channels of every recording, read once
+  // numeric channels of every recording, read once; each channel is given to the
+  // transform as what the recording holds (an image, or values of its own size), so
+  // the transform's checks see the truth
   std::vector<std::vector<std::vector<double>>> numeric(recordings_.size());
+  std::vector<std::vector<const Channel*>> channels(recordings_.size());
   for (size_t r = 0; r < recordings_.size(); ++r) {
     for (size_t p = 0; p < parts.size(); ++p) {
-      numeric[r].push_back(parts[p].image ? std::vector<double>() : recordings_[r].numeric(names[p]));
+      const Channel& c = recordings_[r].schema().channel(names[p]);
+      channels[r].push_back(&c);
+      numeric[r].push_back(c.is_image() ? std::vector<double>() : recordings_[r].numeric(names[p]));
     }
   }
   const int64_t n = size();
@@ -158,18 +167,19 @@ void Memory::fill(const Preprocess& preprocess, T* out, const std::function<void
         const RecordingReader& rec = recordings_[at.recording];
         Sample sample;
         for (size_t p = 0; p < parts.size(); ++p) {
-          if (parts[p].image) {
+          const Channel& c = *channels[at.recording][p];
+          if (c.is_image()) {
             images[p] = rec.image(names[p], at.sample);
             sample.add_image(names[p], images[p].height, images[p].width, images[p].channels, images[p].pixels.data());
             continue;
           }
-          const double* values = numeric[at.recording][p].data() + at.sample * parts[p].size;
+          const double* values = numeric[at.recording][p].data() + at.sample * c.size();
           if constexpr (std::is_same_v<T, uint8_t>) {
             // a vector transform of a uint8 channel keeps its bytes (the recording checked their range)
-            bytes[p].assign(values, values + parts[p].size);
-            sample.add(names[p], ValueType::kU8, {parts[p].size}, bytes[p].data());
+            bytes[p].assign(values, values + c.size());
+            sample.add(names[p], ValueType::kU8, c.shape, bytes[p].data());
           } else {
-            sample.add(names[p], ValueType::kF64, {parts[p].size}, values);
+            sample.add(names[p], ValueType::kF64, c.shape, values);
           }
         }
         try {

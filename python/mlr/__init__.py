@@ -20,6 +20,7 @@ from mlr._core import (
 )
 from mlr._learn import learn
 from mlr.memory import Channel, Memory, Recording, RecordingIssue, Schema
+from mlr.model import Model
 from mlr._system import cpu_info
 from mlr.seed_layout import export_seed, import_seed
 from mlr.collect import collect
@@ -31,6 +32,7 @@ __all__ = [
     "FormatError",
     "MLRPolicy",
     "Memory",
+    "Model",
     "Preprocess",
     "Provenance",
     "Recognition",

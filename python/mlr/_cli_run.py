@@ -7,7 +7,6 @@ import json
 import sys
 import time
 import warnings
-from functools import partial
 from pathlib import Path
 from typing import List, Optional
 
@@ -19,7 +18,8 @@ from mlr.collect import collect
 from mlr.evaluate import (RawNearestPolicy, ReplayPolicy, SeedIgnoredWarning, demonstrations_of, expert_policy,
                           mean_interval, run_episodes, success_count, table)
 from mlr.experts import SUGGESTED, load_expert
-from mlr.policy import MLRPolicy, features_of, index_path
+from mlr.model import Model
+from mlr.policy import MLRPolicy
 
 FORKLIFT = "mlr/Forklift-v0"
 FORKLIFT_NOISE = [0.1, 0.3, 0.0]
@@ -40,12 +40,6 @@ def _make_env(env_id: str, task: Optional[str], size: Optional[tuple], **extra):
         return gymnasium.make(env_id, **kwargs)
     except gymnasium.error.Error as e:
         raise CliError(f"cannot make environment {env_id!r}: {e}") from None
-
-
-def model_card(model: Path) -> dict:
-    """What `mlr learn` recorded beside a model learned from a memory (model.json)."""
-    card = model.with_suffix(".json")
-    return json.loads(card.read_text()) if card.is_file() else {}
 
 
 def _expert(spec: str):
@@ -117,19 +111,24 @@ def evaluate_model(model: Path, *, env_id: str, task: Optional[str], episodes: i
     """Runs the model and the baselines on the held-out seeds. expert: the expert
     baseline's module:function (default: the forklift's scripted expert; other
     environments without one skip that baseline, with a note)."""
-    card = model_card(model)
-    e = mlr.Eigenspace.load(str(model))
+    loaded = Model.load(model)
+    card, e = loaded.card, loaded.eigenspace
     pre = e.preprocess
-    if size is None and card.get("image_shape"):
-        size = tuple(card["image_shape"][:2])
+    env_id = env_id or card.get("env") or FORKLIFT
+    if size is None and env_id == FORKLIFT:
+        # the camera the model was learned on
+        size = next((tuple(p.source_shape[:2]) for p in pre.parts if p.kind == "image"), None)
     env = _make_env(env_id, task or card.get("task"), size)
     expert_given = _expert(expert) if expert is not None else None  # a wrong spec stops before any run
     seeds = list(range(seed, seed + episodes))
-    policy_options = {"rule": rule, "k": k}
+    import gymnasium
+
+    policy_options = {"rule": rule, "k": k, "discrete": isinstance(env.action_space, gymnasium.spaces.Discrete)}
     if novelty_threshold is not None:
         policy_options["novelty_threshold"] = novelty_threshold
     results = [_mlr_row("mlr (eigenspace recognition)",
-                        run_episodes(env, lambda env: MLRPolicy(model, **policy_options), seeds, name="mlr",
+                        run_episodes(env, lambda env: MLRPolicy(Model.load(model), **policy_options), seeds,
+                                     name="mlr",
                                      progress=not quiet))]
     memory, notes = None, []
     root = memory_root or (Path(card["memory"]) if card.get("memory") else None)
@@ -158,8 +157,8 @@ def evaluate_model(model: Path, *, env_id: str, task: Optional[str], episodes: i
             if memory is None:
                 raise CliError("the raw 1-NN baseline needs the demonstrations: --memory ROOT")
             X = np.asarray(memory.inputs(pre))
-            Y = memory.outputs(card.get("outputs", "action"))
-            features = partial(features_of, pre)
+            Y = memory.outputs(card.get("outputs") or ["action"])
+            features = pre.apply_sample
             results.append(dict(run_episodes(env, lambda env, X=X, Y=Y, features=features: RawNearestPolicy(X, Y, features), seeds,
                                              name="raw 1-NN", progress=not quiet),
                                 name=f"1-NN on raw {'pixels' if pre.kind == 'image' else 'inputs'} "
@@ -187,8 +186,6 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
     model = Path(args.model)
     if not model.is_file():
         raise CliError(f"{model}: no such model file")
-    if not index_path(model).is_file():
-        raise CliError(f"{index_path(model)}: no memory index beside the model (mlr learn ROOT writes both)")
     baselines = [] if args.baselines in ("", "none") else args.baselines.split(",")
     if args.expert and "expert" not in baselines:
         raise CliError(f"--expert is for the expert baseline, which --baselines {args.baselines!r} leaves out")
@@ -247,7 +244,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     print(table(run["results"]))
     write_report(run_dir / "evaluation", run["results"], title="mlr demo", setup=run["setup"], env=run["env"],
                  demonstrations=run["demonstrations"])
-    print(f"\nfiles under {run_dir}: memory/, model.mlr, model.idx, evaluation/report.md "
+    print(f"\nfiles under {run_dir}: memory/, model.mlr, evaluation/report.md "
           f"({time.perf_counter() - t0:.0f} s in all)")
     return 0
 
@@ -272,11 +269,11 @@ def add_run_parsers(sub) -> None:
     c.set_defaults(run=cmd_collect)
 
     e = sub.add_parser("evaluate", help="closed-loop runs of a model on held-out seeds, with baselines and a report")
-    e.add_argument("--env", default=FORKLIFT, help=f"a gymnasium id, or module:id (default {FORKLIFT})")
+    e.add_argument("--env", help=f"a gymnasium id, or module:id (default: the model's, else {FORKLIFT})")
     e.add_argument("--expert", metavar="MODULE:FUNCTION",
                    help="the expert baseline, as for mlr collect (default: the forklift's own; other "
                         "environments: none)")
-    e.add_argument("--model", required=True, help="the model (mlr learn ROOT writes MODEL and its .idx and .json)")
+    e.add_argument("--model", required=True, help="the model file (mlr learn ROOT writes it)")
     e.add_argument("--task", choices=["route", "pallet"], help="default: the task the memory was recorded on")
     e.add_argument("--episodes", type=int, default=20)
     e.add_argument("--seed", type=int, default=1000, help="the first held-out seed (default 1000)")

@@ -21,7 +21,7 @@ from mlr._progress import ProgressBar
 from mlr.model import Model
 
 # `mlr learn ROOT`'s defaults, chosen by bench/defaults_sweep.py (README: choosing the defaults)
-DEFAULT_RESIZE = (30, 40)
+DEFAULT_PIXELS = 1200  # images are reduced to at most this many pixels, aspect kept: 120 x 160 -> 30 x 40
 DEFAULT_RETAINED_VARIANCE = 0.95
 DEFAULT_MAX_COMPONENTS = 20
 
@@ -46,7 +46,7 @@ def _load_folder(folder: Path, gray: bool, resize: Optional[tuple], quiet: bool)
     channels = 1 if first.ndim == 2 else first.shape[2]
     out_h, out_w = resize if resize else (0, 0)
     pre = mlr.Preprocess.image(height, width, channels, gray=gray and channels == 3,
-                               out_height=out_h, out_width=out_w)
+                               height=out_h, width=out_w)
     bar = None if quiet else ProgressBar("reading")
     try:
         X = _core.load_images([str(f) for f in files], pre, bar.update if bar else None)
@@ -85,7 +85,7 @@ def _load_npy(path: Path, gray: bool, resize: Optional[tuple]):
     if data.dtype != np.uint8:
         raise CliError(f"{path}: --gray and --resize need uint8 images, got {data.dtype}")
     out_h, out_w = resize if resize else (0, 0)
-    pre = mlr.Preprocess.image(h, w, c, gray=gray and c == 3, out_height=out_h, out_width=out_w)
+    pre = mlr.Preprocess.image(h, w, c, gray=gray and c == 3, height=out_h, width=out_w)
     X = np.empty((t, pre.n_features), np.uint8)
     for i in range(t):
         X[i] = pre.apply(np.ascontiguousarray(data[i]))
@@ -136,7 +136,7 @@ def _learn_memory(args: argparse.Namespace) -> int:
     if args.n_components is None and args.retained_variance is None and args.max_components is None:
         rule = dict(retained_variance=DEFAULT_RETAINED_VARIANCE, max_components=DEFAULT_MAX_COMPONENTS)
     t0 = time.perf_counter()
-    model = Model.learn(root, inputs, args.outputs, resize=args.resize or DEFAULT_RESIZE, gray=not args.color,
+    model = Model.learn(root, inputs, args.outputs, resize=args.resize, max_pixels=DEFAULT_PIXELS, gray=not args.color,
                         rule=args.rule, novelty_threshold=None if args.novelty_threshold < 0 else args.novelty_threshold,
                         method=args.method, seed=args.seed, progress=not args.quiet, **rule)
     card = model.card
@@ -331,8 +331,8 @@ def build_parser() -> argparse.ArgumentParser:
                        help="with --retained-variance: at most this many components, whichever comes first")
     learn.add_argument("--method", choices=["auto", "exact", "randomized"], default="auto")
     learn.add_argument("--resize", type=size, metavar="HxW",
-                       help="resize images to HEIGHTxWIDTH first (memories: default "
-                            f"{DEFAULT_RESIZE[0]}x{DEFAULT_RESIZE[1]})")
+                       help="resize images to HEIGHTxWIDTH first (memories: by default reduced to at most "
+                            f"{DEFAULT_PIXELS} pixels with their aspect, 120x160 -> 30x40)")
     learn.add_argument("--color", action="store_true", help="keep colour (folders are made gray by default)")
     learn.add_argument("--gray", action="store_true", help="convert .npy colour images to gray")
     learn.add_argument("--seed", type=int, default=0)

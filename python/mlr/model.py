@@ -70,15 +70,24 @@ def _column_variance_sum(X: np.ndarray, chunk: int = 4096) -> float:
     return total / max(t - 1, 1)
 
 
+def reduced_size(height: int, width: int, max_pixels: Optional[int]) -> Tuple[int, int]:
+    """An image size of at most max_pixels pixels with the same aspect (never larger
+    than the image itself): 120 x 160 with 1200 pixels gives 30 x 40."""
+    if not max_pixels or height * width <= max_pixels:
+        return height, width
+    f = (max_pixels / (height * width)) ** 0.5
+    return max(1, int(height * f + 0.5)), max(1, int(width * f + 0.5))
+
+
 def _standardised(memory: Memory, schema, inputs, outputs: List[str], gray: bool,
-                  resize: Optional[Tuple[int, int]]) -> _core.Preprocess:
+                  resize: Optional[Tuple[int, int]], max_pixels: Optional[int]) -> _core.Preprocess:
     """The transform of the inputs: one image alone stays bytes (gray, resized); any
     other mix is fused, each channel scaled by the recorded data to a total variance of
     1 (numeric channels column by column), then multiplied by its weight."""
-    height, width = resize if resize else (0, 0)
 
     def image(channel, **weights):
         h, w, c = channel.shape
+        height, width = resize if resize else reduced_size(h, w, max_pixels)
         return dict(channel=channel.name, source_height=h, source_width=w, source_channels=c,
                     gray=gray and c == 3, height=height, width=width, **weights)
 
@@ -144,6 +153,7 @@ class Model:
         retained_variance: Optional[float] = None,
         max_components: Optional[int] = None,
         resize: Optional[Tuple[int, int]] = None,
+        max_pixels: Optional[int] = None,
         gray: bool = True,
         rule: str = "vote",
         novelty_threshold: Optional[float] = 3.0,
@@ -156,7 +166,9 @@ class Model:
         inputs: the channels learned from, with weights: "camera", "camera,ir:0.3,pose",
         ["ir", "pose"], {"camera": 1, "ir": 0.5}. Default: the recordings' image channels,
         or, if they have none, every numeric channel but the outputs. One image alone
-        (no weight) is learned as gray bytes, resized to ``resize`` (height, width).
+        (no weight) is learned as gray bytes, resized to ``resize`` (height, width), or
+        if None reduced to at most ``max_pixels`` pixels with its aspect kept (None:
+        the recorded size).
         Any other mix is fused: each channel is first scaled by the recorded data to a
         total variance of 1 (numeric channels standardised column by column, an image
         by one factor for all its pixels), then multiplied by its weight, so that
@@ -192,7 +204,7 @@ class Model:
                 (c.name, None) for c in schema.channels if c.kind != "image" and c.name not in output_names]
             if not chosen:
                 raise ValueError(f"Model.learn: no input channels besides the outputs in {', '.join(names)}")
-        preprocess = _standardised(memory, schema, chosen, output_names, gray, resize)
+        preprocess = _standardised(memory, schema, chosen, output_names, gray, resize, max_pixels)
         X = memory.inputs(preprocess, progress=progress)
         eigenspace = learn(X, n_components=n_components, retained_variance=retained_variance,
                            max_components=max_components, method=method, seed=seed, preprocess=preprocess,

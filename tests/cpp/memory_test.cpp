@@ -331,7 +331,7 @@ TEST(Memory, FusedInputs) {
   const std::vector<Row> rows = rows_of(m.both());
   const Preprocess p = Preprocess::fused(
       {Preprocess::image_part("camera", kHeight, kWidth, 3, true, 5, 7, 1.0 / 255, 0.5, 10),
-       Preprocess::vector_part("ir", 8, 2.0, 0.25, 1.0), Preprocess::vector_part("pose", 3)});
+       Preprocess::vector_part("ir", 8, {2.0}, 0.25, {1.0}), Preprocess::vector_part("pose", 3)});
   EXPECT_TRUE(memory.inputs_are_float(p));
   const size_t d = static_cast<size_t>(p.output_size());
   ASSERT_EQ(d, 5u * 7 + 8 + 3);
@@ -463,7 +463,7 @@ TEST(Memory, Outputs) {
   }
 }
 
-// a channel that is missing, of the wrong kind, or that does not fit the transform
+// a channel that is missing, or that does not fit the transform
 TEST(Memory, MissingOrUnfitChannels) {
   TwoRecordings m;
   const Memory memory = Memory::open(m.root);
@@ -491,10 +491,11 @@ TEST(Memory, MissingOrUnfitChannels) {
   // channels that are there but do not fit
   for (const Preprocess& p :
        {Preprocess::image(kHeight + 1, kWidth, 3, false), Preprocess::image(kHeight, kWidth, 1, false),
-        Preprocess::vector(7, "ir"), Preprocess::vector(kHeight * kWidth * 3, "camera"),
+        Preprocess::vector(7, "ir"), Preprocess::vector(kHeight * kWidth * 3 + 1, "camera"),
         Preprocess::image(3, 1, 1, false, 0, 0, "pose")}) {
+    // the transform's own check, naming the recording and the sample
     EXPECT_TRUE(throws_with<std::invalid_argument>([&] { memory.inputs(p, out.data()); },
-                                                   "does not fit the transform"))
+                                                   ", sample 0: Preprocess: channel '"))
         << p.to_json();
   }
   // no image channel to default to

@@ -157,8 +157,8 @@ def test_export_seed_needs_the_forklift_channels(tmp_path, mlr_cli):
 
 def test_learn_from_a_memory_root(memory, tmp_path, mlr_cli):
     out = mlr_cli("learn", memory, "-n", 3, "-q", "-o", tmp_path / "m.mlr").stdout
-    assert "read 13 samples of 12 x 16 x 3 from 2 recording(s)" in out
-    e = mlr.Eigenspace.load(tmp_path / "m.mlr")
+    assert "learned from 13 samples of 2 recording(s)" in out
+    e = mlr.Model.load(tmp_path / "m.mlr").eigenspace
     assert e.n_samples == 13 and e.preprocess.output_shape == (12, 16, 1)
     m = mlr.Memory.open(memory)
     X = m.inputs(e.preprocess)

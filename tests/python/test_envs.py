@@ -32,8 +32,8 @@ def test_passes_the_gymnasium_checker(task):
 def test_spaces_follow_the_cpp_specs():
     env = small()
     obs, info = env.reset(seed=3)
-    assert set(obs) == {"image", "ir", "pose", "fork"}
-    assert obs["image"].shape == (48, 64, 3) and obs["image"].dtype == np.uint8
+    assert set(obs) == {"camera", "ir", "pose", "fork"}
+    assert obs["camera"].shape == (48, 64, 3) and obs["camera"].dtype == np.uint8
     assert obs["ir"].dtype == np.float32 and obs["ir"].shape == (8,)
     assert env.observation_space.contains(obs)
     assert env.action_space.shape == (3,) and env.action_space.dtype == np.float32
@@ -41,13 +41,13 @@ def test_spaces_follow_the_cpp_specs():
     np.testing.assert_allclose(env.action_space.high, [1.5, 1.0, 1.5])
     assert info["seed"] == 3 and info["progress"] >= 0
     # the camera sees something: not one flat colour
-    assert obs["image"].reshape(-1, 3).std(axis=0).max() > 5
+    assert obs["camera"].reshape(-1, 3).std(axis=0).max() > 5
 
 
 def test_registered_id_makes_the_environment():
     env = gym.make("mlr/Forklift-v0", width=32, height=24)
     obs, _ = env.reset(seed=0)
-    assert obs["image"].shape == (24, 32, 3)
+    assert obs["camera"].shape == (24, 32, 3)
     env.close()
 
 
@@ -67,7 +67,7 @@ def digest(frames):
 
     h = hashlib.sha256()
     for f in frames:
-        for key in ("image", "ir", "pose", "fork"):
+        for key in ("camera", "ir", "pose", "fork"):
             h.update(np.ascontiguousarray(f[key]).tobytes())
     return h.hexdigest()
 
@@ -98,10 +98,10 @@ def test_same_seed_and_actions_give_bit_identical_observations():
 def test_observations_are_fresh_arrays():
     env = small()
     first, _ = env.reset(seed=0)
-    kept = first["image"].copy()
+    kept = first["camera"].copy()
     env.step(np.array([1.0, 0.0, 0.0], np.float32))
-    np.testing.assert_array_equal(first["image"], kept)  # not overwritten by the next step
-    assert first["image"].flags.owndata or first["image"].base is not None
+    np.testing.assert_array_equal(first["camera"], kept)  # not overwritten by the next step
+    assert first["camera"].flags.owndata or first["camera"].base is not None
 
 
 @pytest.mark.parametrize(
@@ -152,7 +152,7 @@ def test_bad_options_are_value_errors(kwargs, message):
 def test_the_paper_preset_is_900_by_700():
     env = ForkliftEnv(preset="paper")
     obs, _ = env.reset(seed=0)
-    assert obs["image"].shape == (700, 900, 3)
+    assert obs["camera"].shape == (700, 900, 3)
 
 
 def test_the_expert_drives_the_route():
@@ -181,7 +181,7 @@ def test_expert_noise_perturbs_within_the_action_space():
 def test_sync_vector_env():
     envs = gym.vector.SyncVectorEnv([lambda: small() for _ in range(2)])
     obs, _ = envs.reset(seed=[1, 2])
-    assert obs["image"].shape == (2, 48, 64, 3)
+    assert obs["camera"].shape == (2, 48, 64, 3)
     for _ in range(5):
         obs, reward, terminated, truncated, info = envs.step(np.tile([[1.0, 0.0, 0.0]], (2, 1)).astype(np.float32))
     assert not np.array_equal(obs["pose"][0], obs["pose"][1])
@@ -196,7 +196,7 @@ def test_async_vector_env(context):
     obs, _ = envs.reset(seed=[1, 2])
     ref = small()
     expected, _ = ref.reset(seed=1)
-    np.testing.assert_array_equal(obs["image"][0], expected["image"])
+    np.testing.assert_array_equal(obs["camera"][0], expected["camera"])
     obs, *_ = envs.step(np.zeros((2, 3), np.float32))
     envs.close()
 
@@ -206,7 +206,7 @@ def test_async_vector_env_fork_after_drawing():
     small().reset(seed=0)
     envs = gym.vector.AsyncVectorEnv([lambda: small() for _ in range(2)], context="fork")
     obs, _ = envs.reset(seed=[1, 2])
-    assert obs["image"].shape == (2, 48, 64, 3)
+    assert obs["camera"].shape == (2, 48, 64, 3)
     envs.close()
 
 
@@ -243,7 +243,7 @@ def test_async_vector_env_fork_from_a_fresh_process():
         envs = gym.vector.AsyncVectorEnv([lambda: ForkliftEnv(width=32, height=24) for _ in range(2)], context="fork")
         obs, _ = envs.reset(seed=[0, 1])
         obs, *_ = envs.step(np.zeros((2, 3), np.float32))
-        print(obs["image"].shape)
+        print(obs["camera"].shape)
         envs.close()
         """
     )

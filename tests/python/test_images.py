@@ -21,7 +21,7 @@ def test_load_images_in_parallel_matches_one_by_one(tmp_path, rng):
     for i, image in enumerate(images):
         paths.append(str(tmp_path / f"f{i}.png"))
         mlr.write_image(paths[-1], image)
-    pre = mlr.Preprocess.image(12, 16, 3, gray=True, out_height=6, out_width=8)
+    pre = mlr.Preprocess.image(12, 16, 3, gray=True, height=6, width=8)
     X = _core.load_images(paths, pre)
     assert X.shape == (9, 48)
     for i, image in enumerate(images):

@@ -103,12 +103,12 @@ def test_image_inputs_match_the_oracles(root):
     assert X.dtype == np.uint8 and X.shape == (12, H * W * 3)
     np.testing.assert_array_equal(X, camera.reshape(12, -1))
     # gray and halved, where the answer is unambiguous
-    pre = mlr.Preprocess.image(H, W, 3, gray=True, out_height=H // 2, out_width=W // 2, channel="mono")
+    pre = mlr.Preprocess.image(H, W, 3, gray=True, height=H // 2, width=W // 2, channel="mono")
     np.testing.assert_array_equal(m.inputs(pre, cache=False), gray_halved(mono))
-    pre = mlr.Preprocess.image(H, W, 3, gray=False, out_height=H // 2, out_width=W // 2, channel="mono")
+    pre = mlr.Preprocess.image(H, W, 3, gray=False, height=H // 2, width=W // 2, channel="mono")
     np.testing.assert_array_equal(m.inputs(pre, cache=False), mono[:, ::2, ::2].reshape(12, -1))
     # random colours through gray and an odd resize: the transform applied to what was appended
-    pre = mlr.Preprocess.image(H, W, 3, gray=True, out_height=3, out_width=5, channel="camera")
+    pre = mlr.Preprocess.image(H, W, 3, gray=True, height=3, width=5, channel="camera")
     X = m.inputs(pre, cache=False)
     np.testing.assert_array_equal(X, np.stack([pre.apply(c) for c in camera]))
 
@@ -131,7 +131,7 @@ def test_fused_inputs_scale_and_weigh_each_part(root):
     path, samples, _ = root
     m = mlr.Memory.open(path)
     pre = mlr.Preprocess.fused([
-        mlr.Preprocess.image_part("mono", H, W, 3, gray=True, out_height=H // 2, out_width=W // 2, weight=2.0),
+        mlr.Preprocess.image_part("mono", H, W, 3, gray=True, height=H // 2, width=W // 2, weight=2.0),
         mlr.Preprocess.image_part("camera", H, W, 3, gray=False, scale=0.25, weight=0.5, offset=128.0),
         mlr.Preprocess.vector_part("ir", 8, scale=0.5, weight=3.0, offset=1.0),
         mlr.Preprocess.vector_part("pose", 3, scale=2.0),
@@ -179,12 +179,15 @@ def test_only_channel_of_its_kind_is_found(tmp_path, rng):
 def test_transforms_that_do_not_fit(root):
     path, _, _ = root
     m = mlr.Memory.open(path)
-    with pytest.raises(ValueError, match="'camera' does not fit the transform"):
+    with pytest.raises(ValueError, match=f"channel 'camera': expected a {H + 1} x {W} x 3 uint8 image, got {H} x {W}"):
         m.inputs(mlr.Preprocess.image(H + 1, W, 3, channel="camera"), cache=False)
-    with pytest.raises(ValueError, match="'ir' does not fit the transform"):
+    with pytest.raises(ValueError, match="channel 'ir': expected 7 values, got 8"):
         m.inputs(mlr.Preprocess.vector(7, channel="ir"), cache=False)
-    with pytest.raises(ValueError, match="'camera' does not fit the transform"):
-        m.inputs(mlr.Preprocess.vector(H * W * 3, channel="camera"), cache=False)
+    with pytest.raises(ValueError, match=f"channel 'camera': expected {H * W * 3 + 1} values, got {H} x {W} x 3 uint8"):
+        m.inputs(mlr.Preprocess.vector(H * W * 3 + 1, channel="camera"), cache=False)
+    # a vector transform of an image channel reads its bytes as they are
+    raw = m.inputs(mlr.Preprocess.vector(H * W * 3, channel="camera"), cache=False)
+    np.testing.assert_array_equal(raw[0], m.recordings[0].image("camera", 0).reshape(-1))
     with pytest.raises(ValueError, match="speed"):
         m.inputs(mlr.Preprocess.vector(3, channel="speed"), cache=False)
 
@@ -196,7 +199,8 @@ def test_a_recording_of_another_schema_is_named(root):
         rec.append(camera=np.zeros((H, W + 2, 3), np.uint8), ir=np.zeros(8))
     m = mlr.Memory.open(path)
     assert len(m) == 13
-    with pytest.raises(ValueError, match="recording c-other's channel 'camera' does not fit"):
+    with pytest.raises(ValueError, match=f"recording c-other, sample 0: .*'camera': expected a {H} x {W} x 3 uint8 image, "
+                                         f"got {H} x {W + 2}"):
         m.inputs(mlr.Preprocess.image(H, W, 3, channel="camera"), cache=False)
     with pytest.raises(ValueError, match="command"):
         m.outputs("command")
@@ -260,7 +264,7 @@ def cache_files(path):
 
 def test_cache_returns_the_same_matrix_memory_mapped(root):
     path, samples, _ = root
-    pre = mlr.Preprocess.image(H, W, 3, gray=True, out_height=H // 2, out_width=W // 2, channel="mono")
+    pre = mlr.Preprocess.image(H, W, 3, gray=True, height=H // 2, width=W // 2, channel="mono")
     fresh = mlr.Memory.open(path).inputs(pre, cache=False)
     assert cache_files(path) == []
     first = mlr.Memory.open(path).inputs(pre)

@@ -35,8 +35,8 @@ def test_collect_records_every_step_with_its_seed(demos):
     assert len(memory) == sum(s["steps"] for s in summaries)
     assert all(s["success"] for s in summaries)
     r = memory.recordings[0]
-    assert [c.name for c in r.schema.channels] == ["fork", "image", "ir", "pose", "action"]  # the Dict space sorts
-    assert r.schema.channel("image").shape == (H, W, 3)
+    assert [c.name for c in r.schema.channels] == ["camera", "fork", "ir", "pose", "action"]  # the Dict space sorts
+    assert r.schema.channel("camera").shape == (H, W, 3)
     episode = json.loads((r.path / "episode.json").read_text())
     assert episode["seed"] == 0 and episode["steps"] == len(r)
     source = json.loads(r.info["source"])
@@ -54,7 +54,7 @@ def check_clean(memory):
 def test_mlr_drives_the_route_well_above_open_loop_replay(demos):
     root, _ = demos
     memory = mlr.Memory.open(root)
-    pre = mlr.Preprocess.image(H, W, 3, gray=True, out_height=24, out_width=32, channel="image")
+    pre = mlr.Preprocess.image(H, W, 3, gray=True, height=24, width=32, channel="camera")
     X = np.asarray(memory.inputs(pre))
     Y = memory.outputs("action")
     e = mlr.learn(X, n_components=20, preprocess=pre)
@@ -85,7 +85,7 @@ def test_wilson_interval():
 def test_the_gate_gives_the_safe_action_on_something_new(demos):
     root, _ = demos
     memory = mlr.Memory.open(root)
-    pre = mlr.Preprocess.image(H, W, 3, gray=True, out_height=24, out_width=32, channel="image")
+    pre = mlr.Preprocess.image(H, W, 3, gray=True, height=24, width=32, channel="camera")
     X = np.asarray(memory.inputs(pre))
     e = mlr.learn(X, n_components=10, preprocess=pre)
     index = mlr.Recognizer(e, inputs=X, outputs=memory.outputs("action"), novelty_threshold=3.0)
@@ -94,15 +94,15 @@ def test_the_gate_gives_the_safe_action_on_something_new(demos):
     # survive the resize to 24 x 32
     stripes = np.zeros((H, W, 3), np.uint8)
     stripes[:, (np.arange(W) // 4) % 2 == 1] = 255
-    action = policy({"image": stripes})
+    action = policy({"camera": stripes})
     assert policy.last.novelty > 3.0
     assert policy.gated and np.array_equal(action, np.zeros(3, np.float32))
     assert policy.stats["gated"] == 1
     # k > 1 averages the neighbours' actions
     near = MLRPolicy(e, index, k=5, novelty_threshold=float("inf"))
-    first = {"image": memory.recordings[0].image("image", 10)}
+    first = {"camera": memory.recordings[0].image("camera", 10)}
     a = near(first)
-    idx, _ = index.search(pre.apply(first["image"]), 5, "msd")
+    idx, _ = index.search(pre.apply(first["camera"]), 5, "msd")
     np.testing.assert_allclose(a, np.asarray(index.outputs)[idx].mean(axis=0), rtol=1e-5, atol=1e-6)
 
 

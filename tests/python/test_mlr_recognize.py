@@ -115,7 +115,7 @@ def forklift_memory(tmp_path_factory, mlr_recognize):
     import mlr.envs as envs
     root = tmp_path_factory.mktemp("sim")
     env = envs.ForkliftEnv(width=64, height=48)
-    pre = mlr.Preprocess.image(48, 64, 3, gray=True, out_height=24, out_width=32, channel="image")
+    pre = mlr.Preprocess.image(48, 64, 3, gray=True, height=24, width=32, channel="camera")
     X, Y = [], []
     for seed in range(5):
         # noisy demonstrations: the noisy action is driven, the clean one recorded
@@ -124,7 +124,7 @@ def forklift_memory(tmp_path_factory, mlr_recognize):
         done = False
         while not done:
             action = expert(env)
-            X.append(pre.apply(obs["image"]))
+            X.append(pre.apply(obs["camera"]))
             Y.append(action)
             obs, _, terminated, truncated, _ = env.step(expert.perturb(action))
             done = terminated or truncated
@@ -181,7 +181,7 @@ def test_sim_drives_as_the_python_loop_does(forklift_memory, run_sim):
     obs, _ = env.reset(seed=100)
     steps, route_distance, done = 0, 0.0, False
     while not done:
-        action = np.asarray(r.recognize(pre.apply(obs["image"])).output)
+        action = np.asarray(r.recognize(pre.apply(obs["camera"])).output)
         obs, _, terminated, truncated, info = env.step(action)
         steps += 1
         route_distance += info["route_distance"]
@@ -201,8 +201,8 @@ def test_sim_errors(forklift_memory, run_sim):
     wrong_size = run_sim(root, "--sim", "--width", 160, "--height", 120)
     assert wrong_size.returncode == 2 and wrong_size.stdout == b""
     message = wrong_size.stderr.decode()
-    assert "expects the 'image' channel as 48 x 64 x 3" in message
-    assert "gives 120 x 160 x 3" in message
+    assert "channel 'camera': expected a 48 x 64 x 3 uint8 image, got 120 x 160 x 3 uint8 image" in message
+    assert "--height and --width" in message
     task = run_sim(root, "--sim", "--task", "fly")
     assert task.returncode == 2 and b"unknown task 'fly'" in task.stderr
     # the renderer's own error when it cannot make a GL context

@@ -24,7 +24,7 @@ def test_gray_matches_bt601(rng):
 
 def test_resize_by_area_averages_blocks(rng):
     image = rng.integers(0, 256, (8, 12), dtype=np.uint8)
-    p = mlr.Preprocess.image(8, 12, 1, gray=False, out_height=4, out_width=6)
+    p = mlr.Preprocess.image(8, 12, 1, gray=False, height=4, width=6)
     out = p.apply(image).reshape(4, 6)
     expected = image.reshape(4, 2, 6, 2).astype(np.float64).mean(axis=(1, 3))
     assert np.max(np.abs(out - expected)) <= 0.5 + 1e-9
@@ -38,7 +38,7 @@ def test_colour_kept(rng):
 
 
 def test_json_and_pickle_round_trip():
-    p = mlr.Preprocess.image(48, 64, 3, gray=True, out_height=24, out_width=32)
+    p = mlr.Preprocess.image(48, 64, 3, gray=True, height=24, width=32)
     assert mlr.Preprocess.from_json(p.to_json()) == p
     assert pickle.loads(pickle.dumps(p)) == p
     assert "image" in repr(p)
