@@ -506,7 +506,7 @@ TEST(Memory, MissingOrUnfitChannels) {
   w.close();
   const Memory numeric = Memory::open(root);
   EXPECT_TRUE(throws_with<std::invalid_argument>(
-      [&] { numeric.inputs(Preprocess::image(2, 2, 1, false), bytes); }, "no image channel"));
+      [&] { numeric.inputs(Preprocess::image(2, 2, 1, false), bytes); }, "expected an image channel, the sample has v"));
   Guarded<float> vector(2);
   numeric.inputs(Preprocess::vector(2), vector.data());
   EXPECT_EQ(vector.values[0], 1.0f);
@@ -529,7 +529,7 @@ TEST(Memory, RecordingsThatDisagree) {
   std::vector<uint8_t> out(static_cast<size_t>(3 * kHeight * (kWidth + 1) * 3));
   EXPECT_TRUE(throws_with<std::invalid_argument>(
       [&] { memory.inputs(Preprocess::image(kHeight, kWidth, 3, false), out.data()); },
-      "recording b's channel 'camera'"));
+      "recording b, sample 0: Preprocess: channel 'camera'"));
   EXPECT_EQ(memory.output_size({"command"}), 3);
 }
 

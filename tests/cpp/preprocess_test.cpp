@@ -194,7 +194,7 @@ TEST(Preprocess, BadJsonIsInvalidArgument) {
       {R"({"kind":"image","source":[4,4,3],"gray":false,"size":[0,2]})", "got 0 x 2"},
       {R"({"kind":"image","source":[4,4,3],"gray":false})", "not a preprocessing description"},
       {std::string(10, '[') + std::string(10, ']'), "nests deeper than 5"},
-      {image_ok + std::string(70000, ' '), "expected at most 65536"},
+      {image_ok + std::string((1 << 26) + 1, ' '), "expected at most 67108864"},
   };
   for (const auto& [json, problem] : cases) {
     EXPECT_TRUE(throws_with<std::invalid_argument>([&] { Preprocess::from_json(json); }, problem)) << json;

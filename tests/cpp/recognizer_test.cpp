@@ -622,7 +622,8 @@ TEST(RecognizerPredict, UniformAndSoftmaxByHand) {
   EXPECT_FLOAT_EQ(out[1], (2 + 1 + 3) / 3.0f);
   // distances: weight exp(-(distance - best) / T)
   const double t = 0.5;
-  const double w1 = 1, w0 = std::exp(-(0.9 - 0.1) / t), w2 = std::exp(-(2.1 - 0.1) / t);
+  // relative to the nearest distance, 0.1
+  const double w1 = 1, w0 = std::exp(-(0.9 - 0.1) / (t * 0.1)), w2 = std::exp(-(2.1 - 0.1) / (t * 0.1));
   r.predict_projected(&query, 1, 3, Metric::kMsd, Recognizer::Weights::kSoftmax, t, out);
   EXPECT_NEAR(out[0], (w1 * 20 + w0 * 10 + w2 * 30) / (w1 + w0 + w2), 1e-5);
   EXPECT_NEAR(out[1], (w1 * 2 + w0 * 1 + w2 * 3) / (w1 + w0 + w2), 1e-6);
@@ -637,8 +638,8 @@ TEST(RecognizerPredict, UniformAndSoftmaxByHand) {
   const float q2[2] = {1, 1};
   s.predict_projected(q2, 1, 2, Metric::kSmcs, Recognizer::Weights::kUniform, 1.0, out);
   EXPECT_FLOAT_EQ(out[0], (30 + 20) / 2.0f);
-  // weight exp((similarity - best) / T)
-  const double a = 1, b = std::exp((1.0 - 1.25) / 0.2);
+  // weight exp(-(best - similarity) / (T |best|))
+  const double a = 1, b = std::exp(-(1.25 - 1.0) / (0.2 * 1.25));
   s.predict_projected(q2, 1, 2, Metric::kSmcs, Recognizer::Weights::kSoftmax, 0.2, out);
   EXPECT_NEAR(out[0], (a * 30 + b * 20) / (a + b), 1e-5);
   EXPECT_NEAR(out[1], (a * 3 + b * 2) / (a + b), 1e-6);
