@@ -5,6 +5,9 @@ add_library(mlr_core
   src/crc32c.cpp
   src/eigenspace.cpp
   src/gram.cpp
+  src/kernels/chunk_avx2.cpp
+  src/kernels/chunk_avx512.cpp
+  src/kernels/chunk_scalar.cpp
   src/kernels/gram_amx.cpp
   src/kernels/gram_avx2.cpp
   src/kernels/gram_avx512.cpp

@@ -21,12 +21,6 @@ template <typename T>
 Eigen::MatrixXd centred_transpose_times(SampleView<T> x, const Eigen::VectorXd& mean,
                                         const Eigen::MatrixXd& q, const Progress& progress);
 
-/// Inner loops, compiled for several instruction sets and chosen at load time.
-void widen(const uint8_t* in, int64_t n, double* out);
-void widen(const float* in, int64_t n, double* out);
-void axpy(double a, const double* x, double* y, int64_t n);
-double dot(const double* a, const double* b, int64_t n);
-
 }  // namespace mlr::detail
 
 namespace mlr::detail {

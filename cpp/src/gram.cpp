@@ -88,7 +88,7 @@ CentredGram centred_gram(SampleView<uint8_t> x, const Progress& progress) {
   check_size(m, k_total);
   const GramSource src = out.samples_side ? GramSource{x.data, x.stride, 1}
                                           : GramSource{x.data, 1, x.stride};
-  const GramU8Kernel& kernel = gram_u8_kernel(active_isa());
+  const GramU8Kernel& kernel = select_kernels<GramU8Kernel>();
   const int m_pad = static_cast<int>(round_up(m, kGramTile));
   const int block_k = kernel.block_k;
   const int64_t blocks = (k_total + block_k - 1) / block_k;
@@ -189,7 +189,7 @@ CentredGram centred_gram(SampleView<float> x, const Progress& progress) {
   const int64_t m = out.samples_side ? t : d;
   const int64_t k_total = out.samples_side ? d : t;
   check_size(m, k_total);
-  const GramF32Kernel& kernel = gram_f32_kernel(active_isa());
+  const GramF32Kernel& kernel = select_kernels<GramF32Kernel>();
   const int m_pad = static_cast<int>(round_up(m, kGramTile));
   const int block_k = kernel.block_k;
   const int64_t blocks = (k_total + block_k - 1) / block_k;

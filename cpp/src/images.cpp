@@ -3,10 +3,7 @@
 #include "mlr/images.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cerrno>
-#include <exception>
-#include <mutex>
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
@@ -106,46 +103,18 @@ void load_images(const std::vector<std::string>& paths, const Preprocess& prepro
                  const std::function<void(double)>& progress) {
   if (!preprocess.is_image()) throw std::invalid_argument("load_images: expected an image preprocessing");
   const int64_t d = preprocess.output_size();
-  const int64_t n = static_cast<int64_t>(paths.size());
-  std::atomic<int64_t> done{0};
-  int last_percent = -1;
   // on failure, the error of the first bad file in order, whichever thread met it
-  std::mutex failure_mutex;
-  int64_t first_bad = n;
-  std::exception_ptr failure;
-  detail::parallel_for(n, 4, [&](int64_t begin, int64_t end, int thread) {
-    for (int64_t i = begin; i < end; ++i) {
-      {
-        std::lock_guard lock(failure_mutex);
-        if (i > first_bad) return;
-      }
-      try {
+  detail::parallel_rows(
+      static_cast<int64_t>(paths.size()), 4,
+      [&](int64_t i, int) {
         const cv::Mat m = decode(paths[i]);
         try {
           preprocess.apply(m.data, m.rows, m.cols, m.channels(), out + i * d);
         } catch (const std::invalid_argument& e) {
           throw std::invalid_argument(paths[i] + ": " + e.what());
         }
-      } catch (...) {
-        std::lock_guard lock(failure_mutex);
-        if (i < first_bad) {
-          first_bad = i;
-          failure = std::current_exception();
-        }
-        return;
-      }
-    }
-    const int64_t finished = done.fetch_add(end - begin) + (end - begin);
-    if (thread == 0 && progress) {
-      const int percent = static_cast<int>(100 * finished / n);
-      if (percent != last_percent) {
-        last_percent = percent;
-        progress(static_cast<double>(finished) / static_cast<double>(n));
-      }
-    }
-  });
-  if (failure) std::rethrow_exception(failure);
-  if (progress) progress(1.0);
+      },
+      progress);
 }
 
 PngHeader read_png_header(std::string_view bytes) {

@@ -140,21 +140,12 @@ void Memory::fill(const Preprocess& preprocess, T* out, const std::function<void
       numeric[r].push_back(parts[p].image ? std::vector<double>() : recordings_[r].numeric(names[p]));
     }
   }
-  const int64_t n = size();
-  std::mutex failure_mutex;
-  int64_t first_bad = n;
-  std::exception_ptr failure;
-  std::atomic<int64_t> done{0};
-  int last_percent = -1;
-  detail::parallel_for(n, 4, [&](int64_t begin, int64_t end, int thread) {
-    std::vector<Image> images(parts.size());
-    std::vector<Preprocess::PartInput> inputs(parts.size());
-    for (int64_t row = begin; row < end; ++row) {
-      {
-        std::lock_guard lock(failure_mutex);
-        if (row > first_bad) return;
-      }
-      try {
+  // on failure, the error of the first bad row in order, whichever thread met it
+  detail::parallel_rows(
+      size(), 4,
+      [&](int64_t row, int) {
+        std::vector<Image> images(parts.size());
+        std::vector<Preprocess::PartInput> inputs(parts.size());
         const Row& at = rows_[row];
         const RecordingReader& rec = recordings_[at.recording];
         for (size_t p = 0; p < parts.size(); ++p) {
@@ -183,26 +174,8 @@ void Memory::fill(const Preprocess& preprocess, T* out, const std::function<void
             for (int64_t k = 0; k < d; ++k) dst[k] = static_cast<uint8_t>(inputs[0].values[k]);
           }
         }
-      } catch (...) {
-        std::lock_guard lock(failure_mutex);
-        if (row < first_bad) {
-          first_bad = row;
-          failure = std::current_exception();
-        }
-        return;
-      }
-    }
-    const int64_t finished = done.fetch_add(end - begin) + (end - begin);
-    if (thread == 0 && progress) {
-      const int percent = static_cast<int>(100 * finished / std::max<int64_t>(n, 1));
-      if (percent != last_percent) {
-        last_percent = percent;
-        progress(static_cast<double>(finished) / static_cast<double>(n));
-      }
-    }
-  });
-  if (failure) std::rethrow_exception(failure);
-  if (progress) progress(1.0);
+      },
+      progress);
 }
 
 void Memory::inputs(const Preprocess& preprocess, uint8_t* out, const std::function<void(double)>& progress) const {

@@ -218,5 +218,42 @@ void parallel_for(int64_t n, int64_t grain,
   });
 }
 
+void parallel_rows(int64_t n, int64_t grain, const std::function<void(int64_t, int)>& row,
+                   const std::function<void(double)>& progress) {
+  std::mutex failure_mutex;
+  int64_t first_bad = n;
+  std::exception_ptr failure;
+  std::atomic<int64_t> done{0};
+  int last_percent = -1;
+  parallel_for(n, grain, [&](int64_t begin, int64_t end, int thread) {
+    for (int64_t i = begin; i < end; ++i) {
+      {
+        std::lock_guard lock(failure_mutex);
+        if (i > first_bad) return;
+      }
+      try {
+        row(i, thread);
+      } catch (...) {
+        std::lock_guard lock(failure_mutex);
+        if (i < first_bad) {
+          first_bad = i;
+          failure = std::current_exception();
+        }
+        return;
+      }
+    }
+    const int64_t finished = done.fetch_add(end - begin) + (end - begin);
+    if (thread == 0 && progress) {
+      const int percent = static_cast<int>(100 * finished / n);
+      if (percent != last_percent) {
+        last_percent = percent;
+        progress(static_cast<double>(finished) / static_cast<double>(n));
+      }
+    }
+  });
+  if (failure) std::rethrow_exception(failure);
+  if (progress) progress(1.0);
+}
+
 }  // namespace detail
 }  // namespace mlr

@@ -1,6 +1,6 @@
 // Internal: teams of threads for mlr's heavy loops. A persistent pool, a barrier
 // that a failing thread breaks (so nobody waits forever), and errors from worker
-// threads rethrown on the caller.
+// threads rethrown on the caller (for rows, the first failing row's).
 #pragma once
 
 #include <atomic>
@@ -38,6 +38,14 @@ void run_team(int n_threads, const std::function<void(Team& team, int thread)>& 
 /// num_threads() threads, chunks handed out dynamically.
 void parallel_for(int64_t n, int64_t grain,
                   const std::function<void(int64_t begin, int64_t end, int thread)>& fn);
+
+/// Calls row(i, thread) for every i in [0, n), `grain` rows a chunk, as parallel_for
+/// does, and, if progress is set, reports the fraction of rows done (on thread 0, at
+/// most once a percent, then 1.0 at the end). Once a row has thrown, no row after it
+/// starts, and the exception of the lowest failing row is rethrown: the error a loop
+/// in order would have met first, whichever thread met its own first.
+void parallel_rows(int64_t n, int64_t grain, const std::function<void(int64_t row, int thread)>& row,
+                   const std::function<void(double fraction)>& progress = {});
 
 /// How many threads run_team(0, ...) would use now.
 int team_size(int n_threads = 0);

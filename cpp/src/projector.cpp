@@ -56,7 +56,7 @@ Projector::Projector(const Eigenspace& e) : eigenspace_(&e), d_(e.n_features()),
 
 template <typename T>
 void Projector::project_one(const T* x, float* omega, float* residual, bool parallel) const {
-  const ProjectKernels& kernels = project_kernels(active_isa());
+  const ProjectKernels& kernels = select_kernels<ProjectKernels>();
   int stride = 0;  // sums of one segment: one per row of each pass
   for (const Pass& pass : passes_) stride += pass.rows;
   std::vector<double> partial(segments_ * stride, 0.0);

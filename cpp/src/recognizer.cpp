@@ -320,7 +320,7 @@ void Recognizer::search_one(const float* omega, int k, unsigned metrics,
   if (k <= kMaxScanK) {
     const detail::ScanIndex index{scan_->blocked.data(), n, count};
     const detail::ScanQuery sq{query.qf.data(), query.q2f.data()};
-    const detail::ScanFunction scan = detail::scan_function(active_isa());
+    const detail::ScanFunction scan = detail::select_kernels<detail::ScanKernel>().scan;
     const int64_t blocks = (count + detail::kScanBlock - 1) / detail::kScanBlock;
     std::array<detail::TopK, kMetrics> lists = {detail::TopK(capacity), detail::TopK(capacity),
                                                 detail::TopK(capacity), detail::TopK(capacity)};

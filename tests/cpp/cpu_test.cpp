@@ -1,11 +1,20 @@
 // Tests the instruction-set levels (cpu.h) that every kernel test loops over: names,
-// the list of supported levels, and the cap that set_max_isa() puts on them.
+// the list of supported levels, and the cap that set_max_isa() puts on them and,
+// through select_kernels() (kernels/dispatch.h), on every kernel family.
 #include "mlr/cpu.h"
 
 #include <gtest/gtest.h>
 
 #include <stdexcept>
+#include <tuple>
+#include <type_traits>
 
+#include "kernels/chunk_kernels.h"
+#include "kernels/dispatch.h"
+#include "kernels/gram_kernels.h"
+#include "kernels/project_kernels.h"
+#include "kernels/scan_kernels.h"
+#include "kernels/thin_kernels.h"
 #include "mlr/version.h"
 #include "test_data.h"
 
@@ -46,6 +55,43 @@ TEST(Cpu, CapLimitsTheActiveLevel) {
     EXPECT_EQ(active_isa(), detected_isa());
   }
   EXPECT_STREQ(version(), MLR_VERSION);
+}
+
+// the level of the kernels each family hands out now, one entry a family of the table
+std::vector<Isa> selected_levels() {
+  std::vector<Isa> levels;
+  std::apply(
+      [&](auto*... family) {
+        (levels.push_back(detail::select_kernels<std::remove_cvref_t<decltype(*family)>>().isa), ...);
+      },
+      detail::KernelLevel{});
+  return levels;
+}
+
+// the cap (MLR_MAX_ISA, set_max_isa) governs every kernel family: capped at scalar,
+// each hands out its scalar kernels; capped at a level, none hands out a higher one,
+// and each one its own kernels of that level where it has them (AMX: the Gram alone)
+TEST(Cpu, CapGovernsEveryKernelFamily) {
+  {
+    testing::ScopedIsa cap(Isa::kScalar);
+    EXPECT_EQ(&detail::select_kernels<detail::GramU8Kernel>(), &detail::kGramU8Scalar);
+    EXPECT_EQ(&detail::select_kernels<detail::GramF32Kernel>(), &detail::kGramF32Scalar);
+    EXPECT_EQ(&detail::select_kernels<detail::ProjectKernels>(), &detail::kProjectScalar);
+    EXPECT_EQ(&detail::select_kernels<detail::ScanKernel>(), &detail::kScanScalar);
+    EXPECT_EQ(&detail::select_kernels<detail::ThinKernels>(), &detail::kThinScalar);
+    EXPECT_EQ(&detail::select_kernels<detail::ChunkKernels>(), &detail::kChunkScalar);
+    const std::vector<Isa> levels = selected_levels();
+    EXPECT_EQ(levels.size(), std::tuple_size_v<detail::KernelLevel>);
+    for (size_t f = 0; f < levels.size(); ++f) EXPECT_EQ(levels[f], Isa::kScalar) << "family " << f;
+  }
+  for (Isa isa : supported_isas()) {
+    testing::ScopedIsa cap(isa);
+    const std::vector<Isa> levels = selected_levels();
+    for (size_t f = 0; f < levels.size(); ++f) {
+      EXPECT_EQ(levels[f], isa == Isa::kAmx && f != 0 ? Isa::kAvx512 : isa)
+          << "family " << f << " capped at " << isa_name(isa);
+    }
+  }
 }
 
 }  // namespace

@@ -120,16 +120,16 @@ std::vector<int> all_rows(int m) {
   return rows;
 }
 
-// the kernel table hands out the kernel of each level
-TEST(GramKernels, TableGivesTheKernelOfEachLevel) {
+// select_kernels hands out the kernels of each level
+TEST(GramKernels, SelectGivesTheKernelOfEachLevel) {
   for (Isa isa : supported_isas()) {
     SCOPED_TRACE(isa_label(isa));
-    const GramU8Kernel& u8 = gram_u8_kernel(isa);
+    const GramU8Kernel& u8 = select_kernels<GramU8Kernel>(isa);
     EXPECT_EQ(u8.isa, isa);
     EXPECT_EQ(u8.block_k % 64, 0);
     EXPECT_GT(u8.flush_blocks, 0);
     // AMX has no float kernel of its own: it uses AVX-512's
-    EXPECT_EQ(gram_f32_kernel(isa).isa, isa == Isa::kAmx ? Isa::kAvx512 : isa);
+    EXPECT_EQ(select_kernels<GramF32Kernel>(isa).isa, isa == Isa::kAmx ? Isa::kAvx512 : isa);
   }
 }
 
@@ -151,7 +151,7 @@ TEST(GramU8Kernel, MatchesIntegerDotProducts) {
       for (Isa isa : supported_isas()) {
         SCOPED_TRACE(isa_label(isa) + (samples_side ? ", samples side" : ", features side") + ", m " +
                      std::to_string(c.m) + ", k " + std::to_string(c.k_total));
-        check_u8_kernel(gram_u8_kernel(isa), v, all_rows(c.m), dots);
+        check_u8_kernel(select_kernels<GramU8Kernel>(isa), v, all_rows(c.m), dots);
       }
     }
   }
@@ -164,8 +164,8 @@ TEST(GramU8Kernel, WritesOnlyTheListedSuperRows) {
     const std::vector<int64_t> dots = exact_dots(v);
     for (Isa isa : supported_isas()) {
       SCOPED_TRACE(isa_label(isa) + (samples_side ? ", samples side" : ", features side"));
-      check_u8_kernel(gram_u8_kernel(isa), v, {1}, dots);
-      check_u8_kernel(gram_u8_kernel(isa), v, {2, 0}, dots);
+      check_u8_kernel(select_kernels<GramU8Kernel>(isa), v, {1}, dots);
+      check_u8_kernel(select_kernels<GramU8Kernel>(isa), v, {2, 0}, dots);
     }
   }
 }
@@ -174,7 +174,7 @@ TEST(GramU8Kernel, WritesOnlyTheListedSuperRows) {
 TEST(GramU8Kernel, FlushBlocksOfExtremeValuesDoNotOverflow) {
   for (Isa isa : supported_isas()) {
     SCOPED_TRACE(isa_label(isa));
-    const GramU8Kernel& kernel = gram_u8_kernel(isa);
+    const GramU8Kernel& kernel = select_kernels<GramU8Kernel>(isa);
     const int m = kGramTile, m_pad = kGramTile, block_k = kernel.block_k;
     // vectors alternate all-255 and all-0, so both signs of the offset products peak
     MatrixU8 x(block_k, m);
@@ -211,7 +211,7 @@ TEST(GramF32Kernel, MatchesDoubleProducts) {
   for (const Case& c : cases) {
     for (Isa isa : supported_isas()) {
       SCOPED_TRACE(isa_label(isa) + ", m " + std::to_string(c.m) + ", k_len " + std::to_string(c.k_len));
-      const GramF32Kernel& kernel = gram_f32_kernel(isa);
+      const GramF32Kernel& kernel = select_kernels<GramF32Kernel>(isa);
       const int m_pad = round_up(c.m, kGramTile), block_k = kernel.block_k;
       ASSERT_LE(c.k_len, block_k);
       Rng rng(seed++);
@@ -349,7 +349,7 @@ TEST(ThinKernels, MatchNaiveLoops) {
     const auto f32 = make_block<float>(c.t, c.n, seed++);
     for (Isa isa : supported_isas()) {
       SCOPED_TRACE(isa_label(isa) + ", t " + std::to_string(c.t) + ", n " + std::to_string(c.n));
-      const ThinKernels& k = thin_kernels(isa);
+      const ThinKernels& k = select_kernels<ThinKernels>(isa);
       for (bool with_sums : {true, false}) {
         check_times(k.times_u8, u8, with_sums, seed);
         check_times(k.times_f32, f32, with_sums, seed + 1);

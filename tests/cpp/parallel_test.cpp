@@ -1,5 +1,6 @@
 // Tests the thread teams (parallel_for.h, parallel.h): coverage of parallel_for,
-// errors reaching the caller, a barrier that a failing thread cannot deadlock, nesting.
+// errors reaching the caller, a barrier that a failing thread cannot deadlock, nesting,
+// and parallel_rows' first failing row.
 #include "mlr/parallel.h"
 
 #include <gtest/gtest.h>
@@ -13,6 +14,7 @@
 #include <mutex>
 #include <set>
 #include <stdexcept>
+#include <string>
 #include <thread>
 #include <vector>
 
@@ -227,6 +229,66 @@ TEST(ParallelFor, ConcurrentCallersBothFinish) {
         }
       },
       "two concurrent callers");
+}
+
+// parallel_rows rethrows the error of the lowest failing row, though a later row
+// failed first on another thread; every row before it ran, none twice
+TEST(ParallelRows, RethrowsTheLowestFailingRow) {
+  DefaultThreads restore;
+  set_num_threads(4);
+  for (int round = 0; round < 5; ++round) {
+    const int64_t n = 400;
+    std::vector<std::atomic<int>> ran(n);
+    std::vector<double> reports;
+    EXPECT_TRUE(throws_with<std::out_of_range>(
+        [&] {
+          parallel_rows(
+              n, 4,
+              [&](int64_t row, int) {
+                ran[row].fetch_add(1);
+                if (row == 100) {
+                  // fail late: by now rows >= 200 have failed on the other threads
+                  std::this_thread::sleep_for(std::chrono::milliseconds(30));
+                  throw std::out_of_range("row 100 failed");
+                }
+                if (row >= 200) throw std::out_of_range("row " + std::to_string(row) + " failed");
+              },
+              [&](double f) { reports.push_back(f); });
+        },
+        "row 100 failed"));
+    for (int64_t row = 0; row < n; ++row) {
+      if (row <= 100) {
+        ASSERT_EQ(ran[row].load(), 1) << "row " << row;
+      } else {
+        ASSERT_LE(ran[row].load(), 1) << "row " << row;
+      }
+    }
+    EXPECT_TRUE(reports.empty() || reports.back() < 1.0) << "a failed run reported completion";
+  }
+  // the pool works afterwards
+  expect_covered_once(10007, 7);
+}
+
+// progress: fractions that only grow, on the caller's thread, ending at 1.0; no rows, one report
+TEST(ParallelRows, ReportsProgressUpToOne) {
+  for (int64_t n : {0, 1, 7, 1000}) {
+    std::vector<std::atomic<int>> ran(n);
+    std::vector<double> reports;
+    const auto caller = std::this_thread::get_id();
+    bool elsewhere = false;
+    parallel_rows(
+        n, 4, [&](int64_t row, int) { ran[row].fetch_add(1); },
+        [&](double f) {
+          if (std::this_thread::get_id() != caller) elsewhere = true;
+          reports.push_back(f);
+        });
+    for (int64_t row = 0; row < n; ++row) ASSERT_EQ(ran[row].load(), 1) << "row " << row << " of " << n;
+    ASSERT_FALSE(reports.empty()) << n << " rows";
+    EXPECT_EQ(reports.back(), 1.0) << n << " rows";
+    EXPECT_FALSE(elsewhere) << "progress reported off the caller's thread";
+    for (size_t i = 1; i < reports.size(); ++i) EXPECT_LE(reports[i - 1], reports[i]) << n << " rows";
+    EXPECT_LE(reports.size(), 102u) << "more than one report a percent";
+  }
 }
 
 // the thread count: set, used, restored; negative counts are refused

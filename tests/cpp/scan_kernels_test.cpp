@@ -149,14 +149,17 @@ Query integer_query(const Stored& s, Rng& rng) {
   return make_query(std::move(q), s);
 }
 
-// scan_function hands out each level's kernel (AMX has none of its own)
-TEST(ScanKernels, FunctionOfEachLevel) {
-  EXPECT_EQ(scan_function(Isa::kScalar), &scan_scalar);
+// select_kernels hands out each level's scan (AMX has none of its own)
+TEST(ScanKernels, SelectGivesTheScanOfEachLevel) {
+  EXPECT_EQ(&select_kernels<ScanKernel>(Isa::kScalar), &kScanScalar);
 #if defined(__x86_64__)
-  EXPECT_EQ(scan_function(Isa::kAvx2), &scan_avx2);
-  EXPECT_EQ(scan_function(Isa::kAvx512), &scan_avx512);
-  EXPECT_EQ(scan_function(Isa::kAmx), &scan_avx512);
+  EXPECT_EQ(&select_kernels<ScanKernel>(Isa::kAvx2), &kScanAvx2);
+  EXPECT_EQ(&select_kernels<ScanKernel>(Isa::kAvx512), &kScanAvx512);
+  EXPECT_EQ(&select_kernels<ScanKernel>(Isa::kAmx), &kScanAvx512);
 #endif
+  for (Isa isa : supported_isas()) {
+    EXPECT_EQ(select_kernels<ScanKernel>(isa).isa, isa == Isa::kAmx ? Isa::kAvx512 : isa) << isa_label(isa);
+  }
 }
 
 // every level keeps the naive loop's best (key, index) pairs, for counts that are and
@@ -181,7 +184,7 @@ TEST(ScanKernels, MatchNaiveLoopExactly) {
                                      std::to_string(count) + ", capacity " + std::to_string(capacity) +
                                      ", mask " + std::to_string(mask);
             Lists lists = make_lists(capacity);
-            scan_function(isa)(s.index(), query.view(), 0, s.blocks, mask, lists.data());
+            select_kernels<ScanKernel>(isa).scan(s.index(), query.view(), 0, s.blocks, mask, lists.data());
             for (int m = 0; m < 4; ++m) {
               // metrics not asked for are left alone
               expect_entries(lists[m], (mask & (1u << m)) ? expected[m] : std::vector<TopK::Entry>{},
@@ -208,7 +211,7 @@ TEST(ScanKernels, BlockRangesSplitTheScan) {
         std::array<std::vector<TopK::Entry>, 4> whole;
         for (int m = 0; m < 4; ++m) whole[m] = naive_best(s, query, m, 0, count, capacity);
         for (Isa isa : supported_isas()) {
-          const ScanFunction scan = scan_function(isa);
+          const ScanFunction scan = select_kernels<ScanKernel>(isa).scan;
           for (int64_t split = 0; split <= s.blocks; ++split) {
             const std::string what = isa_label(isa) + ", n " + std::to_string(n) + ", count " +
                                      std::to_string(count) + ", capacity " + std::to_string(capacity) +
@@ -282,7 +285,8 @@ TEST(ScanKernels, RoundedKeysKeepAValidBestList) {
           SCOPED_TRACE(isa_label(isa) + ", n " + std::to_string(n) + ", count " + std::to_string(count) +
                        ", capacity " + std::to_string(capacity));
           Lists lists = make_lists(capacity);
-          scan_function(isa)(s.index(), query.view(), 0, s.blocks, kAllMetrics, lists.data());
+          const ScanFunction scan = select_kernels<ScanKernel>(isa).scan;
+          scan(s.index(), query.view(), 0, s.blocks, kAllMetrics, lists.data());
           for (int m = 0; m < 4; ++m) {
             const TopK& list = lists[m];
             ASSERT_EQ(list.size(), std::min<int64_t>(capacity, count)) << "metric " << m;
@@ -323,7 +327,7 @@ TEST(ScanKernels, ZeroVectorScoresZeroCosine) {
   for (Isa isa : supported_isas()) {
     SCOPED_TRACE(isa_label(isa));
     Lists lists = make_lists(3);
-    scan_function(isa)(s.index(), query.view(), 0, s.blocks, 1u << 2, lists.data());
+    select_kernels<ScanKernel>(isa).scan(s.index(), query.view(), 0, s.blocks, 1u << 2, lists.data());
     ASSERT_EQ(lists[2].size(), 3);
     EXPECT_EQ(lists[2].entries()[0].index, 2);
     EXPECT_EQ(lists[2].entries()[1].index, 1);

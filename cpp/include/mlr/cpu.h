@@ -22,7 +22,7 @@ Isa detected_isa();
 /// The level kernels use now: min(detected_isa(), the cap set by set_max_isa()).
 Isa active_isa();
 
-/// Caps the level kernels may use (for tests and benchmarks); the environment
+/// Caps the level every kernel may use (for tests and benchmarks); the environment
 /// variable MLR_MAX_ISA sets the initial cap.
 void set_max_isa(Isa isa);
 

@@ -1,5 +1,5 @@
 // Streaming products with the centred data matrix (see block_products.h). The
-// inner loops are cloned per instruction set (AVX-512, AVX2, baseline).
+// inner loops are the thin and chunk kernels of the active level.
 #include "block_products.h"
 
 #include <algorithm>
@@ -9,61 +9,23 @@
 #include <type_traits>
 #include <vector>
 
+#include "kernels/chunk_kernels.h"
 #include "kernels/thin_kernels.h"
 #include "mlr/cpu.h"
 #include "parallel_for.h"
 
-#if defined(__x86_64__) && defined(__GNUC__)
-#define MLR_CLONES __attribute__((target_clones("avx512f", "avx2", "default")))
-#else
-#define MLR_CLONES
-#endif
-
 namespace mlr::detail {
-
-MLR_CLONES void widen(const uint8_t* in, int64_t n, double* out) {
-#pragma omp simd
-  for (int64_t i = 0; i < n; ++i) out[i] = in[i];
-}
-
-MLR_CLONES void widen(const float* in, int64_t n, double* out) {
-#pragma omp simd
-  for (int64_t i = 0; i < n; ++i) out[i] = in[i];
-}
-
-MLR_CLONES void axpy(double a, const double* x, double* y, int64_t n) {
-#pragma omp simd
-  for (int64_t i = 0; i < n; ++i) y[i] += a * x[i];
-}
-
-MLR_CLONES double dot(const double* a, const double* b, int64_t n) {
-  double s = 0;
-#pragma omp simd reduction(+ : s)
-  for (int64_t i = 0; i < n; ++i) s += a[i] * b[i];
-  return s;
-}
 
 namespace {
 
 constexpr int64_t kFeatureBlock = 512;
 constexpr int kGroup = kThinGroup;
 
-void times(const uint8_t* x, int64_t s, int64_t t, int64_t n, const double* o, const double* w, double* a,
-           double* sums) {
-  thin_kernels(active_isa()).times_u8(x, s, t, n, o, w, a, sums);
-}
-void times(const float* x, int64_t s, int64_t t, int64_t n, const double* o, const double* w, double* a,
-           double* sums) {
-  thin_kernels(active_isa()).times_f32(x, s, t, n, o, w, a, sums);
-}
-void transpose_times(const uint8_t* x, int64_t s, int64_t t, int64_t n, const double* m, const double* q,
-                     double* z) {
-  thin_kernels(active_isa()).transpose_times_u8(x, s, t, n, m, q, z);
-}
-void transpose_times(const float* x, int64_t s, int64_t t, int64_t n, const double* m, const double* q,
-                     double* z) {
-  thin_kernels(active_isa()).transpose_times_f32(x, s, t, n, m, q, z);
-}
+// the thin kernel for the sample type
+auto times_of(const ThinKernels& k, const uint8_t*) { return k.times_u8; }
+auto times_of(const ThinKernels& k, const float*) { return k.times_f32; }
+auto transpose_times_of(const ThinKernels& k, const uint8_t*) { return k.transpose_times_u8; }
+auto transpose_times_of(const ThinKernels& k, const float*) { return k.transpose_times_f32; }
 
 // Features [begin, end) of every sample, as the kernels want them: n (the length
 // rounded up to 8) values a sample. Read in place, except the last, ragged block,
@@ -91,6 +53,7 @@ Eigen::MatrixXd centred_times(SampleView<T> x, const Eigen::MatrixXd& w, Eigen::
                               const Progress& progress) {
   const int64_t t = x.samples, d = x.features, l = w.cols();
   const bool mean_known = mean.size() == d;
+  const auto times = times_of(select_kernels<ThinKernels>(), x.data);
   if (!mean_known) mean.resize(d);
   const Eigen::VectorXd w_sum = w.colwise().sum().transpose();
   // weights in groups of kGroup columns, row-major, zero padded
@@ -141,6 +104,7 @@ Eigen::MatrixXd centred_transpose_times(SampleView<T> x, const Eigen::VectorXd& 
                                         const Eigen::MatrixXd& q, const Progress& progress) {
   const int64_t t = x.samples, d = x.features, l = q.cols();
   const int64_t groups = (l + kGroup - 1) / kGroup;
+  const auto transpose_times = transpose_times_of(select_kernels<ThinKernels>(), x.data);
   // Partial sums per fixed segment of feature blocks, each summed in block order and
   // the segments in segment order: the same bits whatever the thread count.
   const int64_t blocks = (d + kFeatureBlock - 1) / kFeatureBlock;
@@ -198,50 +162,36 @@ namespace {
 
 constexpr int64_t kChunk = 2048;
 
-MLR_CLONES void centre_chunk(const uint8_t* x, const float* mean, int64_t n, double* out) {
-#pragma omp simd
-  for (int64_t i = 0; i < n; ++i) out[i] = static_cast<double>(x[i]) - mean[i];
-}
-
-MLR_CLONES void centre_chunk(const float* x, const float* mean, int64_t n, double* out) {
-#pragma omp simd
-  for (int64_t i = 0; i < n; ++i) out[i] = static_cast<double>(x[i]) - mean[i];
-}
-
-MLR_CLONES double dot_mixed(const double* a, const float* b, int64_t n) {
-  double s = 0;
-#pragma omp simd reduction(+ : s)
-  for (int64_t i = 0; i < n; ++i) s += a[i] * b[i];
-  return s;
-}
-
-MLR_CLONES void axpy_mixed(double a, const float* x, double* y, int64_t n) {
-#pragma omp simd
-  for (int64_t i = 0; i < n; ++i) y[i] += a * x[i];
-}
+// the centring loop for the sample type
+auto centre_of(const ChunkKernels& k, const uint8_t*) { return k.centre_u8; }
+auto centre_of(const ChunkKernels& k, const float*) { return k.centre_f32; }
 
 template <typename T>
 void project_chunked(const T* x, const float* mean, const float* components, int64_t d, int64_t n,
                      double* out) {
+  const ChunkKernels& kernels = select_kernels<ChunkKernels>();
+  const auto centre = centre_of(kernels, x);
   double buffer[kChunk];
   for (int64_t k = 0; k < n; ++k) out[k] = 0;
   for (int64_t p0 = 0; p0 < d; p0 += kChunk) {
     const int64_t len = std::min(kChunk, d - p0);
-    centre_chunk(x + p0, mean + p0, len, buffer);
-    for (int64_t k = 0; k < n; ++k) out[k] += dot_mixed(buffer, components + k * d + p0, len);
+    centre(x + p0, mean + p0, len, buffer);
+    for (int64_t k = 0; k < n; ++k) out[k] += kernels.dot_mixed(buffer, components + k * d + p0, len);
   }
 }
 
 template <typename T>
 double residual_squared_range(const T* x, const float* mean, const float* components, int64_t d, int64_t n,
                               const double* omega, int64_t p0, int64_t p1) {
+  const ChunkKernels& kernels = select_kernels<ChunkKernels>();
+  const auto centre = centre_of(kernels, x);
   double buffer[kChunk];
   double sum = 0;
   for (int64_t c0 = p0; c0 < p1; c0 += kChunk) {
     const int64_t len = std::min(kChunk, p1 - c0);
-    centre_chunk(x + c0, mean + c0, len, buffer);
-    for (int64_t k = 0; k < n; ++k) axpy_mixed(-omega[k], components + k * d + c0, buffer, len);
-    sum += dot(buffer, buffer, len);
+    centre(x + c0, mean + c0, len, buffer);
+    for (int64_t k = 0; k < n; ++k) kernels.axpy_mixed(-omega[k], components + k * d + c0, buffer, len);
+    sum += kernels.dot(buffer, buffer, len);
   }
   return sum;
 }

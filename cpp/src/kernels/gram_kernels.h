@@ -1,11 +1,13 @@
-// Gram-matrix kernels, one set per instruction-set level. The driver (gram.cpp)
-// cuts the data into blocks of block_k values, packs each block once into the
-// layout its kernel wants, and lets threads accumulate disjoint 32 x 32 tiles.
+// Gram-matrix kernels, one set per instruction-set level (select_kernels() in
+// kernels/dispatch.h picks). The driver (gram.cpp) cuts the data into blocks of
+// block_k values, packs each block once into the layout its kernel wants, and lets
+// threads accumulate disjoint 32 x 32 tiles.
 #pragma once
 
 #include <cstddef>
 #include <cstdint>
 
+#include "kernels/dispatch.h"
 #include "mlr/cpu.h"
 
 namespace mlr::detail {
@@ -51,13 +53,6 @@ struct GramF32Kernel {
   void (*accumulate)(const float* packed, int m_pad, int block_k, const int* rows, int n,
                      double* gram);
 };
-
-const GramU8Kernel& gram_u8_kernel(Isa isa);
-const GramF32Kernel& gram_f32_kernel(Isa isa);
-
-// the levels' entry points (defined in gram_<level>.cpp)
-extern const GramU8Kernel kGramU8Scalar, kGramU8Avx2, kGramU8Avx512, kGramU8Amx;
-extern const GramF32Kernel kGramF32Scalar, kGramF32Avx2, kGramF32Avx512;
 
 /// The VNNI packing shared by the AVX-512 and AMX kernels: a is m_pad x block_k
 /// uint8 (vector-major), b is block_k/4 x m_pad x 4 int8 holding value - 128.

@@ -87,30 +87,4 @@ const GramU8Kernel kGramU8Scalar = {Isa::kScalar, 1024, 32, 0, scalar_packed_byt
                                     scalar_accumulate_u8};
 const GramF32Kernel kGramF32Scalar = {Isa::kScalar, 256, scalar_accumulate_f32};
 
-const GramU8Kernel& gram_u8_kernel(Isa isa) {
-#if defined(__x86_64__)
-  switch (isa) {
-    case Isa::kAmx: return kGramU8Amx;
-    case Isa::kAvx512: return kGramU8Avx512;
-    case Isa::kAvx2: return kGramU8Avx2;
-    default: break;
-  }
-#endif
-  (void)isa;
-  return kGramU8Scalar;
-}
-
-const GramF32Kernel& gram_f32_kernel(Isa isa) {
-#if defined(__x86_64__)
-  switch (isa) {
-    case Isa::kAmx:
-    case Isa::kAvx512: return kGramF32Avx512;
-    case Isa::kAvx2: return kGramF32Avx2;
-    default: break;
-  }
-#endif
-  (void)isa;
-  return kGramF32Scalar;
-}
-
 }  // namespace mlr::detail

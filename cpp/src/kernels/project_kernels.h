@@ -1,10 +1,12 @@
 // Projection kernels: a query's dot products with up to kProjectRows rows of a
 // feature-blocked matrix (16 features a block, rows interleaved within a block), in
-// float within chunks of 64 blocks and in double across them.
+// float within chunks of 64 blocks and in double across them. One set per level;
+// select_kernels() in kernels/dispatch.h picks.
 #pragma once
 
 #include <cstdint>
 
+#include "kernels/dispatch.h"
 #include "mlr/cpu.h"
 
 namespace mlr::detail {
@@ -19,14 +21,11 @@ inline constexpr int kProjectRows = 8;
 /// blocked[(b * rows + r) * 16 + p % 16]; rows are zero beyond d, and x is never read
 /// beyond d.
 struct ProjectKernels {
+  Isa isa;
   void (*u8)(const uint8_t* x, int64_t d, const float* blocked, int rows, bool centred, int64_t b0, int64_t b1,
              double* sums);
   void (*f32)(const float* x, int64_t d, const float* blocked, int rows, bool centred, int64_t b0, int64_t b1,
               double* sums);
 };
-
-const ProjectKernels& project_kernels(Isa isa);
-
-extern const ProjectKernels kProjectScalar, kProjectAvx2, kProjectAvx512;
 
 }  // namespace mlr::detail

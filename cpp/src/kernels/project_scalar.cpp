@@ -24,15 +24,6 @@ void project(const T* x, int64_t d, const float* blocked, int rows, bool centred
 
 }  // namespace
 
-const ProjectKernels kProjectScalar = {project<uint8_t>, project<float>};
-
-const ProjectKernels& project_kernels(Isa isa) {
-#if defined(__x86_64__)
-  if (isa >= Isa::kAvx512) return kProjectAvx512;
-  if (isa >= Isa::kAvx2) return kProjectAvx2;
-#endif
-  (void)isa;
-  return kProjectScalar;
-}
+const ProjectKernels kProjectScalar = {Isa::kScalar, project<uint8_t>, project<float>};
 
 }  // namespace mlr::detail

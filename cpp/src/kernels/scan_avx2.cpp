@@ -42,8 +42,6 @@ MLR_AVX2 inline void offer_half(const ScanIndex& index, int64_t first, const flo
   }
 }
 
-}  // namespace
-
 MLR_AVX2 void scan_avx2(const ScanIndex& index, const ScanQuery& query, int64_t begin, int64_t end,
                         unsigned metrics, TopK* lists) {
   const int n = index.n;
@@ -63,6 +61,10 @@ MLR_AVX2 void scan_avx2(const ScanIndex& index, const ScanQuery& query, int64_t 
     offer_half(index, b * kScanBlock + 8, norms + 8, a1, s1, metrics, lists);
   }
 }
+
+}  // namespace
+
+const ScanKernel kScanAvx2 = {Isa::kAvx2, scan_avx2};
 
 }  // namespace mlr::detail
 

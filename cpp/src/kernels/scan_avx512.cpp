@@ -45,8 +45,6 @@ MLR_AVX512 inline void offer_block(const ScanIndex& index, int64_t b, __m512 a, 
   }
 }
 
-}  // namespace
-
 MLR_AVX512 void scan_avx512(const ScanIndex& index, const ScanQuery& query, int64_t begin, int64_t end,
                             unsigned metrics, TopK* lists) {
   const int n = index.n;
@@ -77,6 +75,10 @@ MLR_AVX512 void scan_avx512(const ScanIndex& index, const ScanQuery& query, int6
     offer_block(index, b, a0, s0, metrics, lists);
   }
 }
+
+}  // namespace
+
+const ScanKernel kScanAvx512 = {Isa::kAvx512, scan_avx512};
 
 }  // namespace mlr::detail
 

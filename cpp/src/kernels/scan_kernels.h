@@ -1,13 +1,15 @@
 // The one-pass four-metric scan over stored samples, one version per
-// instruction-set level. Samples are stored in blocks of 16, dimension-major within
-// a block, so that one vector load brings one coordinate of 16 samples; two dot
-// products per sample give all four metrics.
+// instruction-set level (select_kernels() in kernels/dispatch.h picks). Samples are
+// stored in blocks of 16, dimension-major within a block, so that one vector load
+// brings one coordinate of 16 samples; two dot products per sample give all four
+// metrics.
 #pragma once
 
 #include <cstdint>
 #include <limits>
 #include <vector>
 
+#include "kernels/dispatch.h"
 #include "mlr/cpu.h"
 
 namespace mlr::detail {
@@ -70,10 +72,10 @@ struct ScanIndex {
 using ScanFunction = void (*)(const ScanIndex& index, const ScanQuery& query, int64_t begin, int64_t end,
                               unsigned metrics, TopK* lists);
 
-ScanFunction scan_function(Isa isa);
-
-void scan_scalar(const ScanIndex&, const ScanQuery&, int64_t, int64_t, unsigned, TopK*);
-void scan_avx2(const ScanIndex&, const ScanQuery&, int64_t, int64_t, unsigned, TopK*);
-void scan_avx512(const ScanIndex&, const ScanQuery&, int64_t, int64_t, unsigned, TopK*);
+/// The scan of one level.
+struct ScanKernel {
+  Isa isa;
+  ScanFunction scan;
+};
 
 }  // namespace mlr::detail

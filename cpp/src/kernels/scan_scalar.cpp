@@ -27,6 +27,8 @@ void TopK::merge(const TopK& other) {
   entries_ = std::move(all);
 }
 
+namespace {
+
 void scan_scalar(const ScanIndex& index, const ScanQuery& query, int64_t begin, int64_t end, unsigned metrics,
                  TopK* lists) {
   const int n = index.n;
@@ -52,13 +54,8 @@ void scan_scalar(const ScanIndex& index, const ScanQuery& query, int64_t begin, 
   }
 }
 
-ScanFunction scan_function(Isa isa) {
-#if defined(__x86_64__)
-  if (isa >= Isa::kAvx512) return scan_avx512;
-  if (isa >= Isa::kAvx2) return scan_avx2;
-#endif
-  (void)isa;
-  return scan_scalar;
-}
+}  // namespace
+
+const ScanKernel kScanScalar = {Isa::kScalar, scan_scalar};
 
 }  // namespace mlr::detail

@@ -37,16 +37,7 @@ void transpose_times(const T* x, int64_t stride, int64_t t, int64_t n, const dou
 
 }  // namespace
 
-const ThinKernels kThinScalar = {times<uint8_t>, times<float>, transpose_times<uint8_t>,
+const ThinKernels kThinScalar = {Isa::kScalar, times<uint8_t>, times<float>, transpose_times<uint8_t>,
                                  transpose_times<float>};
-
-const ThinKernels& thin_kernels(Isa isa) {
-#if defined(__x86_64__)
-  if (isa >= Isa::kAvx512) return kThinAvx512;
-  if (isa >= Isa::kAvx2) return kThinAvx2;
-#endif
-  (void)isa;
-  return kThinScalar;
-}
 
 }  // namespace mlr::detail
