@@ -3,10 +3,8 @@
 #include "mlr/memory.h"
 
 #include <algorithm>
-#include <atomic>
 #include <cmath>
 #include <filesystem>
-#include <mutex>
 #include <stdexcept>
 
 #include "crc32c.h"
@@ -148,21 +146,12 @@ void Memory::fill(const Preprocess& preprocess, T* out, const std::function<void
       numeric[r].push_back(c.is_image() ? std::vector<double>() : recordings_[r].numeric(names[p]));
     }
   }
-  const int64_t n = size();
-  std::mutex failure_mutex;
-  int64_t first_bad = n;
-  std::exception_ptr failure;
-  std::atomic<int64_t> done{0};
-  int last_percent = -1;
-  detail::parallel_for(n, 4, [&](int64_t begin, int64_t end, int thread) {
-    std::vector<Image> images(parts.size());
-    std::vector<std::vector<uint8_t>> bytes(parts.size());
-    for (int64_t row = begin; row < end; ++row) {
-      {
-        std::lock_guard lock(failure_mutex);
-        if (row > first_bad) return;
-      }
-      try {
+  // on failure, the error of the first bad row in order, whichever thread met it
+  detail::parallel_rows(
+      size(), 4,
+      [&](int64_t row, int) {
+        std::vector<Image> images(parts.size());
+        std::vector<std::vector<uint8_t>> bytes(parts.size());
         const Row& at = rows_[row];
         const RecordingReader& rec = recordings_[at.recording];
         Sample sample;
@@ -188,26 +177,8 @@ void Memory::fill(const Preprocess& preprocess, T* out, const std::function<void
           throw std::invalid_argument("Memory: recording " + rec.info().label + ", sample " +
                                       std::to_string(rec.index(at.sample)) + ": " + e.what());
         }
-      } catch (...) {
-        std::lock_guard lock(failure_mutex);
-        if (row < first_bad) {
-          first_bad = row;
-          failure = std::current_exception();
-        }
-        return;
-      }
-    }
-    const int64_t finished = done.fetch_add(end - begin) + (end - begin);
-    if (thread == 0 && progress) {
-      const int percent = static_cast<int>(100 * finished / std::max<int64_t>(n, 1));
-      if (percent != last_percent) {
-        last_percent = percent;
-        progress(static_cast<double>(finished) / static_cast<double>(n));
-      }
-    }
-  });
-  if (failure) std::rethrow_exception(failure);
-  if (progress) progress(1.0);
+      },
+      progress);
 }
 
 void Memory::inputs(const Preprocess& preprocess, uint8_t* out, const std::function<void(double)>& progress) const {
