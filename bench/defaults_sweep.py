@@ -158,12 +158,13 @@ def timed_learn(
 
 
 def write_model(memory, X, e, out: Path, args: argparse.Namespace) -> None:
-    """The model, its memory index and its card, as cmd_learn writes them."""
-    from mlr.cli import _write_index
+    """The model (eigenspace, memory index of the recorded actions, card) in one file."""
+    import mlr
 
-    e.save(str(out))
-    with contextlib.redirect_stdout(None):  # its "wrote ..." lines: the sweep logs its own
-        _write_index(memory, X, e, out, args)
+    threshold = None if args.novelty_threshold < 0 else args.novelty_threshold
+    index = mlr.Recognizer(e, inputs=X, outputs=memory.outputs("action"), provenance=memory.provenance,
+                           rule=args.rule, novelty_threshold=threshold)
+    mlr.Model.from_recognizer(index, {"env": "mlr/Forklift-v0"}).save(out)
 
 
 def evaluate(model: Path, task: str, episodes: int) -> dict:
@@ -220,14 +221,16 @@ def sweep_memory(
     repeats: int,
     noise: str = "default",
 ) -> list:
-    from mlr.cli import _load_memory
+    import mlr
 
     rows = []
+    memory = mlr.Memory.open(root)
+    camera = next(c for c in memory.recordings[0].schema.channels if c.kind == "image")
     for size in sizes:
         t0 = time.perf_counter()
-        X, pre, _, memory = _load_memory(
-            root, gray=True, resize=None if size == CAMERA else size, quiet=True
-        )
+        h, w, c = camera.shape
+        pre = mlr.Preprocess.image(h, w, c, gray=True, height=size[0], width=size[1], channel=camera.name)
+        X = memory.inputs(pre)
         read_s = time.perf_counter() - t0
         evaluated = {}  # components -> evaluation: the same n at the same size is the same model
         for spec in specs:

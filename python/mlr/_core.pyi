@@ -6,7 +6,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Channel', 'Eigenspace', 'FormatError', 'Memory', 'Preprocess', 'PreprocessPart', 'Provenance', 'Recognition', 'Recognizer', 'RecordingIssue', 'RecordingReader', 'RecordingWriter', 'Schema', 'active_isa', 'detected_isa', 'export_seed', 'import_seed', 'is_seed_recording', 'learn', 'load_images', 'num_threads', 'read_image', 'repair_recording', 'seed_keys', 'set_max_isa', 'set_num_threads', 'sim', 'supported_isas', 'write_image']
+__all__: list[str] = ['Channel', 'Eigenspace', 'FormatError', 'Memory', 'Model', 'Preprocess', 'PreprocessPart', 'Provenance', 'Recognition', 'Recognizer', 'RecordingIssue', 'RecordingReader', 'RecordingWriter', 'Schema', 'active_isa', 'detected_isa', 'export_seed', 'import_seed', 'is_seed_recording', 'learn', 'load_images', 'num_threads', 'read_image', 'repair_recording', 'seed_keys', 'set_max_isa', 'set_num_threads', 'sim', 'supported_isas', 'write_image']
 class FormatError(ValueError):
     """
     A file that is not a valid mlr (or OpenCV) file: truncated, corrupted, foreign or of an unsupported version. The message names the file and the problem.
@@ -30,27 +30,37 @@ class PreprocessPart:
     def n_features(self) -> int:
         ...
     @property
-    def offset(self) -> float:
-        ...
+    def offset(self) -> typing.Any:
+        """
+        One offset for the part (a float), or one per value (an array).
+        """
     @property
-    def scale(self) -> float:
-        ...
+    def scale(self) -> typing.Any:
+        """
+        One scale for the part (a float), or one per value (an array).
+        """
+    @property
+    def source_shape(self) -> tuple:
+        """
+        The shape of the channel it reads: (height, width, channels) or (n,).
+        """
     @property
     def weight(self) -> float:
         ...
 class Preprocess:
     """
-    The transform from a raw observation to the uint8 feature vector an eigenspace is
+    The transform from a raw observation to the feature vector an eigenspace is
     learned on. It is saved inside the model, so recognition applies exactly the
     transform that learning saw.
     
     Three kinds: ``Preprocess.vector(n)`` (no transform); ``Preprocess.image(...)``:
-    an RGB or gray uint8 image, optionally converted to gray and resized (area
-    interpolation), flattened row by row; and ``Preprocess.fused(parts)``: several
-    recording channels (images and numeric ones), each as (v - offset) * scale *
-    weight, concatenated into one float32 vector, the paper's fusion of camera, IR
-    and pose. ``channel`` names the recording channel a part reads (for
-    ``Memory.inputs``); empty means the recordings' only channel of its kind.
+    an RGB or gray uint8 image of source_height x source_width x source_channels,
+    optionally converted to gray and resized (area interpolation) to height x width,
+    flattened row by row (uint8); and ``Preprocess.fused(parts)``: several channels
+    (images and numeric ones), value k of each as (v - offset[k]) * scale[k] * weight,
+    concatenated into one float32 vector, the paper's fusion of camera, IR and pose.
+    ``channel`` names the channel a part reads; empty means the only channel of its
+    kind (image or numeric).
     """
     __hash__: typing.ClassVar[None] = None
     @staticmethod
@@ -62,14 +72,14 @@ class Preprocess:
         A fused transform of parts from image_part() and vector_part().
         """
     @staticmethod
-    def image(height: typing.SupportsInt | typing.SupportsIndex, width: typing.SupportsInt | typing.SupportsIndex, channels: typing.SupportsInt | typing.SupportsIndex = 3, gray: bool = True, out_height: typing.SupportsInt | typing.SupportsIndex = 0, out_width: typing.SupportsInt | typing.SupportsIndex = 0, channel: str = '') -> Preprocess:
+    def image(source_height: typing.SupportsInt | typing.SupportsIndex, source_width: typing.SupportsInt | typing.SupportsIndex, source_channels: typing.SupportsInt | typing.SupportsIndex = 3, gray: bool = True, height: typing.SupportsInt | typing.SupportsIndex = 0, width: typing.SupportsInt | typing.SupportsIndex = 0, channel: str = '') -> Preprocess:
         """
-        An image transform for height x width x channels uint8 images (RGB when 3
-        channels): gray conversion (channels must be 3) and a resize to out_height x
-        out_width (0 x 0 keeps the size).
+        An image transform for source_height x source_width x source_channels uint8
+        images (RGB when 3 channels): gray conversion (3 channels only) and a resize to
+        height x width (0 x 0 keeps the size).
         """
     @staticmethod
-    def image_part(channel: str, height: typing.SupportsInt | typing.SupportsIndex, width: typing.SupportsInt | typing.SupportsIndex, channels: typing.SupportsInt | typing.SupportsIndex = 3, gray: bool = True, out_height: typing.SupportsInt | typing.SupportsIndex = 0, out_width: typing.SupportsInt | typing.SupportsIndex = 0, scale: typing.SupportsFloat | typing.SupportsIndex = 0.00392156862745098, weight: typing.SupportsFloat | typing.SupportsIndex = 1.0, offset: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> PreprocessPart:
+    def image_part(channel: str, source_height: typing.SupportsInt | typing.SupportsIndex, source_width: typing.SupportsInt | typing.SupportsIndex, source_channels: typing.SupportsInt | typing.SupportsIndex = 3, gray: bool = True, height: typing.SupportsInt | typing.SupportsIndex = 0, width: typing.SupportsInt | typing.SupportsIndex = 0, scale: typing.SupportsFloat | typing.SupportsIndex = 0.00392156862745098, weight: typing.SupportsFloat | typing.SupportsIndex = 1.0, offset: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> PreprocessPart:
         """
         An image channel's part of a fused transform: pixels become (p - offset) * scale * weight (by default p / 255, in [0, 1]).
         """
@@ -79,9 +89,9 @@ class Preprocess:
         A plain vector of n_features values (no transform).
         """
     @staticmethod
-    def vector_part(channel: str, size: typing.SupportsInt | typing.SupportsIndex, scale: typing.SupportsFloat | typing.SupportsIndex = 1.0, weight: typing.SupportsFloat | typing.SupportsIndex = 1.0, offset: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> PreprocessPart:
+    def vector_part(channel: str, size: typing.SupportsInt | typing.SupportsIndex, scale: typing.Any = 1.0, weight: typing.SupportsFloat | typing.SupportsIndex = 1.0, offset: typing.Any = 0.0) -> PreprocessPart:
         """
-        A numeric channel's part of a fused transform: values become (v - offset) * scale * weight.
+        A numeric channel's part of a fused transform: value k becomes (v - offset[k]) * scale[k] * weight; offset and scale are one number, or one per value.
         """
     def __eq__(self, arg0: Preprocess) -> bool:
         ...
@@ -95,11 +105,11 @@ class Preprocess:
         """
         Transforms one image into its feature vector (n_features,) uint8.
         """
-    def apply_sample(self, sample: dict) -> numpy.ndarray:
+    def apply_sample(self, observation: typing.Any) -> numpy.ndarray:
         """
-        The feature vector of one sample given as a dict of its channels (images uint8,
-        numeric channels any numbers): float32 for fused transforms, uint8 for image
-        transforms, float32 for vectors.
+        The feature vector of one observation: a dict of channels (images uint8, numeric
+        channels any numbers) or one array (the channel "observation"). uint8 for image
+        transforms and vector transforms of a uint8 channel, float32 otherwise.
         """
     def to_json(self) -> str:
         ...
@@ -114,7 +124,7 @@ class Preprocess:
     @property
     def input_shape(self) -> tuple:
         """
-        The shape of a raw input: (n,) or (height, width, channels).
+        The shape of a raw input: (n,) or (source_height, source_width, source_channels).
         """
     @property
     def kind(self) -> str:
@@ -127,7 +137,7 @@ class Preprocess:
     @property
     def output_shape(self) -> tuple:
         """
-        The shape of the transformed image (or (n,) for vectors), before flattening.
+        The shape of the transformed image (height, width, channels), or (n,), before flattening.
         """
     @property
     def outputs_float(self) -> bool:
@@ -352,8 +362,10 @@ class Recognizer:
     def predict(self, X: typing.Any, k: typing.SupportsInt | typing.SupportsIndex = 1, metric: str = 'msd', weights: str = 'uniform', temperature: typing.SupportsFloat | typing.SupportsIndex = 1.0) -> typing.Any:
         """
         k-NN commands: the average of the k best samples' outputs, with uniform weights
-        or softmax weights exp(-distance / temperature) (exp(similarity / temperature)
-        for mncs and smcs), VINN style. X is (d,) or (m, d); returns (m,) or (m, out_dim).
+        or softmax weights exp(-|score - best| / (temperature * |best|)), VINN style. The
+        temperature is relative to the nearest neighbour's score, so it means the same in
+        any units: a neighbour (1 + temperature) times as far as the nearest weighs 1/e of
+        it. X is (d,) (returns (out_dim,)) or (m, d) (returns (m, out_dim)).
         """
     def project(self, X: typing.Any) -> tuple:
         """
@@ -417,6 +429,39 @@ class Recognizer:
         ...
     @property
     def size(self) -> int:
+        ...
+class Model:
+    """
+    The compiled half of mlr.Model: a recognizer (which holds its eigenspace) and the
+    card, a JSON object saying where the model came from. Use mlr.Model.
+    """
+    @staticmethod
+    def file_kind(path: typing.Any) -> str:
+        """
+        What an mlr file holds: 'model', 'eigenspace' or 'memory index' (mlr.FormatError otherwise).
+        """
+    @staticmethod
+    def load(path: typing.Any) -> Model:
+        """
+        Reads a model file; a model saved as three files (model.mlr, model.idx beside it,
+        model.json) loads too. A damaged or incomplete file raises mlr.FormatError.
+        """
+    def __init__(self, recognizer: Recognizer, card: str = '{}') -> None:
+        ...
+    def save(self, path: typing.Any) -> None:
+        """
+        Writes the model file (checksummed, written atomically).
+        """
+    @property
+    def card(self) -> str:
+        """
+        The card: a JSON object, as text.
+        """
+    @property
+    def eigenspace(self) -> Eigenspace:
+        ...
+    @property
+    def recognizer(self) -> Recognizer:
         ...
 class Channel:
     """
@@ -622,7 +667,7 @@ def is_seed_recording(folder: str) -> bool:
     """
     Whether folder holds seed-layout sample files (data_<digits>.xml).
     """
-def learn(X: typing.Any, n_components: typing.SupportsInt | typing.SupportsIndex = 0, retained_variance: typing.SupportsFloat | typing.SupportsIndex = 0.0, method: str = 'auto', oversampling: typing.SupportsInt | typing.SupportsIndex = 10, power_iterations: typing.SupportsInt | typing.SupportsIndex = -1, seed: typing.SupportsInt | typing.SupportsIndex = 0, preprocess: Preprocess = None, progress: typing.Any = None) -> Eigenspace:
+def learn(X: typing.Any, n_components: typing.SupportsInt | typing.SupportsIndex = 0, retained_variance: typing.SupportsFloat | typing.SupportsIndex = 0.0, max_components: typing.SupportsInt | typing.SupportsIndex = 0, method: str = 'auto', oversampling: typing.SupportsInt | typing.SupportsIndex = 10, power_iterations: typing.SupportsInt | typing.SupportsIndex = -1, seed: typing.SupportsInt | typing.SupportsIndex = 0, preprocess: Preprocess = None, progress: typing.Any = None) -> Eigenspace:
     ...
 def load_images(paths: collections.abc.Sequence[str], preprocess: Preprocess, progress: typing.Any = None) -> numpy.typing.NDArray[numpy.uint8]:
     ...

@@ -21,7 +21,7 @@ from mlr._progress import ProgressBar
 from mlr.model import Model
 
 # `mlr learn ROOT`'s defaults, chosen by bench/defaults_sweep.py (README: choosing the defaults)
-DEFAULT_PIXELS = 1200  # images are reduced to at most this many pixels, aspect kept: 120 x 160 -> 30 x 40
+DEFAULT_PIXELS = 300  # images are reduced to at most this many pixels, aspect kept: 120 x 160 -> 15 x 20
 DEFAULT_RETAINED_VARIANCE = 0.95
 DEFAULT_MAX_COMPONENTS = 20
 
@@ -332,7 +332,7 @@ def build_parser() -> argparse.ArgumentParser:
     learn.add_argument("--method", choices=["auto", "exact", "randomized"], default="auto")
     learn.add_argument("--resize", type=size, metavar="HxW",
                        help="resize images to HEIGHTxWIDTH first (memories: by default reduced to at most "
-                            f"{DEFAULT_PIXELS} pixels with their aspect, 120x160 -> 30x40)")
+                            f"{DEFAULT_PIXELS} pixels with their aspect, 120x160 -> 15x20)")
     learn.add_argument("--color", action="store_true", help="keep colour (folders are made gray by default)")
     learn.add_argument("--gray", action="store_true", help="convert .npy colour images to gray")
     learn.add_argument("--seed", type=int, default=0)

@@ -271,8 +271,12 @@ class Model:
         return [p.channel for p in self.preprocess.parts]
 
     def features(self, observation) -> np.ndarray:
-        """The model's input vector for an observation (a dict of channels or one array)."""
-        return self.preprocess.apply_sample(observation)
+        """The model's input vector for an observation: a dict of channels, or one array
+        for a model that reads one channel."""
+        pre = self.preprocess
+        if not isinstance(observation, dict) and len(pre.parts) == 1 and pre.parts[0].channel:
+            observation = {pre.parts[0].channel: observation}
+        return pre.apply_sample(observation)
 
     def recognize(self, observation) -> _core.Recognition:
         """Recognises one observation: each metric's match, the consensus, the novelty,

@@ -175,7 +175,8 @@ def test_command_line_collect_learn_evaluate(tmp_path, mlr_cli):
     assert "recorded 4 episodes" in out and "expert success 4/4" in out
     out = mlr_cli("learn", tmp_path / "mem", "-o", tmp_path / "m.mlr", "-n", 15, "--resize", "24x32", "-q").stdout
     assert "memory index" in out
-    assert (tmp_path / "m.idx").is_file() and (tmp_path / "m.json").is_file()
+    assert not (tmp_path / "m.idx").exists() and not (tmp_path / "m.json").exists()  # one file
+    assert mlr.Model.load(tmp_path / "m.mlr").card["task"] == "route"
     out = mlr_cli("evaluate", "--model", tmp_path / "m.mlr", "--episodes", 3, "--seed", 2000,
                   "--baselines", "replay", "-q", "-o", tmp_path / "ev").stdout
     assert "| mlr (eigenspace recognition) |" in out and "| open-loop replay of a demonstration |" in out

@@ -210,8 +210,8 @@ def test_predict_uniform_and_softmax(model, rng):
         uniform = r.predict(X, k=4, metric=metric)
         np.testing.assert_allclose(uniform, outputs[idx].mean(axis=1), rtol=1e-5)
         soft = r.predict(X, k=4, metric=metric, weights="softmax", temperature=0.5)
-        sign = 1 if metric in ("mncs", "smcs") else -1
-        w = np.exp(sign * (sc - sc[:, :1]) / 0.5)
+        # relative to the best score: exp(-|score - best| / (T |best|))
+        w = np.exp(-np.abs(sc - sc[:, :1]) / (0.5 * np.abs(sc[:, :1])))
         expected = (w[:, :, None] * outputs[idx]).sum(axis=1) / w.sum(axis=1, keepdims=True)
         np.testing.assert_allclose(soft, expected, rtol=1e-4, atol=1e-6)
     assert r.predict(X[0], k=2).shape == (2,)

@@ -74,9 +74,9 @@ def test_oracle_nearest_neighbour(seeded):
     reg_k = EigenspaceRegressor(n_components=n, k=k).fit(X, y)
     np.testing.assert_allclose(reg_k.predict(Q), y[knn].mean(axis=1), rtol=1e-5, atol=1e-6)
 
-    # softmax weights exp(-(distance - best distance) / temperature)
+    # softmax weights exp(-(distance - best distance) / (temperature * best distance))
     t = 0.5
-    w = np.exp(-(dist[:, :k] - dist[:, :1]) / t)
+    w = np.exp(-(dist[:, :k] - dist[:, :1]) / (t * dist[:, :1]))
     w /= w.sum(axis=1, keepdims=True)
     reg_soft = EigenspaceRegressor(n_components=n, k=k, weights="softmax", temperature=t).fit(X, y)
     np.testing.assert_allclose(

@@ -1,0 +1,128 @@
+"""mlr.Model: one file with the eigenspace, the memory index and the card; learning from
+any memory (an image, numeric channels only, or a weighted mix, standardised by the
+recorded data); the three-file layout before it still loads."""
+
+import numpy as np
+import pytest
+
+import mlr
+
+H, W = 12, 16
+
+
+@pytest.fixture(scope="module")
+def memory(tmp_path_factory):
+    """Two recordings of a camera, an IR vector and a pose in metres and radians."""
+    root = tmp_path_factory.mktemp("model") / "memory"
+    rng = np.random.default_rng(0)
+    schema = mlr.Schema([mlr.Channel.image("camera", H, W, 3), mlr.Channel.numeric("ir", [4]),
+                         mlr.Channel.numeric("pose", [3]), mlr.Channel.numeric("action", [2])])
+    for label in ("a", "b"):
+        with mlr.Recording.create(root, schema, label=label) as rec:
+            for i in range(30):
+                rec.append(camera=rng.integers(0, 255, (H, W, 3), dtype=np.uint8), ir=rng.uniform(0, 5, 4),
+                           pose=[rng.uniform(0, 20), 1000 + rng.uniform(0, 0.01), rng.uniform(-3, 3)],
+                           action=[i, -i])
+    return root
+
+
+def test_one_file_round_trip_and_recognition(memory, tmp_path):
+    model = mlr.Model.learn(memory, n_components=5)
+    assert model.inputs == ["camera"] and model.preprocess.kind == "image"
+    card = model.card
+    assert card["samples"] == 60 and card["recordings"] == 2 and card["outputs"] == ["action"]
+    assert card["learned"]["n_components"] == 5
+    path = model.save(tmp_path / "m.mlr")
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["m.mlr"]  # one file
+    back = mlr.Model.load(path)
+    assert back.card == card and len(back) == 60
+    observation = {"camera": mlr.Memory.open(memory).recordings[1].image("camera", 7)}
+    r = back.recognize(observation)
+    assert r.provenance.recording == "b" and r.provenance.index == 7
+    np.testing.assert_array_equal(r.output, [7, -7])
+    np.testing.assert_array_equal(back.policy()(observation), [7, -7])
+
+
+def test_the_three_file_layout_loads_and_converts(memory, tmp_path, mlr_cli):
+    model = mlr.Model.learn(memory, n_components=4)
+    old = tmp_path / "model.mlr"
+    model.eigenspace.save(str(old))
+    with pytest.raises(mlr.FormatError, match="model.idx"):
+        mlr.Model.load(old)
+    model.recognizer.save(str(tmp_path / "model.idx"))
+    (tmp_path / "model.json").write_text('{"task": "route", "memory": "somewhere"}')
+    legacy = mlr.Model.load(old)
+    assert legacy.card == {"task": "route", "memory": "somewhere"} and len(legacy) == 60
+    out = mlr_cli("convert", old, tmp_path / "one.mlr").stdout
+    assert "one file" in out
+    one = mlr.Model.load(tmp_path / "one.mlr")
+    np.testing.assert_array_equal(one.recognizer.projections, model.recognizer.projections)
+    assert one.card["task"] == "route"
+    # the policy and mlr-recognize read the old layout too
+    x = {"camera": np.zeros((H, W, 3), np.uint8)}
+    np.testing.assert_array_equal(mlr.MLRPolicy(old)(x), mlr.MLRPolicy(tmp_path / "one.mlr")(x))
+
+
+def test_numeric_channels_are_standardised_column_by_column(memory):
+    model = mlr.Model.learn(memory, "ir,pose", n_components=3)
+    assert model.preprocess.kind == "fused" and model.inputs == ["ir", "pose"]
+    m = mlr.Memory.open(memory)
+    X = np.asarray(m.inputs(model.preprocess), np.float64)
+    # every varying column has unit variance within its channel's share: each channel's
+    # total variance is 1 whatever its units (pose's y varies by centimetres only)
+    ir, pose = X[:, :4], X[:, 4:]
+    np.testing.assert_allclose(ir.var(axis=0, ddof=1).sum(), 1, rtol=1e-5)
+    np.testing.assert_allclose(pose.var(axis=0, ddof=1).sum(), 1, rtol=1e-5)
+    np.testing.assert_allclose(pose.var(axis=0, ddof=1), [1 / 3] * 3, rtol=1e-4)
+    np.testing.assert_allclose(X.mean(axis=0), 0, atol=1e-5)
+    # weights scale the channel's share of the variance
+    weighted = mlr.Model.learn(memory, {"ir": 1.0, "pose": 0.5}, n_components=3)
+    Xw = np.asarray(m.inputs(weighted.preprocess), np.float64)
+    np.testing.assert_allclose(Xw[:, 4:].var(axis=0, ddof=1).sum(), 0.25, rtol=1e-5)
+
+
+def test_default_inputs_without_images_are_the_numeric_channels(tmp_path):
+    schema = mlr.Schema([mlr.Channel.numeric("state", [3]), mlr.Channel.numeric("action", [1])])
+    with mlr.Recording.create(tmp_path / "m", schema, label="r") as rec:
+        for i in range(20):
+            rec.append(state=[i, 100 * (i % 3), 0.01 * i * i], action=[i % 2])
+    model = mlr.Model.learn(tmp_path / "m", max_components=2)
+    assert model.inputs == ["state"] and model.eigenspace.n_components <= 2
+    np.testing.assert_array_equal(model.recognize(np.array([4.0, 100.0, 0.16])).output, [0])
+    assert model.recognize(np.array([4.0, 100.0, 0.16])).provenance.index == 4
+
+
+def test_a_mix_of_image_and_numbers_and_the_cli(memory, tmp_path, mlr_cli):
+    out = mlr_cli("learn", memory, "--inputs", "camera,ir:0.5,pose:0.25", "-r", "0.9", "-m", "6", "-o",
+                  tmp_path / "f.mlr", "-q").stdout
+    assert "wrote" in out
+    model = mlr.Model.load(tmp_path / "f.mlr")
+    assert [(p.channel, p.kind, p.weight) for p in model.preprocess.parts] == [
+        ("camera", "image", 1.0), ("ir", "vector", 0.5), ("pose", "vector", 0.25)]
+    assert model.eigenspace.n_components <= 6
+    info = mlr_cli("info", tmp_path / "f.mlr").stdout
+    assert "60 samples -> action" in info
+
+
+def test_bad_inputs_say_what_was_expected(memory):
+    with pytest.raises(ValueError, match="unknown channel 'nope'"):
+        mlr.Model.learn(memory, "camera,nope")
+    with pytest.raises(ValueError, match="the output"):
+        mlr.Model.learn(memory, "camera,action")
+    with pytest.raises(ValueError, match="CHANNEL\\[:WEIGHT\\]"):
+        mlr.Model.learn(memory, "camera:-1")
+    with pytest.raises(ValueError, match="no output channel 'steer'"):
+        mlr.Model.learn(memory, outputs="steer")
+    with pytest.raises(ValueError, match="max_components"):
+        mlr.learn(np.eye(5, dtype=np.float32), n_components=2, max_components=3)
+
+
+def test_retained_variance_and_max_components_whichever_first():
+    rng = np.random.default_rng(1)
+    X = (rng.standard_normal((200, 30)) * np.linspace(10, 0.1, 30)).astype(np.float32)
+    full = mlr.learn(X, retained_variance=0.99)
+    capped = mlr.learn(X, retained_variance=0.99, max_components=5)
+    assert full.n_components > 5 and capped.n_components == 5
+    np.testing.assert_allclose(capped.singular_values, full.singular_values[:5], rtol=1e-6)
+    loose = mlr.learn(X, retained_variance=0.3, max_components=20)
+    assert loose.n_components == mlr.learn(X, retained_variance=0.3).n_components < 20
