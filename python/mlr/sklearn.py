@@ -34,16 +34,6 @@ __all__ = ["EigenspaceClassifier", "EigenspaceRegressor"]
 _X_CHECKS = {"dtype": np.float32, "order": "C"}
 
 
-def _core_float32(a: np.ndarray) -> np.ndarray:
-    """a (float32 already), with numpy's own float32 dtype object, without a copy.
-
-    The core tells float32 by the identity of the dtype object, and an array that was
-    unpickled or memory-mapped by joblib (scikit-learn's n_jobs, its read-only checks)
-    carries an equal but distinct one, which the core refuses.
-    """
-    return a.view(np.float32)
-
-
 _PARAMETERS_DOC = """\
     n_components : int, default=10
         Eigenspace dimensions to keep. Clipped to what the data allows,
@@ -121,7 +111,6 @@ class _EigenspaceMemory(BaseEstimator):
         n_components = self.n_components
         if isinstance(n_components, numbers.Integral) and not isinstance(n_components, bool):
             n_components = min(int(n_components), X.shape[0] - 1, X.shape[1])
-        X = _core_float32(X)
         # learn checks n_components itself (type, >= 1) and refuses zero variance
         eigenspace = learn(X, n_components=n_components)
         recognizer = _core.Recognizer(
@@ -141,39 +130,12 @@ class _EigenspaceMemory(BaseEstimator):
 
     def _recall(self, recognizer: _core.Recognizer, X: np.ndarray) -> np.ndarray:
         """The stored outputs that answer the queries X (m, d) float32: (m, outputs)."""
-        X = _core_float32(X)
         if self.metric is None:
             # recognize() takes one query at a time; the consensus needs all four metrics
             return np.stack([recognizer.recognize(x).output for x in X])
         return recognizer.predict(
             X, k=self.k, metric=self.metric, weights=self.weights, temperature=self.temperature
         )
-
-    def __getstate__(self):
-        # mlr.Recognizer does not pickle: keep what rebuilds it (its coordinates and
-        # outputs are exactly what it stored, so the rebuilt one answers the same)
-        state = dict(super().__getstate__())
-        recognizer = state.pop("recognizer_", None)
-        if recognizer is not None:
-            state["_memory"] = {
-                "projections": np.array(recognizer.projections),
-                "outputs": np.array(recognizer.outputs),
-                "rule": recognizer.rule,
-            }
-        return state
-
-    def __setstate__(self, state):
-        state = dict(state)
-        memory = state.pop("_memory", None)
-        super().__setstate__(state)
-        if memory is not None:
-            self.recognizer_ = _core.Recognizer(
-                self.eigenspace_,
-                projections=_core_float32(memory["projections"]),
-                outputs=memory["outputs"],
-                rule=memory["rule"],
-                novelty_threshold=None,
-            )
 
 
 class EigenspaceRegressor(MultiOutputMixin, RegressorMixin, _EigenspaceMemory):

@@ -23,8 +23,8 @@ Samples as_samples(const py::handle& obj, const std::string& what, bool allow_si
                          py::str(py::type::handle_of(obj).attr("__name__")).cast<std::string>());
   }
   py::array a = py::reinterpret_borrow<py::array>(obj);
-  const bool is_u8 = a.dtype().is(py::dtype::of<uint8_t>());
-  const bool is_f32 = a.dtype().is(py::dtype::of<float>());
+  const bool is_u8 = has_dtype<uint8_t>(a);
+  const bool is_f32 = has_dtype<float>(a);
   if (!is_u8 && !is_f32) {
     throw std::invalid_argument(what + ": expected dtype uint8 or float32, got " + dtype_of(a) +
                                 (a.dtype().kind() == 'f' ? " (convert with .astype(np.float32))" : ""));
@@ -73,13 +73,13 @@ void add_channel(SampleArrays& out, const std::string& name, const pybind11::han
   }
   const py::dtype dtype = a.dtype();
   ValueType type = ValueType::kF64;
-  if (dtype.is(py::dtype::of<uint8_t>())) {
+  if (dtype.equal(py::dtype::of<uint8_t>())) {
     type = ValueType::kU8;
-  } else if (dtype.is(py::dtype::of<int32_t>())) {
+  } else if (dtype.equal(py::dtype::of<int32_t>())) {
     type = ValueType::kI32;
-  } else if (dtype.is(py::dtype::of<int64_t>())) {
+  } else if (dtype.equal(py::dtype::of<int64_t>())) {
     type = ValueType::kI64;
-  } else if (dtype.is(py::dtype::of<float>())) {
+  } else if (dtype.equal(py::dtype::of<float>())) {
     type = ValueType::kF32;
   } else if (dtype.kind() != 'f' && dtype.kind() != 'i' && dtype.kind() != 'u' && dtype.kind() != 'b') {
     throw std::invalid_argument(what + ": channel '" + name + "' must hold numbers, got dtype " + dtype_of(a));

@@ -43,6 +43,13 @@ SampleArrays as_sample(const pybind11::handle& observation, const std::string& w
 pybind11::array readonly_view(const pybind11::dtype& dtype, std::vector<pybind11::ssize_t> shape,
                               const void* data, const pybind11::handle& owner);
 
+/// Whether an array holds T: dtypes compare by value (an unpickled or memory-mapped
+/// float32 array has an equal dtype that is another object).
+template <typename T>
+bool has_dtype(const pybind11::array& a) {
+  return a.dtype().equal(pybind11::dtype::of<T>());
+}
+
 /// The numpy dtype name of an object (for messages).
 std::string dtype_of(const pybind11::array& a);
 

@@ -3,6 +3,7 @@
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include "arrays.h"
 #include "bindings.h"
 #include "mlr/images.h"
 
@@ -25,7 +26,7 @@ void BindImages(py::module_& m) {
     return out;
   }, py::arg("path"), "Reads an 8-bit image file as (height, width) gray or (height, width, 3) RGB uint8.");
   m.def("write_image", [](const py::object& path, const py::array& image) {
-    if (!image.dtype().is(py::dtype::of<uint8_t>()) || (image.ndim() != 2 && image.ndim() != 3)) {
+    if (!has_dtype<uint8_t>(image) || (image.ndim() != 2 && image.ndim() != 3)) {
       throw std::invalid_argument("write_image: expected a uint8 array (height, width[, 1 or 3]), got " +
                                   py::str(image.dtype()).cast<std::string>() + " with " +
                                   std::to_string(image.ndim()) + " dimensions");

@@ -197,7 +197,7 @@ int64, float32 or float64, a unit, optional labels of its values) or an image
       .def("fill_inputs", [](const Memory& m, const Preprocess& p, py::array out, const py::object& progress) {
         const bool floats = m.inputs_are_float(p);
         const py::dtype want = floats ? py::dtype::of<float>() : py::dtype::of<uint8_t>();
-        if (!out.dtype().is(want) || out.ndim() != 2 || out.shape(0) != m.size() || out.shape(1) != p.output_size() ||
+        if (!out.dtype().equal(want) || out.ndim() != 2 || out.shape(0) != m.size() || out.shape(1) != p.output_size() ||
             !(out.flags() & py::array::c_style) || !out.writeable()) {
           throw std::invalid_argument("Memory.fill_inputs: expected a writable C-order (" + std::to_string(m.size()) +
                                       ", " + std::to_string(p.output_size()) + ") " + (floats ? "float32" : "uint8") +

@@ -37,6 +37,8 @@ card, a JSON object saying where the model came from. Use mlr.Model.
 Reads a model file; a model saved as three files (model.mlr, model.idx beside it,
 model.json) loads too. A damaged or incomplete file raises mlr.FormatError.
 )doc")
+      .def(py::pickle([](const Model& model) { return py::bytes(model.serialize()); },
+                      [](const py::bytes& b) { return std::make_shared<Model>(Model::deserialize(std::string(b), "<pickle>")); }))
       .def_static("file_kind", [](const py::object& path) { return Model::file_kind(py::str(path)); }, py::arg("path"),
                   "What an mlr file holds: 'model', 'eigenspace' or 'memory index' (mlr.FormatError otherwise).");
 }

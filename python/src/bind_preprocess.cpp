@@ -114,7 +114,7 @@ height x width (0 x 0 keeps the size).
           throw std::invalid_argument("Preprocess.apply: this is a " + std::string(p.is_fused() ? "fused" : "vector") +
                                       " transform; use apply_sample");
         }
-        if (!image.dtype().is(py::dtype::of<uint8_t>())) {
+        if (!has_dtype<uint8_t>(image)) {
           throw std::invalid_argument("Preprocess.apply: expected a uint8 image, got dtype " +
                                       py::str(image.dtype()).cast<std::string>());
         }

@@ -369,6 +369,13 @@ it. X is (d,) (returns (out_dim,)) or (m, d) (returns (m, out_dim)).
 Reads a memory index for `eigenspace` (the model it was built with: a different
 one raises ValueError). A damaged file raises mlr.FormatError.
 )doc")
+      .def(py::pickle(
+          [](const Recognizer& r) { return py::make_tuple(py::bytes(r.eigenspace().serialize()), py::bytes(r.serialize())); },
+          [](const py::tuple& t) {
+            if (t.size() != 2) throw std::invalid_argument("Recognizer: a pickle of 2 parts expected, got " + std::to_string(t.size()));
+            auto e = std::make_shared<const Eigenspace>(Eigenspace::deserialize(t[0].cast<std::string>(), "<pickle>"));
+            return std::make_shared<Recognizer>(Recognizer::deserialize(t[1].cast<std::string>(), "<pickle>", e));
+          }))
       .def("__repr__", [](const Recognizer& r) {
         return "mlr.Recognizer(size=" + std::to_string(r.size()) + ", n_components=" + std::to_string(r.n_components()) +
                ", output_size=" + std::to_string(r.output_size()) + ", rule='" + r.options().rule.to_string() + "')";

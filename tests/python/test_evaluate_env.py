@@ -109,7 +109,7 @@ def test_the_t_quantile():
     assert t_quantile_975(1) == pytest.approx(12.7062, abs=1e-4)
     assert t_quantile_975(19) == pytest.approx(2.0930, abs=1e-4)
     assert t_quantile_975(10 ** 6) == pytest.approx(1.959964, abs=1e-5)
-    scipy_stats = pytest.importorskip("scipy.stats")
+    import scipy.stats as scipy_stats  # scikit-learn, a test dependency, brings scipy
     for df in (1, 2, 5, 29, 30, 31, 40, 100, 1000):
         assert t_quantile_975(df) == pytest.approx(float(scipy_stats.t.ppf(0.975, df)), abs=5e-5), df
     assert mean_interval([1.0]) is None

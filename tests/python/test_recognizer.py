@@ -290,3 +290,17 @@ def test_residuals_near_and_far_from_the_eigenspace(rng, isa, noise):
     _, residuals = r.project(Q)
     np.testing.assert_allclose(residuals, e.reconstruction_error(Q), rtol=1e-3)
     np.testing.assert_allclose(r.residuals, e.reconstruction_error(X), rtol=1e-3)
+
+
+def test_pickles_and_takes_equal_dtypes_of_other_objects(model, rng):
+    import pickle
+
+    e, X = model
+    r = mlr.Recognizer(e, inputs=X, outputs=rng.random((len(X), 2)), provenance=[("p", i) for i in range(len(X))])
+    back = pickle.loads(pickle.dumps(r))
+    np.testing.assert_array_equal(back.projections, r.projections)
+    assert back.recognize(X[5]).provenance.index == 5 == r.recognize(X[5]).provenance.index
+    # an unpickled float32 array carries an equal dtype that is another object
+    Xf = pickle.loads(pickle.dumps(np.asarray(X, np.float32)))
+    assert Xf.dtype is not np.dtype(np.float32) and Xf.dtype == np.float32
+    np.testing.assert_array_equal(r.recognize(Xf[5]).output, r.recognize(X[5]).output)
