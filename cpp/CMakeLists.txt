@@ -4,6 +4,7 @@ add_library(mlr_core
   src/cpu.cpp
   src/crc32c.cpp
   src/eigenspace.cpp
+  src/episodes.cpp
   src/gram.cpp
   src/kernels/chunk_avx2.cpp
   src/kernels/chunk_avx512.cpp

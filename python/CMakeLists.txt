@@ -6,6 +6,7 @@ pybind11_add_module(_core MODULE
   src/module.cpp
   src/arrays.cpp
   src/bind_eigenspace.cpp
+  src/bind_episodes.cpp
   src/bind_errors.cpp
   src/bind_images.cpp
   src/bind_learn.cpp

@@ -51,13 +51,15 @@ closed loop (--sim): drive the forklift simulation with the index
   --width W, --height H    the camera in pixels (default: the size the model's
                            preprocessing takes, else 160 x 120)
   It prints one JSON line per episode (episode, seed, success, collision, steps,
-  time in simulated s, mean_route_distance in m, progress, gate_fires, no_agreement,
-  latency_us_p50/_p99: observation to command, in microseconds), then a summary line
-  (episodes, successes, success_rate, success_ci95: the 95% Wilson interval,
-  collisions, mean_route_distance, mean_time, steps, gate_fire_rate: per step,
-  wall_s, steps_per_s, latency_us_p50/_p99 over all steps, and the task, seed,
-  camera, rule and novelty_threshold used). Equal runs differ only in wall_s,
-  steps_per_s and the latencies.
+  time in simulated s, return, mean_route_distance in m, progress, gate_fires: steps
+  given the safe action (novel, or no agreement), no_agreement, latency_ms_p50/_p99:
+  observation to command, in milliseconds), then a summary line with the statistics
+  mlr evaluate reports (episodes, successes, success_rate, success_ci95: the 95%
+  Wilson interval, return_mean, return_ci95: the 95% t-interval, collisions,
+  mean_route_distance, mean_time, steps, gate_fire_rate: per step, wall_s,
+  steps_per_s, latency_ms_p50/_p99 over all steps, and the task, seed, camera, rule
+  and novelty_threshold used). Equal runs differ only in wall_s, steps_per_s and the
+  latencies.
 
 options:
   --model MODEL            the model file (mlr.Model.save, `mlr learn ROOT`); a model

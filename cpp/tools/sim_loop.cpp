@@ -2,6 +2,7 @@
 // index (observation -> the model's preprocessing -> recognition -> action), and its metrics.
 #include "sim_loop.h"
 
+#include <mlr/episodes.h>
 #include <mlr/preprocess.h>
 #include <mlr/sim/forklift_env.h>
 
@@ -124,23 +125,10 @@ void default_camera(const Preprocess& pre, int& width, int& height) {
   if (height == 0) height = 120;
 }
 
-// The q-quantile (0 to 1) by linear interpolation between order statistics (numpy's default).
-double quantile(std::vector<double> v, double q) {
-  if (v.empty()) return NAN;
-  std::sort(v.begin(), v.end());
-  const double at = q * static_cast<double>(v.size() - 1);
-  const size_t lo = static_cast<size_t>(std::floor(at));
-  const size_t hi = std::min(lo + 1, v.size() - 1);
-  return v[lo] + (at - static_cast<double>(lo)) * (v[hi] - v[lo]);
-}
-
-// The 95% Wilson score interval of k successes in n trials.
-std::pair<double, double> wilson_interval(int64_t k, int64_t n) {
-  const double z = 1.959963984540054, z2 = z * z, nn = static_cast<double>(n);
-  const double p = static_cast<double>(k) / nn;
-  const double centre = (p + z2 / (2 * nn)) / (1 + z2 / nn);
-  const double half = z / (1 + z2 / nn) * std::sqrt(p * (1 - p) / nn + z2 / (4 * nn * nn));
-  return {std::max(0.0, centre - half), std::min(1.0, centre + half)};
+// an interval, or null when it is not defined (fewer than 2 episodes)
+nlohmann::ordered_json finite_pair(const std::pair<double, double>& p) {
+  if (std::isnan(p.first)) return nullptr;
+  return {p.first, p.second};
 }
 
 }  // namespace
@@ -184,52 +172,50 @@ int run_sim_loop(const Recognizer& recognizer, const SimLoopOptions& options, st
   }
 
   ObservationBuffers& obs = *buffers;
-  std::vector<double> all_latencies;
-  int64_t successes = 0, collisions = 0, total_steps = 0, total_gate_fires = 0;
-  double route_distance_sum = 0, time_sum = 0;
+  std::vector<Episode> episodes;
   const Clock::time_point start = Clock::now();
   try {
     for (int64_t k = 0; k < options.episodes; ++k) {
-      const uint64_t seed = options.first_seed + static_cast<uint64_t>(k);
-      env->reset(seed, obs.pointers());
-      std::vector<double> latencies;
-      int64_t gate_fires = 0, no_agreement = 0;
+      Episode episode;
+      episode.seed = options.first_seed + static_cast<uint64_t>(k);
+      env->reset(episode.seed, obs.pointers());
+      int64_t no_agreement = 0;
       double route_distance = 0;
       sim::StepResult step;
       do {
         // latency: from the observation to the command (preprocessing and recognition)
         const Clock::time_point t0 = Clock::now();
         const Recognition r = features->recognize(recognizer, obs);
-        latencies.push_back(std::chrono::duration<double, std::micro>(Clock::now() - t0).count());
-        gate_fires += r.reason == "novel";
+        episode.latency_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
+        episode.gated += r.consensus < 0 || r.reason != "match";  // the safe action was given
         no_agreement += r.reason == "no agreement";
         step = env->step(r.output.data(), obs.pointers());
+        episode.episode_return += step.reward;
         route_distance += step.info.route_distance;
+        ++episode.steps;
       } while (!step.terminated && !step.truncated);
 
       const sim::StepInfo& info = step.info;
-      const double mean_route_distance = route_distance / static_cast<double>(latencies.size());
-      successes += info.is_success;
-      collisions += info.collision;
-      total_steps += static_cast<int64_t>(latencies.size());
-      total_gate_fires += gate_fires;
-      route_distance_sum += mean_route_distance;
-      time_sum += info.time;
-      all_latencies.insert(all_latencies.end(), latencies.begin(), latencies.end());
+      episode.success = info.is_success;
+      episode.collision = info.collision;
+      episode.time_s = info.time;
+      episode.mean_route_distance_m = route_distance / static_cast<double>(episode.steps);
       nlohmann::ordered_json line = {{"episode", k},
-                                     {"seed", seed},
+                                     {"seed", episode.seed},
                                      {"success", info.is_success},
                                      {"collision", info.collision},
-                                     {"steps", static_cast<int64_t>(latencies.size())},
+                                     {"steps", episode.steps},
                                      {"time", info.time},
-                                     {"mean_route_distance", mean_route_distance},
+                                     {"return", episode.episode_return},
+                                     {"mean_route_distance", episode.mean_route_distance_m},
                                      {"progress", info.progress},
-                                     {"gate_fires", gate_fires},
+                                     {"gate_fires", episode.gated},
                                      {"no_agreement", no_agreement},
-                                     {"latency_us_p50", quantile(latencies, 0.5)},
-                                     {"latency_us_p99", quantile(latencies, 0.99)}};
+                                     {"latency_ms_p50", quantile(episode.latency_ms, 0.5)},
+                                     {"latency_ms_p99", quantile(episode.latency_ms, 0.99)}};
       if (options.task == "pallet") line["stage"] = info.stage;
       out << line.dump() << "\n" << std::flush;
+      episodes.push_back(std::move(episode));
     }
   } catch (const std::exception& e) {
     err << "mlr-recognize --sim: " << e.what() << "\n";
@@ -237,24 +223,25 @@ int run_sim_loop(const Recognizer& recognizer, const SimLoopOptions& options, st
   }
   const double wall_s = std::chrono::duration<double>(Clock::now() - start).count();
 
-  const double n = static_cast<double>(options.episodes);
-  const auto [low, high] = wilson_interval(successes, options.episodes);
-  // the outcome first, then what gave it
+  // the outcome first, then what gave it; the statistics are the ones mlr evaluate reports
+  const EpisodeSummary s = summarize(episodes);
   const double threshold = recognizer.options().novelty_threshold;
   const nlohmann::ordered_json summary = {
-      {"episodes", options.episodes},
-      {"successes", successes},
-      {"success_rate", static_cast<double>(successes) / n},
-      {"success_ci95", {low, high}},
-      {"collisions", collisions},
-      {"mean_route_distance", route_distance_sum / n},
-      {"mean_time", time_sum / n},
-      {"steps", total_steps},
-      {"gate_fire_rate", static_cast<double>(total_gate_fires) / static_cast<double>(total_steps)},
+      {"episodes", s.episodes},
+      {"successes", s.successes},
+      {"success_rate", s.success_rate},
+      {"success_ci95", {s.success_ci95.first, s.success_ci95.second}},
+      {"return_mean", s.return_mean},
+      {"return_ci95", finite_pair(s.return_ci95)},
+      {"collisions", s.collisions},
+      {"mean_route_distance", s.mean_route_distance_m},
+      {"mean_time", s.mean_time_s},
+      {"steps", s.steps},
+      {"gate_fire_rate", s.gate_fire_rate},
       {"wall_s", wall_s},
-      {"steps_per_s", static_cast<double>(total_steps) / wall_s},
-      {"latency_us_p50", quantile(all_latencies, 0.5)},
-      {"latency_us_p99", quantile(all_latencies, 0.99)},
+      {"steps_per_s", static_cast<double>(s.steps) / wall_s},
+      {"latency_ms_p50", s.latency_ms_p50},
+      {"latency_ms_p99", s.latency_ms_p99},
       {"task", options.task},
       {"seed", options.first_seed},
       {"camera", env_options.camera ? nlohmann::ordered_json{env_options.height, env_options.width}

@@ -6,7 +6,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Channel', 'Eigenspace', 'FormatError', 'Memory', 'Model', 'Preprocess', 'PreprocessPart', 'Provenance', 'Recognition', 'Recognizer', 'RecordingIssue', 'RecordingReader', 'RecordingWriter', 'Schema', 'active_isa', 'detected_isa', 'export_seed', 'import_seed', 'is_seed_recording', 'learn', 'load_images', 'num_threads', 'read_image', 'repair_recording', 'seed_keys', 'set_max_isa', 'set_num_threads', 'sim', 'supported_isas', 'write_image']
+__all__: list[str] = ['Channel', 'Eigenspace', 'FormatError', 'Memory', 'Model', 'Preprocess', 'PreprocessPart', 'Provenance', 'Recognition', 'Recognizer', 'RecordingIssue', 'RecordingReader', 'RecordingWriter', 'Schema', 'active_isa', 'detected_isa', 'export_seed', 'import_seed', 'is_seed_recording', 'learn', 'load_images', 'num_threads', 'read_image', 'repair_recording', 'seed_keys', 'set_max_isa', 'set_num_threads', 'sim', 'summarize_episodes', 'supported_isas', 't_quantile_975', 'wilson_interval', 'write_image']
 class FormatError(ValueError):
     """
     A file that is not a valid mlr (or OpenCV) file: truncated, corrupted, foreign or of an unsupported version. The message names the file and the problem.
@@ -349,11 +349,15 @@ class Recognizer:
         Reads a memory index for `eigenspace` (the model it was built with: a different
         one raises ValueError). A damaged file raises mlr.FormatError.
         """
+    def __getstate__(self) -> tuple[bytes, bytes]:
+        ...
     def __init__(self, eigenspace: Eigenspace, inputs: typing.Any = None, outputs: typing.Any = None, projections: typing.Any = None, provenance: typing.Any = None, *, rule: str = 'vote', novelty_threshold: typing.Any = 3.0, safe_output: typing.Any = None) -> None:
         ...
     def __len__(self) -> int:
         ...
     def __repr__(self) -> str:
+        ...
+    def __setstate__(self, arg0: tuple) -> None:
         ...
     def configure(self, rule: str = 'vote', novelty_threshold: typing.Any = 3.0, safe_output: typing.Any = None) -> None:
         """
@@ -446,7 +450,11 @@ class Model:
         Reads a model file; a model saved as three files (model.mlr, model.idx beside it,
         model.json) loads too. A damaged or incomplete file raises mlr.FormatError.
         """
+    def __getstate__(self) -> bytes:
+        ...
     def __init__(self, recognizer: Recognizer, card: str = '{}') -> None:
+        ...
+    def __setstate__(self, arg0: bytes) -> None:
         ...
     def save(self, path: typing.Any) -> None:
         """
@@ -693,9 +701,27 @@ def set_num_threads(n: typing.SupportsInt | typing.SupportsIndex) -> None:
     """
     Sets the threads mlr's heavy work runs on; 0 restores the default (all cores, or MLR_NUM_THREADS).
     """
+def summarize_episodes(episodes: list) -> dict:
+    """
+    The statistics of a run of episodes, as mlr-recognize --sim reports them: each
+    episode a dict with steps, time, return, gate_fires (steps given the safe action),
+    latencies_ms (each step's) and, where reported, success, collision (True, False or
+    None) and mean_route_distance. Returns episodes, successes, success_rate,
+    success_ci95 (95% Wilson), return_mean, return_sd, return_ci95 (95% t-interval),
+    collisions, mean_route_distance, mean_time, steps, gate_fire_rate and
+    latency_ms_p50/_p99 over all steps; None where there is nothing to count.
+    """
 def supported_isas() -> list[str]:
     """
     Every kernel level this machine can run, slowest first.
+    """
+def t_quantile_975(df: typing.SupportsInt | typing.SupportsIndex) -> float:
+    """
+    Student's t 97.5% quantile (a table to 30 degrees of freedom, then Cornish-Fisher).
+    """
+def wilson_interval(successes: typing.SupportsInt | typing.SupportsIndex, n: typing.SupportsInt | typing.SupportsIndex) -> tuple[float, float]:
+    """
+    The 95% Wilson score interval (low, high) of a success rate.
     """
 def write_image(path: typing.Any, image: numpy.ndarray) -> None:
     """

@@ -14,36 +14,12 @@ from typing import Callable, List, Optional, Sequence
 
 import numpy as np
 
+from mlr import _core
 from mlr._progress import ProgressBar
 
 
-def wilson_interval(successes: int, n: int, z: float = 1.959964) -> tuple:
-    """The 95% Wilson score interval of a success rate."""
-    if n == 0:
-        return (0.0, 1.0)
-    p = successes / n
-    denominator = 1 + z * z / n
-    centre = (p + z * z / (2 * n)) / denominator
-    half = z * math.sqrt(p * (1 - p) / n + z * z / (4 * n * n)) / denominator
-    return (max(0.0, centre - half), min(1.0, centre + half))
-
-
-# Student's t, 97.5% quantile, for 1..30 degrees of freedom (scipy.stats.t.ppf)
-_T975 = (12.7062, 4.3027, 3.1824, 2.7764, 2.5706, 2.4469, 2.3646, 2.306, 2.2622, 2.2281, 2.201, 2.1788, 2.1604,
-         2.1448, 2.1314, 2.1199, 2.1098, 2.1009, 2.093, 2.086, 2.0796, 2.0739, 2.0687, 2.0639, 2.0595, 2.0555,
-         2.0518, 2.0484, 2.0452, 2.0423)
-
-
-def t_quantile_975(df: int) -> float:
-    """Student's t 97.5% quantile: a table to 30 degrees of freedom, then the
-    Cornish-Fisher expansion (within 2e-6 of the exact value there)."""
-    if df < 1:
-        raise ValueError(f"t_quantile_975: expected df >= 1, got {df}")
-    if df <= len(_T975):
-        return _T975[df - 1]
-    z, v = 1.959963984540054, float(df)
-    return (z + (z ** 3 + z) / (4 * v) + (5 * z ** 5 + 16 * z ** 3 + 3 * z) / (96 * v ** 2)
-            + (3 * z ** 7 + 19 * z ** 5 + 17 * z ** 3 - 15 * z) / (384 * v ** 3))
+wilson_interval = _core.wilson_interval
+t_quantile_975 = _core.t_quantile_975
 
 
 def mean_interval(values: Sequence[float]) -> Optional[tuple]:
@@ -216,6 +192,7 @@ def run_episodes(env, make_policy: Callable, seeds: Sequence[int], *, name: str 
                 "gate_fires": gated,
                 "latency_ms_p50": 1e3 * float(np.median(latencies)),
                 "latency_ms_p99": 1e3 * float(np.percentile(latencies, 99)),
+                "latencies_ms": [1e3 * v for v in latencies],
                 "trajectory": trajectory,
                 "matched": matched,
             })
@@ -237,32 +214,16 @@ def run_episodes(env, make_policy: Callable, seeds: Sequence[int], *, name: str 
 def summarize(episodes: List[dict]) -> dict:
     """Success (count, rate, 95% Wilson interval; None where no episode reported it),
     return (mean, sd, 95% t-interval), collisions (None where never reported), route
-    distance, time, gate and latency over a run's episodes."""
-    n = len(episodes)
-    counted = success_count(episodes)
-    steps = sum(e["steps"] for e in episodes)
-    returns = [e["return"] for e in episodes]
-    interval = mean_interval(returns)
-    finite = [e["mean_route_distance"] for e in episodes if not math.isnan(e["mean_route_distance"])]
-    reported_collisions = [e["collision"] for e in episodes if e["collision"] is not None]
-    return {
-        "episodes": n,
-        "successes": counted[0] if counted else None,
-        "success_rate": (counted[0] / n if n else 0.0) if counted else None,
-        "success_ci95": list(wilson_interval(*counted)) if counted else None,
-        "return_mean": float(np.mean(returns)) if n else None,
-        "return_sd": float(np.std(returns, ddof=1)) if n > 1 else None,
-        "return_ci95": list(interval) if interval else None,
-        "collisions": sum(reported_collisions) if reported_collisions else None,
-        "mean_route_distance": float(np.mean(finite)) if finite else None,
-        "mean_time": float(np.mean([e["time"] for e in episodes])) if n else None,
-        "gate_fire_rate": sum(e["gate_fires"] for e in episodes) / steps if steps else 0.0,
-        "latency_ms_p50": float(np.median([e["latency_ms_p50"] for e in episodes])) if n else None,
-        "latency_ms_p99": float(np.max([e["latency_ms_p99"] for e in episodes])) if n else None,
-        # simulated seconds per wall-clock second, environment and policy together
-        "realtime_factor": (sum(e["time"] for e in episodes) / max(1e-9, sum(e["wall_s"] for e in episodes)))
-        if n else None,
-    }
+    distance, time, gate and latency quantiles over every step: the statistics
+    mlr-recognize --sim reports, computed by the same code (mlr/episodes.h); and how
+    much faster than real time the run went."""
+    summary = _core.summarize_episodes(episodes)
+    for key in ("success_ci95", "return_ci95"):
+        summary[key] = list(summary[key]) if summary[key] is not None else None
+    wall = sum(e["wall_s"] for e in episodes)
+    # simulated seconds per wall-clock second, environment and policy together
+    summary["realtime_factor"] = sum(e["time"] for e in episodes) / max(1e-9, wall)
+    return summary
 
 
 # ---- the baselines ----

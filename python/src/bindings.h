@@ -9,6 +9,7 @@ void BindErrors(pybind11::module_& m);
 void BindSystem(pybind11::module_& m);
 void BindPreprocess(pybind11::module_& m);
 void BindEigenspace(pybind11::module_& m);
+void BindEpisodes(pybind11::module_& m);
 void BindLearn(pybind11::module_& m);
 void BindRecognizer(pybind11::module_& m);
 void BindMemory(pybind11::module_& m);

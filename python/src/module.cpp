@@ -11,6 +11,7 @@ PYBIND11_MODULE(_core, m) {
   mlr::python::BindSystem(m);
   mlr::python::BindPreprocess(m);
   mlr::python::BindEigenspace(m);
+  mlr::python::BindEpisodes(m);
   mlr::python::BindLearn(m);
   mlr::python::BindRecognizer(m);
   mlr::python::BindModel(m);

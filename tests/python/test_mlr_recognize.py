@@ -104,7 +104,7 @@ def test_errors(memory, tmp_path, mlr_recognize):
 
 # --sim: the closed loop in the forklift simulation, against the same loop in Python
 SIM = ["--sim", "--episodes", 3, "--seed", 100, "--width", 64, "--height", 48]
-WALL_CLOCK = ("latency_us_p50", "latency_us_p99", "wall_s", "steps_per_s")
+WALL_CLOCK = ("latency_ms_p50", "latency_ms_p99", "wall_s", "steps_per_s")
 
 
 @pytest.fixture(scope="module")
@@ -160,7 +160,7 @@ def test_sim_closed_loop_is_deterministic(forklift_memory, run_sim):
     for ep in episodes:
         fields = {"success", "collision", "steps", "time", "mean_route_distance", "progress"}
         assert fields <= set(ep)
-        assert 0 < ep["latency_us_p50"] <= ep["latency_us_p99"]
+        assert 0 < ep["latency_ms_p50"] <= ep["latency_ms_p99"]
         assert ep["gate_fires"] == 0  # the gate is off (novelty_threshold=inf)
     assert summary["episodes"] == 3 and summary["camera"] == [48, 64]
     assert summary["steps"] == sum(ep["steps"] for ep in episodes)
@@ -193,6 +193,30 @@ def test_sim_drives_as_the_python_loop_does(forklift_memory, run_sim):
     assert episode["time"] == pytest.approx(info["time"])
     assert episode["progress"] == pytest.approx(info["progress"], rel=1e-12)
     assert episode["mean_route_distance"] == pytest.approx(route_distance / steps, rel=1e-9)
+
+
+def test_both_closed_loops_give_the_same_episodes_and_statistics(forklift_memory, mlr_recognize, tmp_path):
+    """mlr-recognize --sim (C++) and mlr evaluate's loop (Python, MLRPolicy) on one model
+    file and the same seeds: the same episodes, and the same summary, by one definition."""
+    from mlr.evaluate import run_episodes
+
+    root, env, _, r = forklift_memory
+    model = mlr.Model.from_recognizer(r, {"env": "mlr/Forklift-v0", "task": "route"})
+    model.save(tmp_path / "one.mlr")
+    *cpp, cpp_summary = lines(mlr_recognize("--model", tmp_path / "one.mlr", "--sim", "--episodes", 3, "--seed", 100))
+    python = run_episodes(env, lambda env: mlr.MLRPolicy(tmp_path / "one.mlr"), [100, 101, 102], progress=False)
+    for c, p in zip(cpp, python["episodes"]):
+        assert (c["seed"], c["success"], c["collision"], c["steps"], c["gate_fires"]) == (
+            p["seed"], p["success"], p["collision"], p["steps"], p["gate_fires"])
+        assert c["return"] == pytest.approx(p["return"], rel=1e-9)
+        assert c["mean_route_distance"] == pytest.approx(p["mean_route_distance"], rel=1e-9)
+    s = python["summary"]
+    for key in ("episodes", "successes", "collisions", "steps", "gate_fire_rate"):
+        assert cpp_summary[key] == s[key], key
+    for key in ("success_rate", "return_mean", "mean_route_distance", "mean_time"):
+        assert cpp_summary[key] == pytest.approx(s[key], rel=1e-9), key
+    assert cpp_summary["success_ci95"] == pytest.approx(s["success_ci95"], rel=1e-12)
+    assert cpp_summary["return_ci95"] == pytest.approx(s["return_ci95"], rel=1e-9)
 
 
 def test_sim_errors(forklift_memory, run_sim):

@@ -3,6 +3,7 @@
 
 #include "mlr/cpu.h"
 #include "mlr/eigenspace.h"
+#include "mlr/episodes.h"
 #include "mlr/error.h"
 #include "mlr/images.h"
 #include "mlr/learn.h"
