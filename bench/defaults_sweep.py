@@ -51,7 +51,7 @@ EVAL_SEED = 1000  # mlr evaluate's first held-out seed
 
 def image_size(text: str) -> tuple:
     """HxW, as `mlr learn --resize` takes it."""
-    from mlr._cli_args import size
+    from mlr.cli.args import size
 
     return size(text)
 
@@ -97,7 +97,7 @@ def size_label(size: tuple) -> str:
 def collect_demos(root: Path, task: str, episodes: int, noise: list | None = None) -> dict:
     """mlr collect --task TASK --episodes N --root ROOT [--noise V,W,F] (seeds 0..; by
     default the expert's default action noise)."""
-    from mlr._cli_run import FORKLIFT, FORKLIFT_NOISE, _make_env
+    from mlr.cli.run import FORKLIFT, FORKLIFT_NOISE, _make_env
     from mlr.collect import collect
     from mlr.envs import ForkliftExpert
 
@@ -137,9 +137,10 @@ def learn_args(root: Path, out: Path, size: tuple, n: int | None) -> argparse.Na
 
 
 def timed_learn(
-    X, pre, args: argparse.Namespace, repeats: int, retained_variance: float | None = None
+    X, pre, args: argparse.Namespace, repeats: int, retained_variance: float | None = None,
+    max_components: int | None = None,
 ):
-    """mlr.learn as cmd_learn calls it, `repeats` times: the last eigenspace and the times."""
+    """mlr.learn as mlr learn calls it, `repeats` times: the last eigenspace and the times."""
     import mlr
 
     times, e = [], None
@@ -149,6 +150,7 @@ def timed_learn(
             X,
             n_components=args.n_components,
             retained_variance=retained_variance,
+            max_components=max_components,
             method=args.method,
             seed=args.seed,
             preprocess=pre,
@@ -171,7 +173,7 @@ def evaluate(model: Path, task: str, episodes: int) -> dict:
     """mlr evaluate --model MODEL --task TASK --episodes E --baselines none: the mlr row."""
     import warnings
 
-    from mlr._cli_run import FORKLIFT, evaluate_model
+    from mlr.cli.run import FORKLIFT, evaluate_model
     from mlr.evaluate import SeedIgnoredWarning
 
     t0 = time.perf_counter()
@@ -241,14 +243,10 @@ def sweep_memory(
                 args = learn_args(root, out, size, spec[1])
                 e, times = timed_learn(X, pre, args, repeats)
             else:
+                # the paper's rule: retained variance, capped by a count (whichever first)
                 args = learn_args(root, out, size, None)
-                e, times = timed_learn(X, pre, args, repeats, retained_variance=spec[1])
-                if spec[0] == "capped" and e.n_components > spec[2]:
-                    # the emulated cap: the probe at 0.95 told n; a cap built into learn would
-                    # cost one learn, so learn_s is the relearn's and probe_s is kept apart
-                    probe_s = statistics.median(times)
-                    args = learn_args(root, out, size, spec[2])
-                    e, times = timed_learn(X, pre, args, repeats)
+                cap = spec[2] if spec[0] == "capped" else None
+                e, times = timed_learn(X, pre, args, repeats, retained_variance=spec[1], max_components=cap)
             n = e.n_components
             row = {
                 "task": task,

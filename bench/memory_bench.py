@@ -268,7 +268,7 @@ def child_record(directory: Path, workload: Workload, policy: str, root: str, sa
             camera=frames[i],
             ir=extras[i, :8],
             pose=extras[i, 8:11],
-            command=extras[i, 11:14],
+            action=extras[i, 11:14],
         )
         append_seconds.append(time.perf_counter() - begin)
     appended = time.perf_counter()

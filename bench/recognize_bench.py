@@ -262,7 +262,7 @@ def child_mlr(folder: Path, spec: PaperQueries, max_isa: str | None) -> dict:
     part_latencies, _, _ = timed(recognizer.recognize_projected, projected, spec.warmup)
     reasons: dict = {}
     for found, _ in results:
-        reasons[found.reason] = reasons.get(found.reason, 0) + 1
+        reasons[found.reason.text] = reasons.get(found.reason.text, 0) + 1
     return {
         "latencies_s": latencies,
         "part_latencies_s": part_latencies,

@@ -49,6 +49,29 @@ Model from_reader(const detail::ArchiveReader& r) {
   }
 }
 
+// Forklift models of the three-file layout read the camera as "image", the name the
+// environment gave it then; it is "camera" everywhere now.
+std::shared_ptr<const Eigenspace> with_camera_named(std::shared_ptr<const Eigenspace> e, const std::string& card) {
+  const nlohmann::json j = nlohmann::json::parse(card, nullptr, false);
+  if (!j.is_object() || j.value("env", nlohmann::json()) != "mlr/Forklift-v0") return e;
+  std::vector<PreprocessPart> parts = e->preprocess().parts();
+  bool renamed = false;
+  for (PreprocessPart& p : parts) {
+    if (p.channel == "image") {
+      p.channel = "camera";
+      renamed = true;
+    }
+  }
+  if (!renamed) return e;
+  const Preprocess& old = e->preprocess();
+  const Preprocess pre = old.is_fused() ? Preprocess::fused(parts)
+                         : old.is_image() ? Preprocess::image(old.source_height(), old.source_width(), old.source_channels(),
+                                                              old.gray(), old.height(), old.width(), "camera")
+                                          : Preprocess::vector(old.output_size(), "camera");
+  return std::make_shared<const Eigenspace>(e->mean(), e->components(), e->singular_values(), e->n_samples(),
+                                            e->total_variance(), pre);
+}
+
 // model.mlr (an eigenspace) with model.idx and model.json beside it
 Model load_three_files(const std::string& path) {
   namespace fs = std::filesystem;
@@ -60,10 +83,10 @@ Model load_three_files(const std::string& path) {
                             "before one-file models) " + index + " lies beside it; build one with "
                             "Recognizer(eigenspace, inputs, outputs) or `mlr learn ROOT`");
   }
-  auto eigenspace = std::make_shared<const Eigenspace>(Eigenspace::load(path));
-  auto recognizer = std::make_shared<Recognizer>(Recognizer::load(index, eigenspace));
   std::string text = "{}";
   if (fs::exists(card, error)) text = detail::read_file(card, kMaxCardBytes);
+  const auto eigenspace = with_camera_named(std::make_shared<const Eigenspace>(Eigenspace::load(path)), text);
+  auto recognizer = std::make_shared<Recognizer>(Recognizer::load(index, eigenspace));
   try {
     return Model(std::move(recognizer), text);
   } catch (const std::invalid_argument& e) {

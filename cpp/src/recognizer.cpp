@@ -55,6 +55,15 @@ uint32_t eigenspace_fingerprint(const Eigenspace& e) {
   return detail::crc32c(e.singular_values().data(), e.singular_values().size() * sizeof(double), crc);
 }
 
+const char* reason_name(Reason reason) {
+  switch (reason) {
+    case Reason::kMatch: return "match";
+    case Reason::kNoAgreement: return "no agreement";
+    case Reason::kNovel: return "novel";
+  }
+  return "unknown";
+}
+
 const char* metric_name(Metric metric) {
   switch (metric) {
     case Metric::kMsd: return "msd";
@@ -435,13 +444,13 @@ Recognition Recognizer::decide(const float* omega, float residual) const {
   }
   const bool novel = !std::isnan(out.novelty) && out.novelty > options_.novelty_threshold;
   if (out.consensus < 0) {
-    out.reason = "no agreement";
+    out.reason = Reason::kNoAgreement;
   } else if (novel) {
-    out.reason = "novel";
+    out.reason = Reason::kNovel;
   } else {
-    out.reason = "match";
+    out.reason = Reason::kMatch;
   }
-  if (out.reason == "match") {
+  if (out.reason == Reason::kMatch) {
     const float* o = outputs_.data() + out.consensus * outputs_.rows();
     out.output.assign(o, o + outputs_.rows());
   } else if (!options_.safe_output.empty()) {

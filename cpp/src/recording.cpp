@@ -9,6 +9,7 @@
 #include <unistd.h>
 
 #include <cerrno>
+#include <charconv>
 #include <chrono>
 #include <cmath>
 #include <cstring>
@@ -264,6 +265,99 @@ int64_t RecordingWriter::append(const SampleValues& values, double time_stamp) {
   return append_sample(values, nullptr, time_stamp);
 }
 
+namespace {
+
+// a shape as Python writes it: (3,), (4, 6, 3), ()
+std::string shape_text(const std::vector<int64_t>& shape) {
+  std::string s = "(";
+  for (size_t i = 0; i < shape.size(); ++i) s += (i ? ", " : "") + std::to_string(shape[i]);
+  return s + (shape.size() == 1 ? ",)" : ")");
+}
+
+// a value as the caller wrote it: 3, 1.5, nan, 1e+300
+std::string value_text(double v) {
+  if (std::isnan(v)) return "nan";
+  if (std::isinf(v)) return v > 0 ? "inf" : "-inf";
+  if (v == std::floor(v) && std::abs(v) < 1e18) return std::to_string(static_cast<int64_t>(v));
+  char buffer[32];
+  const auto end = std::to_chars(buffer, buffer + sizeof buffer, v).ptr;
+  return std::string(buffer, end);
+}
+
+template <typename T>
+void convert_to(const Channel& ch, const ChannelView& v, std::vector<uint8_t>& out) {
+  const int64_t n = ch.size();
+  out.resize(static_cast<size_t>(n) * sizeof(T));
+  T* dst = reinterpret_cast<T*>(out.data());
+  for (int64_t k = 0; k < n; ++k) {
+    const double x = v.value(k);
+    if constexpr (std::is_integral_v<T>) {
+      // a cast would truncate fractions, wrap values out of range and turn NaN into garbage
+      const bool whole = std::isfinite(x) && x == std::floor(x) &&
+                         x >= static_cast<double>(std::numeric_limits<T>::min()) &&
+                         x <= static_cast<double>(std::numeric_limits<T>::max());
+      if (!whole) {
+        throw std::invalid_argument("Recording: channel '" + ch.name + "': expected whole numbers in the range of " +
+                                    ch.dtype + ", got " + value_text(x) + " at position " + std::to_string(k));
+      }
+    }
+    dst[k] = static_cast<T>(x);  // floats out of range become inf, refused as not finite
+  }
+}
+
+}  // namespace
+
+int64_t RecordingWriter::append(const Sample& sample, double time_stamp) {
+  const Schema& schema = state().info.schema;
+  std::string missing;
+  for (const ChannelView& v : sample.channels()) {
+    if (schema.find(v.name) < 0) {
+      std::string names;
+      for (const Channel& c : schema.channels()) names += (names.empty() ? "" : ", ") + c.name;
+      throw std::invalid_argument("Recording: unknown channel '" + v.name + "': the recording has " + names);
+    }
+  }
+  for (const Channel& c : schema.channels()) {
+    if (!sample.find(c.name)) missing += (missing.empty() ? "" : ", ") + c.name;
+  }
+  if (!missing.empty()) throw std::invalid_argument("Recording: expected a value for every channel, missing " + missing);
+  // each channel in the schema's dtype, checked before anything is written
+  std::vector<std::vector<uint8_t>> buffers(schema.channels().size());
+  SampleValues values;
+  for (size_t c = 0; c < schema.channels().size(); ++c) {
+    const Channel& ch = schema.channels()[c];
+    const ChannelView& v = *sample.find(ch.name);
+    if (ch.is_image()) {
+      if (v.type != ValueType::kU8) {
+        throw std::invalid_argument("Recording: channel '" + ch.name + "': expected a uint8 image, got " +
+                                    value_type_name(v.type));
+      }
+      const bool gray = ch.shape[2] == 1 && v.shape == std::vector<int64_t>{ch.shape[0], ch.shape[1]};
+      if (v.shape != ch.shape && !gray) {
+        throw std::invalid_argument("Recording: channel '" + ch.name + "': expected an image of shape " +
+                                    shape_text(ch.shape) + ", got " + shape_text(v.shape));
+      }
+      values.push_back(v.data);
+      continue;
+    }
+    if (v.shape != ch.shape && v.size() != ch.size()) {
+      throw std::invalid_argument("Recording: channel '" + ch.name + "': expected shape " + shape_text(ch.shape) +
+                                  ", got " + shape_text(v.shape));
+    }
+    if (value_type_name(v.type) == ch.dtype) {
+      values.push_back(v.data);  // the channel's own dtype: as it is (floats are checked for finite values)
+      continue;
+    }
+    if (ch.dtype == "uint8") convert_to<uint8_t>(ch, v, buffers[c]);
+    else if (ch.dtype == "int32") convert_to<int32_t>(ch, v, buffers[c]);
+    else if (ch.dtype == "int64") convert_to<int64_t>(ch, v, buffers[c]);
+    else if (ch.dtype == "float32") convert_to<float>(ch, v, buffers[c]);
+    else convert_to<double>(ch, v, buffers[c]);
+    values.push_back(buffers[c].data());
+  }
+  return append_sample(values, nullptr, time_stamp);
+}
+
 int64_t RecordingWriter::append_png(const SampleValues& values, const std::vector<std::string_view>& png,
                                     double time_stamp) {
   const std::vector<Channel>& channels = state().info.schema.channels();
@@ -311,7 +405,8 @@ int64_t RecordingWriter::append_sample(const SampleValues& values, const std::ve
                                              : static_cast<const double*>(values[c])[i];
       if (!std::isfinite(v)) {
         throw std::invalid_argument("Recording: channel '" + ch.name + "': expected finite values, got " +
-                                    std::to_string(v) + " at position " + std::to_string(i));
+                                    (std::isnan(v) ? std::string("nan") : v > 0 ? "inf" : "-inf") + " at position " +
+                                    std::to_string(i));
       }
     }
   }

@@ -41,13 +41,13 @@ std::string ChannelView::describe() const {
   return s + " " + value_type_name(type) + (image ? " image" : " values");
 }
 
-void Sample::add(std::string name, ValueType type, std::vector<int64_t> shape, const void* data) {
+void Sample::add(std::string name, ValueType type, std::vector<int64_t> shape, const void* data, bool image) {
   if (name.empty()) throw std::invalid_argument("Sample: a channel needs a name");
   if (find(name)) throw std::invalid_argument("Sample: channel '" + name + "' given twice");
   for (int64_t s : shape) {
     if (s < 0) throw std::invalid_argument("Sample: channel '" + name + "' has a negative dimension");
   }
-  channels_.push_back(ChannelView{std::move(name), type, std::move(shape), data, false});
+  channels_.push_back(ChannelView{std::move(name), type, std::move(shape), data, image});
 }
 
 void Sample::add_image(std::string name, int height, int width, int channels, const uint8_t* pixels) {
@@ -55,8 +55,7 @@ void Sample::add_image(std::string name, int height, int width, int channels, co
     throw std::invalid_argument("Sample: image '" + name + "' must have 1 or 3 channels, got " +
                                 std::to_string(channels));
   }
-  add(std::move(name), ValueType::kU8, {height, width, channels}, pixels);
-  channels_.back().image = true;
+  add(std::move(name), ValueType::kU8, {height, width, channels}, pixels, true);
 }
 
 const ChannelView* Sample::find(const std::string& name) const noexcept {

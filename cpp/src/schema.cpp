@@ -132,7 +132,7 @@ Schema Schema::forklift(int height, int width, const std::string& dtype) {
   return Schema({Channel::image("camera", height, width, 3),
                  Channel::numeric("ir", {8}, dtype, "m", {"front", "l", "ll", "lll", "rear", "rrr", "rr", "r"}),
                  Channel::numeric("pose", {3}, dtype, "m, m, rad", {"x", "y", "yaw"}),
-                 Channel::numeric("command", {3}, dtype, "m/s, rad/s, m",
+                 Channel::numeric("action", {3}, dtype, "m/s, rad/s, m",
                                   {"velocity", "angular_velocity", "fork_position"})});
 }
 

@@ -357,11 +357,13 @@ std::string export_seed(const RecordingReader& recording, const std::string& des
   need("camera", true, 0);
   need("ir", false, 8);
   need("pose", false, 3);
-  need("command", false, 3);
+  // the command channel, "action" (older recordings: "command")
+  const std::string action = schema.find("action") >= 0 ? "action" : "command";
+  need(action, false, 3);
   const int64_t n = recording.size();
   const std::vector<double> ir = recording.numeric("ir");
   const std::vector<double> pose = recording.numeric("pose");
-  const std::vector<double> command = recording.numeric("command");
+  const std::vector<double> command = recording.numeric(action);
   std::vector<double> data_index;
   const int index_channel = schema.find("data_index");
   if (index_channel >= 0 && !schema.channels()[index_channel].is_image() && schema.channels()[index_channel].size() == 1) {

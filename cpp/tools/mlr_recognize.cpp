@@ -187,7 +187,7 @@ nlohmann::json to_json(const mlr::Recognition& r) {
                         {"consensus", r.consensus >= 0 ? nlohmann::json(r.consensus) : nlohmann::json()},
                         {"agreement", r.agreement},
                         {"novelty", std::isfinite(r.novelty) ? nlohmann::json(r.novelty) : nlohmann::json()},
-                        {"reason", r.reason},
+                        {"reason", mlr::reason_name(r.reason)},
                         {"output", r.output}};
   if (r.consensus >= 0 && (!r.provenance.recording.empty() || r.provenance.index >= 0)) {
     out["provenance"] = {

@@ -187,8 +187,8 @@ int run_sim_loop(const Recognizer& recognizer, const SimLoopOptions& options, st
         const Clock::time_point t0 = Clock::now();
         const Recognition r = features->recognize(recognizer, obs);
         episode.latency_ms.push_back(std::chrono::duration<double, std::milli>(Clock::now() - t0).count());
-        episode.gated += r.consensus < 0 || r.reason != "match";  // the safe action was given
-        no_agreement += r.reason == "no agreement";
+        episode.gated += r.reason != Reason::kMatch;  // the safe action was given
+        no_agreement += r.reason == Reason::kNoAgreement;
         step = env->step(r.output.data(), obs.pointers());
         episode.episode_return += step.reward;
         route_distance += step.info.route_distance;

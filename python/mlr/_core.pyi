@@ -6,7 +6,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Channel', 'Eigenspace', 'FormatError', 'Memory', 'Model', 'Preprocess', 'PreprocessPart', 'Provenance', 'Recognition', 'Recognizer', 'RecordingIssue', 'RecordingReader', 'RecordingWriter', 'Schema', 'active_isa', 'detected_isa', 'export_seed', 'import_seed', 'is_seed_recording', 'learn', 'load_images', 'num_threads', 'read_image', 'repair_recording', 'seed_keys', 'set_max_isa', 'set_num_threads', 'sim', 'summarize_episodes', 'supported_isas', 't_quantile_975', 'wilson_interval', 'write_image']
+__all__: list[str] = ['Channel', 'Eigenspace', 'FormatError', 'Memory', 'Model', 'Preprocess', 'PreprocessPart', 'Provenance', 'Reason', 'Recognition', 'Recognizer', 'RecordingIssue', 'RecordingReader', 'RecordingWriter', 'Schema', 'active_isa', 'detected_isa', 'export_seed', 'import_seed', 'is_seed_recording', 'learn', 'load_images', 'num_threads', 'read_image', 'repair_recording', 'seed_keys', 'set_max_isa', 'set_num_threads', 'sim', 'summarize_episodes', 'supported_isas', 't_quantile_975', 'wilson_interval', 'write_image']
 class FormatError(ValueError):
     """
     A file that is not a valid mlr (or OpenCV) file: truncated, corrupted, foreign or of an unsupported version. The message names the file and the problem.
@@ -273,6 +273,253 @@ class Provenance:
     @property
     def time_stamp(self) -> typing.Any:
         ...
+class Channel:
+    """
+    One named channel of a recording: numeric (any shape, a dtype of uint8, int32,
+    int64, float32 or float64, a unit, optional labels of its values) or an image
+    (uint8 height x width x 1 or 3, stored as PNG).
+    """
+    __hash__: typing.ClassVar[None] = None
+    @staticmethod
+    def image(name: str, height: typing.SupportsInt | typing.SupportsIndex, width: typing.SupportsInt | typing.SupportsIndex, channels: typing.SupportsInt | typing.SupportsIndex = 3) -> Channel:
+        ...
+    @staticmethod
+    def numeric(name: str, shape: collections.abc.Sequence[typing.SupportsInt | typing.SupportsIndex], dtype: str = 'float32', unit: str = '', labels: collections.abc.Sequence[str] = []) -> Channel:
+        ...
+    def __eq__(self, arg0: Channel) -> bool:
+        ...
+    def __repr__(self) -> str:
+        ...
+    @property
+    def dtype(self) -> str:
+        ...
+    @property
+    def kind(self) -> str:
+        ...
+    @property
+    def labels(self) -> list[str]:
+        ...
+    @property
+    def name(self) -> str:
+        ...
+    @property
+    def shape(self) -> tuple:
+        ...
+    @property
+    def size(self) -> int:
+        ...
+    @property
+    def unit(self) -> str:
+        ...
+class Schema:
+    """
+    The channels of a recording, in order.
+    """
+    __hash__: typing.ClassVar[None] = None
+    @staticmethod
+    def forklift(height: typing.SupportsInt | typing.SupportsIndex, width: typing.SupportsInt | typing.SupportsIndex, dtype: str = 'float32') -> Schema:
+        """
+        The paper's forklift: camera image, 8 IR distances, pose (x, y, yaw), action (velocity, angular velocity, fork position).
+        """
+    @staticmethod
+    def from_json(text: str) -> Schema:
+        ...
+    def __eq__(self, arg0: Schema) -> bool:
+        ...
+    def __init__(self, channels: collections.abc.Sequence[Channel]) -> None:
+        ...
+    def __repr__(self) -> str:
+        ...
+    def channel(self, name: str) -> Channel:
+        ...
+    def to_json(self) -> str:
+        ...
+    @property
+    def channels(self) -> list[Channel]:
+        ...
+    @property
+    def names(self) -> list[str]:
+        ...
+class RecordingIssue:
+    """
+    Something wrong found in a recording.
+    """
+    def __repr__(self) -> str:
+        ...
+    @property
+    def bytes(self) -> int:
+        ...
+    @property
+    def file(self) -> str:
+        ...
+    @property
+    def kind(self) -> str:
+        ...
+    @property
+    def message(self) -> str:
+        ...
+    @property
+    def offset(self) -> int:
+        ...
+    @property
+    def sample(self) -> typing.Any:
+        ...
+class RecordingWriter:
+    def __init__(self, root: str, schema: Schema, label: str = '', rate_hz: typing.SupportsFloat | typing.SupportsIndex = 0.0, source: str = '', durability: str = 'every') -> None:
+        ...
+    def append(self, values: collections.abc.Sequence[numpy.ndarray], time_stamp: typing.SupportsFloat | typing.SupportsIndex = ...) -> int:
+        ...
+    def append_sample(self, channels: dict, time_stamp: typing.SupportsFloat | typing.SupportsIndex = ...) -> int:
+        """
+        Appends one sample given by channel name; the checks and conversions are RecordingWriter::append's.
+        """
+    def close(self) -> None:
+        ...
+    def flush(self) -> None:
+        ...
+    @property
+    def is_open(self) -> bool:
+        ...
+    @property
+    def label(self) -> str:
+        ...
+    @property
+    def path(self) -> str:
+        ...
+    @property
+    def schema(self) -> Schema:
+        ...
+    @property
+    def size(self) -> int:
+        ...
+class RecordingReader:
+    def __init__(self, path: str) -> None:
+        ...
+    def check(self) -> list[RecordingIssue]:
+        ...
+    def image(self, channel: str, i: typing.SupportsInt | typing.SupportsIndex) -> numpy.ndarray:
+        ...
+    def image_path(self, channel: str, i: typing.SupportsInt | typing.SupportsIndex) -> str:
+        ...
+    def numeric(self, channel: str) -> numpy.ndarray:
+        ...
+    def record_checksum(self, i: typing.SupportsInt | typing.SupportsIndex) -> int:
+        ...
+    @property
+    def created(self) -> str:
+        ...
+    @property
+    def indices(self) -> numpy.typing.NDArray[numpy.int64]:
+        ...
+    @property
+    def issues(self) -> list[RecordingIssue]:
+        ...
+    @property
+    def label(self) -> str:
+        ...
+    @property
+    def path(self) -> str:
+        ...
+    @property
+    def rate_hz(self) -> float:
+        ...
+    @property
+    def schema(self) -> Schema:
+        ...
+    @property
+    def size(self) -> int:
+        ...
+    @property
+    def source(self) -> str:
+        ...
+    @property
+    def time_stamps(self) -> numpy.typing.NDArray[numpy.float64]:
+        ...
+class Memory:
+    def __init__(self, root: str, verify_images: bool = False) -> None:
+        ...
+    def fill_inputs(self, preprocess: Preprocess, out: numpy.ndarray, progress: typing.Any = None) -> None:
+        ...
+    def inputs_are_float(self, preprocess: Preprocess) -> bool:
+        ...
+    def outputs(self, channels: collections.abc.Sequence[str]) -> numpy.typing.NDArray[numpy.float32]:
+        ...
+    @property
+    def checksum(self) -> int:
+        ...
+    @property
+    def issues(self) -> list[RecordingIssue]:
+        ...
+    @property
+    def provenance(self) -> list[Provenance]:
+        ...
+    @property
+    def recordings(self) -> list[RecordingReader]:
+        ...
+    @property
+    def root(self) -> str:
+        ...
+    @property
+    def size(self) -> int:
+        ...
+    @property
+    def skipped(self) -> list[str]:
+        ...
+class Reason:
+    """
+    Why recognition gave its output: a match, no agreement among the metrics (the rule chose no sample) or a novel query (the gate fired).
+    
+    Members:
+    
+      MATCH
+    
+      NO_AGREEMENT
+    
+      NOVEL
+    """
+    MATCH: typing.ClassVar[Reason]
+    NOVEL: typing.ClassVar[Reason]
+    NO_AGREEMENT: typing.ClassVar[Reason]
+    __members__: typing.ClassVar[dict[str, Reason]]
+    @typing.overload
+    def __eq__(self, other: Reason) -> bool:
+        ...
+    @typing.overload
+    def __eq__(self, other: typing.Any) -> bool:
+        ...
+    def __getstate__(self) -> int:
+        ...
+    def __hash__(self) -> int:
+        ...
+    def __index__(self) -> int:
+        ...
+    def __init__(self, value: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    def __int__(self) -> int:
+        ...
+    @typing.overload
+    def __ne__(self, other: Reason) -> bool:
+        ...
+    @typing.overload
+    def __ne__(self, other: typing.Any) -> bool:
+        ...
+    def __repr__(self) -> str:
+        ...
+    def __setstate__(self, state: typing.SupportsInt | typing.SupportsIndex) -> None:
+        ...
+    def __str__(self) -> str:
+        ...
+    @property
+    def name(self) -> str:
+        ...
+    @property
+    def text(self) -> str:
+        """
+        "match", "no agreement" or "novel".
+        """
+    @property
+    def value(self) -> int:
+        ...
 class Recognition:
     """
     The answer for one query: each metric's best stored sample (msd, smsd, mncs, smcs:
@@ -280,7 +527,7 @@ class Recognition:
     it chose none), ``agreement`` (how many metrics chose it), ``novelty`` (the
     query's distance from the eigenspace over the stored samples' 99th percentile),
     ``output`` (the command recorded with the consensus, or the safe command), the
-    ``reason`` ("match", "no agreement" or "novel") and the match's ``provenance``.
+    ``reason`` (an mlr.Reason: MATCH, NO_AGREEMENT or NOVEL) and the match's ``provenance``.
     """
     def __repr__(self) -> str:
         ...
@@ -312,7 +559,7 @@ class Recognition:
     def provenance(self) -> typing.Any:
         ...
     @property
-    def reason(self) -> str:
+    def reason(self) -> Reason:
         ...
     @property
     def smcs(self) -> typing.Any:
@@ -349,6 +596,12 @@ class Recognizer:
         Reads a memory index for `eigenspace` (the model it was built with: a different
         one raises ValueError). A damaged file raises mlr.FormatError.
         """
+    def __copy__(self) -> Recognizer:
+        """
+        A copy of the recognizer (its stored samples too), whose options can be changed apart.
+        """
+    def __deepcopy__(self, memo: dict) -> Recognizer:
+        ...
     def __getstate__(self) -> tuple[bytes, bytes]:
         ...
     def __init__(self, eigenspace: Eigenspace, inputs: typing.Any = None, outputs: typing.Any = None, projections: typing.Any = None, provenance: typing.Any = None, *, rule: str = 'vote', novelty_threshold: typing.Any = 3.0, safe_output: typing.Any = None) -> None:
@@ -470,194 +723,6 @@ class Model:
         ...
     @property
     def recognizer(self) -> Recognizer:
-        ...
-class Channel:
-    """
-    One named channel of a recording: numeric (any shape, a dtype of uint8, int32,
-    int64, float32 or float64, a unit, optional labels of its values) or an image
-    (uint8 height x width x 1 or 3, stored as PNG).
-    """
-    __hash__: typing.ClassVar[None] = None
-    @staticmethod
-    def image(name: str, height: typing.SupportsInt | typing.SupportsIndex, width: typing.SupportsInt | typing.SupportsIndex, channels: typing.SupportsInt | typing.SupportsIndex = 3) -> Channel:
-        ...
-    @staticmethod
-    def numeric(name: str, shape: collections.abc.Sequence[typing.SupportsInt | typing.SupportsIndex], dtype: str = 'float32', unit: str = '', labels: collections.abc.Sequence[str] = []) -> Channel:
-        ...
-    def __eq__(self, arg0: Channel) -> bool:
-        ...
-    def __repr__(self) -> str:
-        ...
-    @property
-    def dtype(self) -> str:
-        ...
-    @property
-    def kind(self) -> str:
-        ...
-    @property
-    def labels(self) -> list[str]:
-        ...
-    @property
-    def name(self) -> str:
-        ...
-    @property
-    def shape(self) -> tuple:
-        ...
-    @property
-    def size(self) -> int:
-        ...
-    @property
-    def unit(self) -> str:
-        ...
-class Schema:
-    """
-    The channels of a recording, in order.
-    """
-    __hash__: typing.ClassVar[None] = None
-    @staticmethod
-    def forklift(height: typing.SupportsInt | typing.SupportsIndex, width: typing.SupportsInt | typing.SupportsIndex, dtype: str = 'float32') -> Schema:
-        """
-        The paper's forklift: camera image, 8 IR distances, pose (x, y, yaw), command (velocity, angular velocity, fork position).
-        """
-    @staticmethod
-    def from_json(text: str) -> Schema:
-        ...
-    def __eq__(self, arg0: Schema) -> bool:
-        ...
-    def __init__(self, channels: collections.abc.Sequence[Channel]) -> None:
-        ...
-    def __repr__(self) -> str:
-        ...
-    def channel(self, name: str) -> Channel:
-        ...
-    def to_json(self) -> str:
-        ...
-    @property
-    def channels(self) -> list[Channel]:
-        ...
-    @property
-    def names(self) -> list[str]:
-        ...
-class RecordingIssue:
-    """
-    Something wrong found in a recording.
-    """
-    def __repr__(self) -> str:
-        ...
-    @property
-    def bytes(self) -> int:
-        ...
-    @property
-    def file(self) -> str:
-        ...
-    @property
-    def kind(self) -> str:
-        ...
-    @property
-    def message(self) -> str:
-        ...
-    @property
-    def offset(self) -> int:
-        ...
-    @property
-    def sample(self) -> typing.Any:
-        ...
-class RecordingWriter:
-    def __init__(self, root: str, schema: Schema, label: str = '', rate_hz: typing.SupportsFloat | typing.SupportsIndex = 0.0, source: str = '', durability: str = 'every') -> None:
-        ...
-    def append(self, values: collections.abc.Sequence[numpy.ndarray], time_stamp: typing.SupportsFloat | typing.SupportsIndex = ...) -> int:
-        ...
-    def close(self) -> None:
-        ...
-    def flush(self) -> None:
-        ...
-    @property
-    def is_open(self) -> bool:
-        ...
-    @property
-    def label(self) -> str:
-        ...
-    @property
-    def path(self) -> str:
-        ...
-    @property
-    def schema(self) -> Schema:
-        ...
-    @property
-    def size(self) -> int:
-        ...
-class RecordingReader:
-    def __init__(self, path: str) -> None:
-        ...
-    def check(self) -> list[RecordingIssue]:
-        ...
-    def image(self, channel: str, i: typing.SupportsInt | typing.SupportsIndex) -> numpy.ndarray:
-        ...
-    def image_path(self, channel: str, i: typing.SupportsInt | typing.SupportsIndex) -> str:
-        ...
-    def numeric(self, channel: str) -> numpy.ndarray:
-        ...
-    def record_checksum(self, i: typing.SupportsInt | typing.SupportsIndex) -> int:
-        ...
-    @property
-    def created(self) -> str:
-        ...
-    @property
-    def indices(self) -> numpy.typing.NDArray[numpy.int64]:
-        ...
-    @property
-    def issues(self) -> list[RecordingIssue]:
-        ...
-    @property
-    def label(self) -> str:
-        ...
-    @property
-    def path(self) -> str:
-        ...
-    @property
-    def rate_hz(self) -> float:
-        ...
-    @property
-    def schema(self) -> Schema:
-        ...
-    @property
-    def size(self) -> int:
-        ...
-    @property
-    def source(self) -> str:
-        ...
-    @property
-    def time_stamps(self) -> numpy.typing.NDArray[numpy.float64]:
-        ...
-class Memory:
-    def __init__(self, root: str, verify_images: bool = False) -> None:
-        ...
-    def fill_inputs(self, preprocess: Preprocess, out: numpy.ndarray, progress: typing.Any = None) -> None:
-        ...
-    def inputs_are_float(self, preprocess: Preprocess) -> bool:
-        ...
-    def outputs(self, channels: collections.abc.Sequence[str]) -> numpy.typing.NDArray[numpy.float32]:
-        ...
-    @property
-    def checksum(self) -> int:
-        ...
-    @property
-    def issues(self) -> list[RecordingIssue]:
-        ...
-    @property
-    def provenance(self) -> list[Provenance]:
-        ...
-    @property
-    def recordings(self) -> list[RecordingReader]:
-        ...
-    @property
-    def root(self) -> str:
-        ...
-    @property
-    def size(self) -> int:
-        ...
-    @property
-    def skipped(self) -> list[str]:
         ...
 def active_isa() -> str:
     """

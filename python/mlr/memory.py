@@ -63,51 +63,13 @@ class Recording:
     def append(self, time_stamp: Optional[float] = None, **channels) -> int:
         """Appends one sample, every channel of the schema given by name, and returns
         its index once it is as durable as the policy says. Values are converted to the
-        channel's dtype; shapes must match. time_stamp: seconds (default: now)."""
+        channel's dtype (integers must be whole and in range, floats finite); shapes must
+        match. time_stamp: seconds (default: now). Raises ValueError naming the channel,
+        what it expected and what came; nothing is written then."""
         if self._writer is None:
             raise ValueError("Recording.append: this recording was opened for reading")
-        schema = self._writer.schema
-        names = schema.names
-        unknown = sorted(set(channels) - set(names))
-        if unknown:
-            raise ValueError(f"Recording.append: unknown channel {unknown[0]!r}: the recording has {', '.join(names)}")
-        missing = [n for n in names if n not in channels]
-        if missing:
-            raise ValueError(f"Recording.append: expected a value for every channel, missing {', '.join(missing)}")
-        values = []
-        for channel in schema.channels:
-            value = channels[channel.name]
-            if channel.kind == "image":
-                array = np.asarray(value)
-                if array.dtype != np.uint8:
-                    raise ValueError(f"Recording.append: channel {channel.name!r}: expected a uint8 image, got {array.dtype}")
-                h, w, c = channel.shape
-                if array.shape not in ((h, w, c), (h, w) if c == 1 else (h, w, c)):
-                    raise ValueError(f"Recording.append: channel {channel.name!r}: expected an image of shape "
-                                     f"{(h, w, c)}, got {array.shape}")
-            else:
-                try:
-                    given = np.asarray(value)
-                    with np.errstate(invalid="ignore", over="ignore"):
-                        array = np.asarray(given, dtype=channel.dtype)
-                except (TypeError, ValueError, OverflowError) as e:
-                    raise ValueError(f"Recording.append: channel {channel.name!r}: expected numbers ({e})") from None
-                if array.dtype.kind in "iu" and given.dtype != array.dtype:
-                    # a cast to integers would truncate fractions, wrap out-of-range values
-                    # and turn NaN into garbage, silently
-                    wrong = np.flatnonzero(array.reshape(-1) != given.reshape(-1))
-                    if wrong.size:
-                        raise ValueError(f"Recording.append: channel {channel.name!r}: expected whole numbers in the "
-                                         f"range of {channel.dtype}, got {given.reshape(-1)[wrong[0]]} at position "
-                                         f"{wrong[0]}")
-                if array.shape != tuple(channel.shape) and array.size != channel.size:
-                    raise ValueError(f"Recording.append: channel {channel.name!r}: expected shape "
-                                     f"{tuple(channel.shape)}, got {array.shape}")
-                if array.size != channel.size:
-                    raise ValueError(f"Recording.append: channel {channel.name!r}: expected {channel.size} values, "
-                                     f"got {array.size}")
-            values.append(np.ascontiguousarray(array))
-        return self._writer.append(values, float("nan") if time_stamp is None else float(time_stamp))
+        # every check and conversion is the C++ writer's (RecordingWriter::append)
+        return self._writer.append_sample(channels, float("nan") if time_stamp is None else float(time_stamp))
 
     def flush(self) -> None:
         """Forces everything appended so far to disk."""

@@ -9,9 +9,9 @@ action instead: by default, stop.
 
 from __future__ import annotations
 
+import copy
 import os
 import time
-from pathlib import Path
 from typing import Optional, Union
 
 import numpy as np
@@ -19,11 +19,6 @@ import numpy as np
 from mlr import _core
 
 _PathLike = Union[str, "os.PathLike[str]"]
-
-
-def index_path(model_path: _PathLike) -> Path:
-    """Where the three-file layout (before one-file models) kept a model's memory index."""
-    return Path(model_path).with_suffix(".idx")
 
 
 class MLRPolicy:
@@ -81,6 +76,8 @@ class MLRPolicy:
         self.temperature = float(temperature)
         self.discrete = bool(discrete)
         if rule is not None or novelty_threshold is not None or safe_action is not None:
+            # the policy's own options: a copy, so the model (and other policies of it) keep theirs
+            index = copy.copy(index)
             threshold = index.novelty_threshold if novelty_threshold is None else novelty_threshold
             index.configure(rule if rule is not None else index.rule,
                             float("inf") if threshold is None else float(threshold),

@@ -71,7 +71,7 @@ def export_seed(recording: _PathLike, dest: _PathLike, *, progress: bool = False
     """Writes a native recording in the seed layout as DEST/<label>/ and returns it.
 
     The recording needs the forklift's channels: camera (an image), ir (8 values),
-    pose (3) and command (3). data_index is the recording's data_index channel if it
+    pose (3) and action (3, the command; "command" in older recordings). data_index is the recording's data_index channel if it
     has one, else the sample index. Values are written as doubles (exact); images are
     copied byte for byte after their checksums are verified. The files go through
     OpenCV's own FileStorage writer, so the seed's code reads them.

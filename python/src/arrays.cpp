@@ -68,7 +68,7 @@ void add_channel(SampleArrays& out, const std::string& name, const pybind11::han
   namespace py = pybind11;
   py::array a = py::array::ensure(value);
   if (!a) {
-    throw std::invalid_argument(what + ": channel '" + name + "' must be an array of numbers, got " +
+    throw std::invalid_argument(what + ": channel '" + name + "': expected numbers, got " +
                                 py::str(py::type::handle_of(value).attr("__name__")).cast<std::string>());
   }
   const py::dtype dtype = a.dtype();
@@ -82,18 +82,13 @@ void add_channel(SampleArrays& out, const std::string& name, const pybind11::han
   } else if (dtype.equal(py::dtype::of<float>())) {
     type = ValueType::kF32;
   } else if (dtype.kind() != 'f' && dtype.kind() != 'i' && dtype.kind() != 'u' && dtype.kind() != 'b') {
-    throw std::invalid_argument(what + ": channel '" + name + "' must hold numbers, got dtype " + dtype_of(a));
+    throw std::invalid_argument(what + ": channel '" + name + "': expected numbers, got dtype " + dtype_of(a));
   }
   a = type == ValueType::kF64 ? py::array_t<double, py::array::c_style | py::array::forcecast>::ensure(a)
                               : py::array::ensure(a, py::array::c_style);
   std::vector<int64_t> shape(a.shape(), a.shape() + a.ndim());
   const bool image = type == ValueType::kU8 && (a.ndim() == 2 || (a.ndim() == 3 && (shape[2] == 1 || shape[2] == 3)));
-  if (image) {
-    out.sample.add_image(name, static_cast<int>(shape[0]), static_cast<int>(shape[1]),
-                         a.ndim() == 3 ? static_cast<int>(shape[2]) : 1, static_cast<const uint8_t*>(a.data()));
-  } else {
-    out.sample.add(name, type, shape, a.data());
-  }
+  out.sample.add(name, type, shape, a.data(), image);
   out.keep.push_back(std::move(a));
 }
 

@@ -1,4 +1,4 @@
-// Recordings and Memory: mlr._core.Channel, Schema, RecordingWriter, RecordingReader,
+// Recordings and Memory: mlr._core.Provenance, Channel, Schema, RecordingWriter, RecordingReader,
 // RecordingIssue, Memory and repair_recording (python/mlr/memory.py wraps them).
 #include <pybind11/functional.h>
 #include <pybind11/numpy.h>
@@ -6,6 +6,7 @@
 #include <pybind11/stl.h>
 
 #include <cmath>
+#include <optional>
 
 #include "arrays.h"
 #include "bindings.h"
@@ -49,6 +50,27 @@ std::function<void(double)> progress_of(const py::object& progress) {
 }  // namespace
 
 void BindMemory(py::module_& m) {
+  py::class_<Provenance>(m, "Provenance", "Where a stored sample came from: recording name, sample index, time stamp.")
+      .def(py::init([](std::string recording, int64_t index, std::optional<double> time_stamp) {
+             return Provenance{std::move(recording), index, time_stamp.value_or(NAN)};
+           }),
+           py::arg("recording"), py::arg("index") = -1, py::arg("time_stamp") = py::none())
+      .def_readonly("recording", &Provenance::recording)
+      .def_readonly("index", &Provenance::index)
+      .def_property_readonly("time_stamp", [](const Provenance& p) -> py::object {
+        if (std::isnan(p.time_stamp)) return py::none();
+        return py::float_(p.time_stamp);
+      })
+      .def("__eq__", [](const Provenance& a, const Provenance& b) {
+        return a.recording == b.recording && a.index == b.index &&
+               (a.time_stamp == b.time_stamp || (std::isnan(a.time_stamp) && std::isnan(b.time_stamp)));
+      })
+      .def("__repr__", [](const Provenance& p) {
+        std::string t = std::isnan(p.time_stamp) ? "None" : std::to_string(p.time_stamp);
+        return "mlr.Provenance(recording='" + p.recording + "', index=" + std::to_string(p.index) +
+               ", time_stamp=" + t + ")";
+      });
+
   py::class_<Channel>(m, "Channel", R"doc(
 One named channel of a recording: numeric (any shape, a dtype of uint8, int32,
 int64, float32 or float64, a unit, optional labels of its values) or an image
@@ -76,7 +98,7 @@ int64, float32 or float64, a unit, optional labels of its values) or an image
   py::class_<Schema>(m, "Schema", "The channels of a recording, in order.")
       .def(py::init<std::vector<Channel>>(), py::arg("channels"))
       .def_static("forklift", &Schema::forklift, py::arg("height"), py::arg("width"), py::arg("dtype") = "float32",
-                  "The paper's forklift: camera image, 8 IR distances, pose (x, y, yaw), command "
+                  "The paper's forklift: camera image, 8 IR distances, pose (x, y, yaw), action "
                   "(velocity, angular velocity, fork position).")
       .def_property_readonly("channels", &Schema::channels)
       .def("channel", &Schema::channel, py::arg("name"), py::return_value_policy::copy)
@@ -121,6 +143,12 @@ int64, float32 or float64, a unit, optional labels of its values) or an image
         py::gil_scoped_release release;
         return w.append(pointers, time_stamp);
       }, py::arg("values"), py::arg("time_stamp") = NAN)
+      .def("append_sample", [](RecordingWriter& w, const py::dict& channels, double time_stamp) {
+        const SampleArrays in = as_sample(channels, "Recording.append");
+        py::gil_scoped_release release;
+        return w.append(in.sample, time_stamp);
+      }, py::arg("channels"), py::arg("time_stamp") = NAN,
+         "Appends one sample given by channel name; the checks and conversions are RecordingWriter::append's.")
       .def("flush", [](RecordingWriter& w) {
         py::gil_scoped_release release;
         w.flush();

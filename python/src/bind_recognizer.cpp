@@ -1,4 +1,4 @@
-// mlr.Recognizer, mlr.Recognition, mlr.Match, mlr.Provenance: the four-metric
+// mlr.Recognizer, mlr.Recognition, mlr.Match, mlr.Reason: the four-metric
 // search over stored samples and the command it hands back.
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
@@ -95,26 +95,12 @@ py::object match_tuple(const Match& m) { return py::make_tuple(m.index, m.score)
 }  // namespace
 
 void BindRecognizer(py::module_& m) {
-  py::class_<Provenance>(m, "Provenance", "Where a stored sample came from: recording name, sample index, time stamp.")
-      .def(py::init([](std::string recording, int64_t index, std::optional<double> time_stamp) {
-             return Provenance{std::move(recording), index, time_stamp.value_or(NAN)};
-           }),
-           py::arg("recording"), py::arg("index") = -1, py::arg("time_stamp") = py::none())
-      .def_readonly("recording", &Provenance::recording)
-      .def_readonly("index", &Provenance::index)
-      .def_property_readonly("time_stamp", [](const Provenance& p) -> py::object {
-        if (std::isnan(p.time_stamp)) return py::none();
-        return py::float_(p.time_stamp);
-      })
-      .def("__eq__", [](const Provenance& a, const Provenance& b) {
-        return a.recording == b.recording && a.index == b.index &&
-               (a.time_stamp == b.time_stamp || (std::isnan(a.time_stamp) && std::isnan(b.time_stamp)));
-      })
-      .def("__repr__", [](const Provenance& p) {
-        std::string t = std::isnan(p.time_stamp) ? "None" : std::to_string(p.time_stamp);
-        return "mlr.Provenance(recording='" + p.recording + "', index=" + std::to_string(p.index) +
-               ", time_stamp=" + t + ")";
-      });
+  py::enum_<Reason>(m, "Reason", "Why recognition gave its output: a match, no agreement among the metrics "
+                                 "(the rule chose no sample) or a novel query (the gate fired).")
+      .value("MATCH", Reason::kMatch)
+      .value("NO_AGREEMENT", Reason::kNoAgreement)
+      .value("NOVEL", Reason::kNovel)
+      .def_property_readonly("text", [](Reason r) { return reason_name(r); }, "\"match\", \"no agreement\" or \"novel\".");
 
   py::class_<Recognition>(m, "Recognition", R"doc(
 The answer for one query: each metric's best stored sample (msd, smsd, mncs, smcs:
@@ -122,7 +108,7 @@ The answer for one query: each metric's best stored sample (msd, smsd, mncs, smc
 it chose none), ``agreement`` (how many metrics chose it), ``novelty`` (the
 query's distance from the eigenspace over the stored samples' 99th percentile),
 ``output`` (the command recorded with the consensus, or the safe command), the
-``reason`` ("match", "no agreement" or "novel") and the match's ``provenance``.
+``reason`` (an mlr.Reason: MATCH, NO_AGREEMENT or NOVEL) and the match's ``provenance``.
 )doc")
       .def_property_readonly("msd", [](const Recognition& r) { return match_tuple(r.best[0]); })
       .def_property_readonly("smsd", [](const Recognition& r) { return match_tuple(r.best[1]); })
@@ -148,14 +134,14 @@ query's distance from the eigenspace over the stored samples' 99th percentile),
         return out;
       })
       .def_readonly("reason", &Recognition::reason)
-      .def_property_readonly("matched", [](const Recognition& r) { return r.reason == "match"; })
+      .def_property_readonly("matched", [](const Recognition& r) { return r.reason == Reason::kMatch; })
       .def_property_readonly("provenance", [](const Recognition& r) -> py::object {
         if (r.consensus < 0 || r.provenance.index < 0 && r.provenance.recording.empty()) return py::none();
         return py::cast(r.provenance);
       })
       .def("__repr__", [](const Recognition& r) {
         std::string s = "mlr.Recognition(consensus=" + (r.consensus < 0 ? std::string("None") : std::to_string(r.consensus)) +
-                        ", agreement=" + std::to_string(r.agreement) + ", reason='" + r.reason + "'";
+                        ", agreement=" + std::to_string(r.agreement) + ", reason=" + reason_name(r.reason);
         for (int i = 0; i < kMetrics; ++i) {
           s += std::string(", ") + metric_name(static_cast<Metric>(i)) + "=(" + std::to_string(r.best[i].index) + ", " +
                std::to_string(r.best[i].score) + ")";
@@ -369,6 +355,10 @@ it. X is (d,) (returns (out_dim,)) or (m, d) (returns (m, out_dim)).
 Reads a memory index for `eigenspace` (the model it was built with: a different
 one raises ValueError). A damaged file raises mlr.FormatError.
 )doc")
+      .def("__copy__", [](const Recognizer& r) { return std::make_shared<Recognizer>(r); },
+           "A copy of the recognizer (its stored samples too), whose options can be changed apart.")
+      .def("__deepcopy__", [](const Recognizer& r, const py::dict&) { return std::make_shared<Recognizer>(r); },
+           py::arg("memo"))
       .def(py::pickle(
           [](const Recognizer& r) { return py::make_tuple(py::bytes(r.eigenspace().serialize()), py::bytes(r.serialize())); },
           [](const py::tuple& t) {

@@ -13,9 +13,9 @@ PYBIND11_MODULE(_core, m) {
   mlr::python::BindEigenspace(m);
   mlr::python::BindEpisodes(m);
   mlr::python::BindLearn(m);
+  mlr::python::BindMemory(m);
   mlr::python::BindRecognizer(m);
   mlr::python::BindModel(m);
-  mlr::python::BindMemory(m);
   mlr::python::BindImages(m);
   mlr::python::BindSeedLayout(m);
 #ifdef MLR_WITH_SIM

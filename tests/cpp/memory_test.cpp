@@ -184,7 +184,7 @@ TEST(Memory, EmptyAndMissingRoots) {
   EXPECT_TRUE(empty.skipped().empty());
   EXPECT_TRUE(empty.provenance().empty());
   EXPECT_TRUE(
-      throws_with<std::invalid_argument>([&] { empty.output_size({"command"}); }, "holds no recordings"));
+      throws_with<std::invalid_argument>([&] { empty.output_size({"action"}); }, "holds no recordings"));
   uint8_t byte = 0;
   EXPECT_TRUE(throws_with<std::invalid_argument>(
       [&] { empty.inputs(Preprocess::image(kHeight, kWidth, 3, false), &byte); }, "holds no recordings"));
@@ -241,7 +241,7 @@ TEST(Memory, ChecksumFollowsTheRecordings) {
     const Memory memory = Memory::open(m.root);
     ASSERT_TRUE(memory.issues().empty()) << memory.issues()[0].message;
     ASSERT_EQ(memory.size(), 7);
-    EXPECT_EQ(memory.outputs({"command"})[(4 + 1) * 3], faster);
+    EXPECT_EQ(memory.outputs({"action"})[(4 + 1) * 3], faster);
     EXPECT_TRUE(seen.insert(memory.checksum()).second) << "a rewritten record left the checksum as it was";
   }
   // the same record corrupt: it is skipped, a row fewer
@@ -447,10 +447,10 @@ TEST(Memory, Outputs) {
   TwoRecordings m;
   const Memory memory = Memory::open(m.root);
   const std::vector<Row> rows = rows_of(m.both());
-  EXPECT_EQ(memory.output_size({"command"}), 3);
-  EXPECT_EQ(memory.output_size({"command", "pose", "ir"}), 14);
-  const std::vector<float> command = memory.outputs({"command"});
-  const std::vector<float> all = memory.outputs({"command", "pose", "ir"});
+  EXPECT_EQ(memory.output_size({"action"}), 3);
+  EXPECT_EQ(memory.output_size({"action", "pose", "ir"}), 14);
+  const std::vector<float> command = memory.outputs({"action"});
+  const std::vector<float> all = memory.outputs({"action", "pose", "ir"});
   ASSERT_EQ(command.size(), rows.size() * 3);
   ASSERT_EQ(all.size(), rows.size() * 14);
   for (size_t r = 0; r < rows.size(); ++r) {
@@ -471,7 +471,7 @@ TEST(Memory, MissingOrUnfitChannels) {
   uint8_t* bytes = reinterpret_cast<uint8_t*>(out.data());
   EXPECT_TRUE(throws_with<std::invalid_argument>(
       [&] { memory.inputs(Preprocess::vector(3, "nope"), out.data()); },
-      "unknown channel 'nope': the recording has camera, ir, pose, command"));
+      "unknown channel 'nope': the recording has camera, ir, pose, action"));
   EXPECT_TRUE(throws_with<std::invalid_argument>(
       [&] { memory.inputs(Preprocess::image(kHeight, kWidth, 3, false, 0, 0, "nope"), bytes); }, "'nope'"));
   EXPECT_TRUE(throws_with<std::invalid_argument>(
@@ -483,7 +483,7 @@ TEST(Memory, MissingOrUnfitChannels) {
       "'nope'"));
   EXPECT_TRUE(
       throws_with<std::invalid_argument>([&] { memory.output_size({"nope"}); }, "unknown channel 'nope'"));
-  EXPECT_TRUE(throws_with<std::invalid_argument>([&] { memory.outputs({"command", "nope"}); }, "'nope'"));
+  EXPECT_TRUE(throws_with<std::invalid_argument>([&] { memory.outputs({"action", "nope"}); }, "'nope'"));
   EXPECT_TRUE(
       throws_with<std::invalid_argument>([&] { memory.output_size({}); }, "at least one output channel"));
   EXPECT_TRUE(throws_with<std::invalid_argument>([&] { memory.output_size({"camera"}); }, "is an image"));
@@ -530,7 +530,7 @@ TEST(Memory, RecordingsThatDisagree) {
   EXPECT_TRUE(throws_with<std::invalid_argument>(
       [&] { memory.inputs(Preprocess::image(kHeight, kWidth, 3, false), out.data()); },
       "recording b, sample 0: Preprocess: channel 'camera'"));
-  EXPECT_EQ(memory.output_size({"command"}), 3);
+  EXPECT_EQ(memory.output_size({"action"}), 3);
 }
 
 // a channel that is uint8 in one recording and float32 in another cannot give uint8
@@ -610,7 +610,7 @@ TEST(Memory, VerifyImagesLeavesOutDamagedSamples) {
   }
 
   const std::vector<Provenance> p = memory.provenance();
-  const std::vector<float> command = memory.outputs({"command"});
+  const std::vector<float> command = memory.outputs({"action"});
   const Preprocess gray = Preprocess::image(kHeight, kWidth, 3, true, 6, 8);
   std::vector<uint8_t> inputs(rows.size() * 48);
   memory.inputs(gray, inputs.data());
@@ -656,7 +656,7 @@ TEST(Memory, InputsNameTheFirstBadRow) {
   // a transform that reads no image does not care
   std::vector<float> ir(static_cast<size_t>(memory.size() * 8));
   EXPECT_NO_THROW(memory.inputs(Preprocess::vector(8, "ir"), ir.data()));
-  EXPECT_EQ(memory.outputs({"command"}).size(), 32u * 3);
+  EXPECT_EQ(memory.outputs({"action"}).size(), 32u * 3);
 }
 
 // corrupt records are skipped and listed, and their rows are not there
@@ -674,7 +674,7 @@ TEST(Memory, CorruptRecordsAreSkipped) {
   EXPECT_EQ(memory.issues()[0].sample, 1);
   const std::vector<Row> rows = rows_of(m.both(), {{m.b.label, 1}});
   const std::vector<Provenance> p = memory.provenance();
-  const std::vector<float> command = memory.outputs({"command"});
+  const std::vector<float> command = memory.outputs({"action"});
   std::vector<uint8_t> inputs(rows.size() * 48);
   memory.inputs(Preprocess::image(kHeight, kWidth, 3, true, 6, 8), inputs.data());
   for (size_t r = 0; r < rows.size(); ++r) {

@@ -73,6 +73,22 @@ TEST(Model, LoadsTheThreeFileLayout) {
   EXPECT_TRUE(throws_with<FormatError>([&] { Model::load(path); }, "model.json"));
 }
 
+// forklift models of the three-file layout read the camera as "image": it is "camera" now
+TEST(Model, OldForkliftModelsReadTheCameraByItsName) {
+  TempDir dir;
+  const auto r = small_recognizer(5);
+  const Eigenspace& e = r->eigenspace();
+  const Eigenspace old(e.mean(), e.components(), e.singular_values(), e.n_samples(), e.total_variance(),
+                       Preprocess::fused({Preprocess::image_part("image", 2, 2, 3, false)}));
+  const std::string path = dir.file("model.mlr");
+  old.save(path);
+  r->save(dir.file("model.idx"));  // an index is bound to the arrays, not to the transform's names
+  std::ofstream(dir.file("model.json")) << R"({"env": "mlr/Forklift-v0"})";
+  EXPECT_EQ(Model::load(path).eigenspace().preprocess().parts()[0].channel, "camera");
+  std::ofstream(dir.file("model.json")) << R"({"env": "Other-v0"})";
+  EXPECT_EQ(Model::load(path).eigenspace().preprocess().parts()[0].channel, "image");
+}
+
 TEST(Model, BadCardsAndFiles) {
   EXPECT_TRUE(throws_with<std::invalid_argument>([&] { Model(small_recognizer(3), "[1]"); }, "a JSON object"));
   EXPECT_TRUE(throws_with<std::invalid_argument>([&] { Model(small_recognizer(3), "{"); }, "not valid JSON"));

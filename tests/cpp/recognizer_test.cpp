@@ -352,13 +352,13 @@ void expect_answer(const Recognition& got, const Disagreeing& d, const std::arra
   ASSERT_EQ(got.consensus, choice);
   EXPECT_TRUE(std::isnan(got.novelty)) << "no residuals, no novelty";
   if (choice < 0) {
-    EXPECT_EQ(got.reason, "no agreement");
+    EXPECT_EQ(got.reason, Reason::kNoAgreement);
     EXPECT_EQ(got.agreement, 0);
     EXPECT_EQ(got.output, safe);
     EXPECT_EQ(got.provenance.recording, "");
     EXPECT_EQ(got.provenance.index, -1);
   } else {
-    EXPECT_EQ(got.reason, "match");
+    EXPECT_EQ(got.reason, Reason::kMatch);
     EXPECT_EQ(got.agreement, static_cast<int>(std::count(best.begin(), best.end(), choice)));
     EXPECT_EQ(got.output, (std::vector<float>{static_cast<float>(choice), -static_cast<float>(choice)}));
     EXPECT_EQ(got.provenance.recording, d.provenance[choice].recording);
@@ -478,17 +478,17 @@ TEST(RecognizerRecognize, NoveltyGate) {
   // below the threshold: a match
   Recognition answer = r.recognize_projected(query, 3, 99.0f);
   EXPECT_FLOAT_EQ(answer.novelty, 0.5f);
-  EXPECT_EQ(answer.reason, "match");
+  EXPECT_EQ(answer.reason, Reason::kMatch);
   EXPECT_EQ(answer.consensus, 17);
   EXPECT_EQ(answer.output, (std::vector<float>{17, -17}));
   // exactly at the threshold is not above it
   answer = r.recognize_projected(query, 3, 594.0f);
   EXPECT_FLOAT_EQ(answer.novelty, 3.0f);
-  EXPECT_EQ(answer.reason, "match");
+  EXPECT_EQ(answer.reason, Reason::kMatch);
   // above: novel, the safe command, and the match still reported
   answer = r.recognize_projected(query, 3, 1000.0f);
   EXPECT_FLOAT_EQ(answer.novelty, 1000.0f / 198.0f);
-  EXPECT_EQ(answer.reason, "novel");
+  EXPECT_EQ(answer.reason, Reason::kNovel);
   EXPECT_EQ(answer.output, (std::vector<float>{7, 8}));
   EXPECT_EQ(answer.consensus, 17);
   EXPECT_EQ(answer.provenance.recording, "run");
@@ -496,14 +496,14 @@ TEST(RecognizerRecognize, NoveltyGate) {
   // an unknown residual has no novelty and passes
   answer = r.recognize_projected(query, 3);
   EXPECT_TRUE(std::isnan(answer.novelty));
-  EXPECT_EQ(answer.reason, "match");
+  EXPECT_EQ(answer.reason, Reason::kMatch);
   // an infinite threshold turns the gate off
   Recognizer open = r;
   o.novelty_threshold = kInfinity;
   open.set_options(o);
   answer = open.recognize_projected(query, 3, 1e6f);
   EXPECT_FLOAT_EQ(answer.novelty, 1e6f / 198.0f);
-  EXPECT_EQ(answer.reason, "match");
+  EXPECT_EQ(answer.reason, Reason::kMatch);
   // without stored residuals there is no reference and no novelty
   const Recognizer blind(e, w, numbered_outputs(count), provenance, {}, o);
   EXPECT_TRUE(std::isnan(blind.novelty_reference()));
@@ -518,11 +518,11 @@ TEST(RecognizerRecognize, InfiniteResidualIsNovel) {
   const Recognizer r(e, w, numbered_outputs(20), {}, Eigen::VectorXf::Ones(20));
   ASSERT_EQ(r.options().novelty_threshold, 3.0);
   Recognition answer = r.recognize_projected(w.col(0).data(), 3, std::numeric_limits<float>::infinity());
-  EXPECT_EQ(answer.reason, "novel") << "novelty " << answer.novelty;
+  EXPECT_EQ(answer.reason, Reason::kNovel) << "novelty " << answer.novelty;
   EXPECT_EQ(answer.output, std::vector<float>(2, 0.0f));
   const std::vector<float> huge(6, 1e20f);
   answer = r.recognize(huge.data(), 6);
-  EXPECT_EQ(answer.reason, "novel") << "novelty " << answer.novelty;
+  EXPECT_EQ(answer.reason, Reason::kNovel) << "novelty " << answer.novelty;
   EXPECT_EQ(answer.output, std::vector<float>(2, 0.0f));
 }
 
@@ -587,7 +587,7 @@ TEST(RecognizerInputs, FromInputsProjectsAsQueriesAre) {
     EXPECT_EQ(a.consensus, j);
     EXPECT_EQ(a.best[0].index, j);
     EXPECT_EQ(a.best[0].score, 0.0f) << "the query projects to its stored coordinates";
-    EXPECT_EQ(a.reason, "match");
+    EXPECT_EQ(a.reason, Reason::kMatch);
     EXPECT_FLOAT_EQ(a.novelty, static_cast<float>(from_u8.residuals()[j] / from_u8.novelty_reference()));
     const Eigen::VectorXf xj = xf.col(j);
     const Recognition b = from_f32.recognize(xj.data(), d);
@@ -848,7 +848,7 @@ TEST(RecognizerThreads, ConcurrentQueriesGiveTheSameAnswers) {
   }
   for (auto& thread : threads) thread.join();
   int novel = 0;
-  for (int64_t i = 0; i < queries; ++i) novel += alone[i].recognition.reason == "novel";
+  for (int64_t i = 0; i < queries; ++i) novel += alone[i].recognition.reason == Reason::kNovel;
   EXPECT_GT(novel, 0);
   for (int t = 0; t < 4; ++t) {
     for (int64_t i = 0; i < queries; ++i) {

@@ -1259,3 +1259,57 @@ TEST(Recording, DamagedMetadata) {
 
 }  // namespace
 }  // namespace mlr
+
+namespace mlr {
+namespace {
+
+// a sample given by name: converted to each channel's dtype, every check made before
+// anything is written (what Python's Recording.append hands over as it is)
+TEST(Recording, AppendsASampleByName) {
+  testing::TempDir dir;
+  const Schema schema({Channel::image("camera", 2, 3, 1), Channel::numeric("count", {2}, "int32"),
+                       Channel::numeric("pose", {3}, "float32")});
+  RecordingWriter w = RecordingWriter::create(dir.file("root"), schema, "named");
+  const uint8_t pixels[6] = {1, 2, 3, 4, 5, 6};
+  const double count[2] = {7, -8}, pose[3] = {0.5, 1.5, -2};
+  const auto sample = [&](const double* c, const double* p) {
+    ::mlr::Sample s;
+    s.add("pose", ValueType::kF64, {3}, p);  // any order, any numeric type
+    s.add("camera", ValueType::kU8, {2, 3}, pixels, true);  // one channel: height x width
+    s.add("count", ValueType::kF64, {1, 2}, c);              // another shape of the same size
+    return s;
+  };
+  EXPECT_EQ(w.append(sample(count, pose), 1.0), 0);
+  const double fraction[2] = {1.5, 0}, huge[2] = {1e10, 0}, nan[3] = {0, std::nan(""), 0};
+  const std::pair<::mlr::Sample, std::string> bad[] = {
+      {sample(fraction, pose), "'count': expected whole numbers in the range of int32, got 1.5 at position 0"},
+      {sample(huge, pose), "'count': expected whole numbers in the range of int32, got 10000000000 at position 0"},
+      {sample(count, nan), "'pose': expected finite values, got nan at position 1"},
+  };
+  for (const auto& [s, message] : bad) {
+    EXPECT_TRUE(testing::throws_with<std::invalid_argument>([&] { w.append(s, 2.0); }, message)) << message;
+  }
+  ::mlr::Sample missing;
+  missing.add("pose", ValueType::kF64, {3}, pose);
+  EXPECT_TRUE(testing::throws_with<std::invalid_argument>([&] { w.append(missing); }, "missing camera, count"));
+  ::mlr::Sample extra = sample(count, pose);
+  extra.add("speed", ValueType::kF64, {1}, pose);
+  EXPECT_TRUE(testing::throws_with<std::invalid_argument>(
+      [&] { w.append(extra); }, "unknown channel 'speed': the recording has camera, count, pose"));
+  ::mlr::Sample wide;
+  wide.add("camera", ValueType::kU8, {2, 3, 3}, pixels, true);
+  wide.add("count", ValueType::kF64, {2}, count);
+  wide.add("pose", ValueType::kF64, {4}, pose);
+  EXPECT_TRUE(testing::throws_with<std::invalid_argument>(
+      [&] { w.append(wide); }, "'camera': expected an image of shape (2, 3, 1), got (2, 3, 3)"));
+  EXPECT_EQ(w.append(sample(count, pose), 3.0), 1);  // nothing was written in between
+  w.close();
+  const RecordingReader r = RecordingReader::open(w.path());
+  ASSERT_EQ(r.size(), 2);
+  EXPECT_EQ(r.numeric("count"), (std::vector<double>{7, -8, 7, -8}));
+  EXPECT_EQ(r.numeric("pose")[4], 1.5);
+  EXPECT_EQ(r.image("camera", 1).pixels, std::vector<uint8_t>(pixels, pixels + 6));
+}
+
+}  // namespace
+}  // namespace mlr

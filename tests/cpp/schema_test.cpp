@@ -130,7 +130,7 @@ TEST(Schema, ChannelsAndDuplicates) {
   EXPECT_EQ(Schema().channels().size(), 0u);
 }
 
-// the forklift of the paper: camera, 8 infra-red distances, pose and command
+// the forklift of the paper: camera, 8 infra-red distances, pose and action (the command)
 TEST(Schema, Forklift) {
   const Schema s = Schema::forklift(48, 64);
   ASSERT_EQ(s.channels().size(), 4u);
@@ -154,7 +154,7 @@ TEST(Schema, Forklift) {
   EXPECT_EQ(pose.labels, (std::vector<std::string>{"x", "y", "yaw"}));
 
   const Channel& command = s.channels()[3];
-  EXPECT_EQ(command.name, "command");
+  EXPECT_EQ(command.name, "action");
   EXPECT_EQ(command.shape, (std::vector<int64_t>{3}));
   EXPECT_EQ(command.unit, "m/s, rad/s, m");
   EXPECT_EQ(command.labels, (std::vector<std::string>{"velocity", "angular_velocity", "fork_position"}));

@@ -90,7 +90,7 @@ fs::path write_seed_folder(const fs::path& parent, const std::string& label, int
 
 void expect_matches_seed(const RecordingReader& r, int n, int first) {
   ASSERT_EQ(r.size(), n);
-  const std::vector<double> ir = r.numeric("ir"), pose = r.numeric("pose"), command = r.numeric("command"),
+  const std::vector<double> ir = r.numeric("ir"), pose = r.numeric("pose"), command = r.numeric("action"),
                             index = r.numeric("data_index");
   for (int i = 0; i < n; ++i) {
     const SeedValues v = values_of(first + i);
@@ -220,7 +220,7 @@ TEST(SeedLayout, NativeToSeedToNativeIsLossless) {
 
     const RecordingReader back = RecordingReader::open(import_seed(seed, dir.file("back")).recording);
     ASSERT_EQ(back.size(), 20);
-    const std::vector<double> ir = back.numeric("ir"), pose = back.numeric("pose"), command = back.numeric("command");
+    const std::vector<double> ir = back.numeric("ir"), pose = back.numeric("pose"), command = back.numeric("action");
     for (int i = 0; i < 20; ++i) {
       for (int k = 0; k < 8; ++k) EXPECT_EQ(ir[i * 8 + k], written[i][k]);
       for (int k = 0; k < 3; ++k) EXPECT_EQ(pose[i * 3 + k], written[i][8 + k]);

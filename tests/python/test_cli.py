@@ -69,10 +69,16 @@ def test_index_then_recognize(tmp_path, mlr_cli, mlr_recognize):
     mlr_cli("learn", images, "-n", 6, "-q")
     out = mlr_cli("index", tmp_path / "ex" / "model.mlr", images, "--commands", tmp_path / "ex" / "commands.csv", "-q")
     assert "indexed 40 frames with 2 command values" in out.stdout
-    r = mlr.Recognizer.load(tmp_path / "ex" / "memory.idx", mlr.Eigenspace.load(tmp_path / "ex" / "model.mlr"))
-    assert len(r) == 40 and r.outputs.shape == (40, 2)
-    answer = mlr_recognize("--model", tmp_path / "ex" / "model.mlr", "--index", tmp_path / "ex" / "memory.idx",
-                           images / "frame_0007.png")
+    model = mlr.Model.load(tmp_path / "ex" / "model.mlr")  # the model now holds its memory
+    r = model.recognizer
+    assert len(r) == 40 and r.outputs.shape == (40, 2) and model.card["samples"] == 40
+    answer = mlr_recognize("--model", tmp_path / "ex" / "model.mlr", images / "frame_0007.png")
+    assert json.loads(answer.stdout)["consensus"] == 7
+    # the memory index alone, for an eigenspace kept apart
+    mlr_cli("learn", images, "-n", 6, "-q", "-o", tmp_path / "apart.mlr")
+    mlr_cli("index", tmp_path / "apart.mlr", images, "--commands", tmp_path / "ex" / "commands.csv", "-q",
+            "-o", tmp_path / "apart.idx")
+    answer = mlr_recognize("--model", tmp_path / "apart.mlr", "--index", tmp_path / "apart.idx", images / "frame_0007.png")
     assert json.loads(answer.stdout)["consensus"] == 7
 
 

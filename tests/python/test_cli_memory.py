@@ -25,7 +25,7 @@ def record(root, label, n, dtype="float32", start=0):
     values = []
     with mlr.Recording.create(root, mlr.Schema.forklift(H, W, dtype), label=label, durability="close") as rec:
         for i in range(n):
-            v = dict(ir=rng.uniform(0, 4, 8), pose=rng.uniform(-5, 5, 3), command=rng.uniform(-1, 1, 3))
+            v = dict(ir=rng.uniform(0, 4, 8), pose=rng.uniform(-5, 5, 3), action=rng.uniform(-1, 1, 3))
             rec.append(camera=frame(start + i), time_stamp=1000.0 + i, **v)
             values.append(v)
     return root / label, values
@@ -99,7 +99,7 @@ def test_seed_round_trip_through_the_command_line(memory, tmp_path, mlr_cli):
     for label in ("2026-12-13_10-00-00", "2026-12-13_11-00-00"):
         a, b = mlr.Recording.open(memory / label), mlr.Recording.open(tmp_path / "back" / label)
         assert len(a) == len(b)
-        for channel in ("ir", "pose", "command"):
+        for channel in ("ir", "pose", "action"):
             np.testing.assert_array_equal(a.numeric(channel).astype(np.float64), b.numeric(channel))
         np.testing.assert_array_equal(b.numeric("data_index").ravel(), a.indices)
         for i in range(len(a)):
@@ -116,7 +116,7 @@ def test_native_to_seed_to_native_is_lossless(tmp_path, dtype):
     report = mlr.import_seed(seed, tmp_path / "n")
     assert report["samples"] == 6 and report["skipped"] == []
     a, b = mlr.Recording.open(rec), mlr.Recording.open(report["recording"])
-    for channel in ("ir", "pose", "command"):
+    for channel in ("ir", "pose", "action"):
         assert b.numeric(channel).dtype == np.float64
         np.testing.assert_array_equal(a.numeric(channel).astype(np.float64), b.numeric(channel))
     for i in range(6):

@@ -99,7 +99,7 @@ def test_single_stored_sample(model, rng):
     r = mlr.Recognizer(e, projections=W, outputs=np.array([[1.0, 2.0]]))
     check(r, W, rng.standard_normal((4, 8)).astype(np.float32), e.singular_values, 1)
     result = r.recognize_projected(rng.standard_normal(8).astype(np.float32))
-    assert result.consensus == 0 and result.agreement == 4 and result.reason == "match"
+    assert result.consensus == 0 and result.agreement == 4 and result.reason == mlr.Reason.MATCH
     np.testing.assert_array_equal(result.output, [1.0, 2.0])
     with pytest.raises(ValueError, match=r"k in \[1, 1\], got 2"):
         r.search_projected(W[0], k=2)
@@ -138,7 +138,7 @@ def test_recognize_returns_the_recorded_command(model, rng):
     r = mlr.Recognizer(e, inputs=X, outputs=outputs, provenance=provenance)
     result = r.recognize(X[42])
     assert result.msd[0] == 42 and result.smsd[0] == 42 and result.mncs[0] == 42
-    assert result.consensus == 42 and result.agreement >= 3 and result.reason == "match" and result.matched
+    assert result.consensus == 42 and result.agreement >= 3 and result.reason == mlr.Reason.MATCH and result.matched
     np.testing.assert_array_equal(result.output, outputs[42])
     assert result.provenance == mlr.Provenance("2026-12-13_10-00-00", 42, 4.2)
     assert result.novelty is not None and result.novelty < 1.5
@@ -165,7 +165,7 @@ def test_rules(model, rng):
     if chosen[0] == chosen[2]:
         assert agreed.consensus == chosen[0]
     else:
-        assert agreed.consensus is None and agreed.reason == "no agreement"
+        assert agreed.consensus is None and agreed.reason == mlr.Reason.NO_AGREEMENT
         np.testing.assert_array_equal(agreed.output, [0.0])
     r.configure(rule="agree:msd", safe_output=[-1.0])
     assert r.recognize_projected(q).consensus == chosen[0]
@@ -181,7 +181,7 @@ def test_disagreement_gives_the_safe_command(model):
                        safe_output=np.array([9.0]))
     result = r.recognize_projected(np.array([1, 0, 0, 0, 0, 0, 0, 0], np.float32))
     assert result.msd[0] == 0 and result.mncs[0] == 1
-    assert result.consensus is None and result.reason == "no agreement"
+    assert result.consensus is None and result.reason == mlr.Reason.NO_AGREEMENT
     np.testing.assert_array_equal(result.output, [9.0])
 
 
@@ -191,10 +191,10 @@ def test_novelty_gate(model, rng):
     assert r.novelty_reference == pytest.approx(np.quantile(e.reconstruction_error(X), 0.99), rel=0.05)
     noise = rng.integers(0, 256, X.shape[1], dtype=np.uint8)
     result = r.recognize(noise)
-    assert result.novelty > 2.0 and result.reason == "novel" and result.consensus is not None
+    assert result.novelty > 2.0 and result.reason == mlr.Reason.NOVEL and result.consensus is not None
     np.testing.assert_array_equal(result.output, [0.0, 0.0])
     r.configure(novelty_threshold=None)
-    assert r.recognize(noise).reason == "match"
+    assert r.recognize(noise).reason == mlr.Reason.MATCH
 
 
 def test_predict_uniform_and_softmax(model, rng):

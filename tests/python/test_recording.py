@@ -157,14 +157,14 @@ def test_metadata_and_schema_are_kept(tmp_path):
 
 def test_forklift_schema_records(tmp_path, rng):
     schema = mlr.Schema.forklift(24, 32)
-    assert schema.names == ["camera", "ir", "pose", "command"]
+    assert schema.names == ["camera", "ir", "pose", "action"]
     sample = {"camera": rng.integers(0, 256, (24, 32, 3), dtype=np.uint8),
               "ir": rng.random(8, dtype=np.float32), "pose": rng.random(3, dtype=np.float32),
-              "command": rng.random(3, dtype=np.float32)}
+              "action": rng.random(3, dtype=np.float32)}
     with mlr.Recording.create(tmp_path, schema, label="fork") as rec:
         rec.append(**sample)
     r = mlr.Recording.open(tmp_path / "fork")
-    for name in ("ir", "pose", "command"):
+    for name in ("ir", "pose", "action"):
         np.testing.assert_array_equal(r.numeric(name)[0], sample[name])
     np.testing.assert_array_equal(r.image("camera", 0), sample["camera"])
 

@@ -112,7 +112,7 @@ def test_consensus_rule_answers_every_query(seeded):
     vote = EigenspaceRegressor(n_components=5, metric=None).fit(X, y + 10.0)
     assert vote.recognizer_.novelty_threshold is None
     gated = mlr.Recognizer(vote.eigenspace_, inputs=X.astype(np.float32), outputs=y + 10.0)
-    assert gated.recognize(far[0].astype(np.float32)).reason == "novel"
+    assert gated.recognize(far[0].astype(np.float32)).reason == mlr.Reason.NOVEL
     answer = vote.predict(far)[0]
     assert any(np.array_equal(answer, row) for row in (y + 10.0).astype(np.float32))
 

@@ -12,6 +12,7 @@
 #include "mlr/opencv_pca.h"
 #include "mlr/parallel.h"
 #include "mlr/preprocess.h"
+#include "mlr/provenance.h"
 #include "mlr/recognizer.h"
 #include "mlr/recording.h"
 #include "mlr/sample.h"

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "mlr/eigenspace.h"
+#include "mlr/provenance.h"
 #include "mlr/samples.h"
 
 namespace mlr {
@@ -35,13 +36,6 @@ const char* metric_name(Metric metric);
 Metric parse_metric(const std::string& name);
 /// Whether larger scores are better (kMncs, kSmcs).
 bool metric_maximises(Metric metric);
-
-/// Where a stored sample came from.
-struct Provenance {
-  std::string recording;  ///< the recording's name (for example its time-stamp label)
-  int64_t index = -1;     ///< the sample's index within its recording
-  double time_stamp = std::numeric_limits<double>::quiet_NaN();  ///< seconds, if known
-};
 
 /// How recognize() picks one stored sample from the four metrics' choices.
 struct ConsensusRule {
@@ -75,6 +69,15 @@ struct Match {
   float score = 0;
 };
 
+/// Why recognize() gave the output it gave.
+enum class Reason {
+  kMatch,        ///< the rule chose a stored sample: its recorded command
+  kNoAgreement,  ///< the rule chose no sample (an "agree" rule whose metrics differ): the safe command
+  kNovel,        ///< the query's novelty is above the threshold: the safe command
+};
+/// "match", "no agreement" or "novel".
+const char* reason_name(Reason reason);
+
 /// recognize()'s answer for one query.
 struct Recognition {
   std::array<Match, kMetrics> best;  ///< per metric, in the order of Metric
@@ -85,9 +88,7 @@ struct Recognition {
   /// all zero: then the gate is off).
   float novelty = std::numeric_limits<float>::quiet_NaN();
   std::vector<float> output;  ///< the command recorded with `consensus`, or the safe command
-  /// "match", "no agreement" (the rule chose no sample) or "novel" (novelty above
-  /// its threshold).
-  std::string reason;
+  Reason reason = Reason::kMatch;
   Provenance provenance;  ///< of `consensus` (empty when there is none)
 };
 

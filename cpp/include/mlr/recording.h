@@ -12,6 +12,8 @@
 #include <vector>
 
 #include "mlr/images.h"
+#include "mlr/provenance.h"
+#include "mlr/sample.h"
 #include "mlr/schema.h"
 
 namespace mlr {
@@ -66,6 +68,12 @@ class RecordingWriter {
   /// std::invalid_argument (wrong number of channels, NaN or Inf in a float channel)
   /// before anything is written, IoError if the disk fails.
   int64_t append(const SampleValues& values, double time_stamp = std::numeric_limits<double>::quiet_NaN());
+  /// Appends a sample given by name: every channel of the schema and nothing else;
+  /// images uint8 of the channel's shape (or height x width for one channel); numbers
+  /// of any type and shape of the channel's size, converted to its dtype (floats must be
+  /// finite, integers whole and in the dtype's range). Throws std::invalid_argument
+  /// naming the channel, what it expected and what came, before anything is written.
+  int64_t append(const Sample& sample, double time_stamp = std::numeric_limits<double>::quiet_NaN());
   /// append() with each image channel given as the bytes of a PNG file, stored as
   /// they are (one per image channel, in schema order; their values entries are
   /// ignored). Only the PNG header is checked here (size, 8-bit gray or RGB, not

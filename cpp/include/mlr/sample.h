@@ -34,9 +34,10 @@ struct ChannelView {
 /// A sample: channels by name. A Sample does not own the values it views.
 class Sample {
  public:
-  /// Adds a numeric channel. Throws std::invalid_argument for a name given twice, an
-  /// empty name or a negative dimension.
-  void add(std::string name, ValueType type, std::vector<int64_t> shape, const void* data);
+  /// Adds a channel (image: uint8, height x width or height x width x channels).
+  /// Throws std::invalid_argument for a name given twice, an empty name or a negative
+  /// dimension.
+  void add(std::string name, ValueType type, std::vector<int64_t> shape, const void* data, bool image = false);
   /// Adds an image channel: height x width x channels uint8 (channels 1 or 3).
   void add_image(std::string name, int height, int width, int channels, const uint8_t* pixels);
 

@@ -1,23 +1,20 @@
-"""The mlr command line: `mlr example`, `mlr learn`, `mlr index`, `mlr info`, `mlr convert` and
-`mlr memory` (in _cli_memory.py)."""
+"""`mlr learn`, `mlr example`, `mlr index`, `mlr info` and `mlr convert`: models from the
+command line."""
 
 from __future__ import annotations
 
 import argparse
 import re
-import sys
 import time
 from pathlib import Path
-from typing import List, Optional, Sequence
+from typing import List, Optional
 
 import numpy as np
 
 import mlr
 from mlr import _core
-from mlr._cli_args import CliError, fusion, inputs, size
-from mlr._cli_memory import add_memory_parser
-from mlr._cli_run import add_run_parsers
 from mlr._progress import ProgressBar
+from mlr.cli.args import CliError, fusion, inputs, size
 from mlr.model import Model
 
 # `mlr learn ROOT`'s defaults, chosen by bench/defaults_sweep.py (README: choosing the defaults)
@@ -92,7 +89,7 @@ def _load_npy(path: Path, gray: bool, resize: Optional[tuple]):
     return X, pre, what
 
 
-def _describe(e: mlr.Eigenspace, limit: int = 8) -> str:
+def describe(e: mlr.Eigenspace, limit: int = 8) -> str:
     ratios = e.explained_variance_ratio
     shares = ", ".join(f"{100 * r:.1f}%" for r in ratios[:limit])
     more = f", ... ({e.n_components - limit} more)" if e.n_components > limit else ""
@@ -142,7 +139,7 @@ def _learn_memory(args: argparse.Namespace) -> int:
     card = model.card
     print(f"learned from {card['samples']} samples of {card['recordings']} recording(s) in {root} in "
           f"{time.perf_counter() - t0:.2f} s ({args.method} method, {mlr.cpu_info()['active']} kernels)")
-    print(_describe(model.eigenspace))
+    print(describe(model.eigenspace))
     out = Path(args.out) if args.out else root.parent / "model.mlr"
     model.save(out)
     print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB: the eigenspace, the memory index of "
@@ -194,7 +191,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
     info = mlr.cpu_info()
     print(f"learned in {t_learn:.3f} s ({args.method} method, {info['active']} kernels, "
           f"{info['threads']} threads)")
-    print(_describe(eigenspace))
+    print(describe(eigenspace))
     if args.out:
         out = Path(args.out)
     else:
@@ -259,12 +256,19 @@ def cmd_index(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     r = mlr.Recognizer(e, inputs=X, outputs=commands, provenance=provenance, rule=args.rule,
                        novelty_threshold=None if args.novelty_threshold < 0 else args.novelty_threshold)
-    out = Path(args.out) if args.out else model_path.with_name("memory.idx")
-    r.save(str(out))
+    out = Path(args.out) if args.out else model_path.with_suffix(".mlr")
     print(f"indexed {len(files)} frames with {commands.shape[1]} command values each in "
           f"{time.perf_counter() - t0:.2f} s (rule {r.rule}, novelty reference {r.novelty_reference:.4g})")
-    print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB)")
-    print(f"next: mlr-recognize --model {model_path} --index {out} {files[len(files) // 2]}")
+    if out.suffix == ".idx":  # the memory index alone, for an eigenspace kept apart
+        r.save(str(out))
+        print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB)")
+        print(f"next: mlr-recognize --model {model_path} --index {out} {files[len(files) // 2]}")
+        return 0
+    card = {"images": str(images.resolve()), "commands": str(Path(args.commands).resolve()),
+            "samples": len(files), "outputs": ["command"]}
+    Model.from_recognizer(r, card).save(out)
+    print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB: the eigenspace and the memory index of {len(files)} frames)")
+    print(f"next: mlr-recognize --model {out} {files[len(files) // 2]}")
     return 0
 
 
@@ -283,7 +287,7 @@ def cmd_info(args: argparse.Namespace) -> int:
     path = Path(args.model)
     e, model = _load_model(path, args.n_samples)
     print(f"{path}: {model!r}" if model is not None else f"{path}: {e!r}")
-    print(_describe(e, limit=args.limit))
+    print(describe(e, limit=args.limit))
     if model is not None:
         card = model.card
         print(f"  memory            {len(model)} samples -> {', '.join(card.get('outputs') or ['?'])} "
@@ -312,12 +316,8 @@ def cmd_convert(args: argparse.Namespace) -> int:
     return 0
 
 
-def build_parser() -> argparse.ArgumentParser:
-    parser = argparse.ArgumentParser(
-        prog="mlr", description="Memory, Learning and Recognition: learning from demonstration.")
-    parser.add_argument("--version", action="version", version=f"mlr {mlr.__version__}")
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
-
+def add_learn_parsers(sub) -> None:
+    """learn, example, info, index and convert."""
     learn = sub.add_parser("learn", help="learn an eigenspace from a folder of images or a .npy file")
     learn.add_argument("input", help="a memory root (recordings), a folder of images (sorted by name), "
                        "or a .npy array (t, d) or (t, h, w[, c])")
@@ -365,12 +365,13 @@ def build_parser() -> argparse.ArgumentParser:
     info.add_argument("--limit", type=int, default=8, help="components to list")
     info.set_defaults(run=cmd_info)
 
-    index = sub.add_parser("index", help="build the memory index of a folder of frames and their commands")
+    index = sub.add_parser("index", help="add the memory of a folder of frames and their commands to a model")
     index.add_argument("model", help="the model the frames are projected with")
     index.add_argument("images", help="the folder of frames (sorted by name)")
     index.add_argument("--commands", required=True,
                        help="CSV with a header and one row of commands per frame (a first 'frame' column is dropped)")
-    index.add_argument("-o", "--out", help="index file to write (default: memory.idx beside the model)")
+    index.add_argument("-o", "--out", help="the model file to write, eigenspace and memory index in one (default: "
+                       "the model itself, as .mlr); a .idx name writes the memory index alone")
     index.add_argument("--rule", default="vote", help="consensus rule: vote, agree, agree:..., or a metric")
     index.add_argument("--novelty-threshold", type=float, default=3.0,
                        help="novelty above which the safe command is given (negative: no gate)")
@@ -383,28 +384,3 @@ def build_parser() -> argparse.ArgumentParser:
     convert.add_argument("output")
     convert.add_argument("--n-samples", type=int, help="for cv::PCA files that do not record it")
     convert.set_defaults(run=cmd_convert)
-
-    add_memory_parser(sub)
-    add_run_parsers(sub)
-    return parser
-
-
-def main(argv: Optional[Sequence[str]] = None) -> int:
-    parser = build_parser()
-    args = parser.parse_args(argv)
-    name = f"{args.command} {args.verb}" if getattr(args, "verb", None) else args.command
-    try:
-        return args.run(args)
-    except CliError as e:
-        print(f"mlr {name}: {e}", file=sys.stderr)
-        return 2
-    except (ValueError, TypeError, OSError) as e:
-        print(f"mlr {name}: {e}", file=sys.stderr)
-        return 1
-    except KeyboardInterrupt:
-        print(f"mlr {name}: interrupted", file=sys.stderr)
-        return 130
-
-
-if __name__ == "__main__":
-    sys.exit(main())

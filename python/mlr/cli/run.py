@@ -12,7 +12,7 @@ from typing import List, Optional
 import numpy as np
 
 import mlr
-from mlr._cli_args import CliError, floats, size
+from mlr.cli.args import CliError, floats, size
 from mlr.collect import collect
 from mlr.evaluate import (RawNearestPolicy, ReplayPolicy, SeedIgnoredWarning, demonstrations_of, expert_policy,
                           mean_interval, run_episodes, success_count, table)
@@ -157,7 +157,7 @@ def evaluate_model(model: Path, *, env_id: str, task: Optional[str], episodes: i
                 raise CliError("the raw 1-NN baseline needs the demonstrations: --memory ROOT")
             X = np.asarray(memory.inputs(pre))
             Y = memory.outputs(card.get("outputs") or ["action"])
-            features = pre.apply_sample
+            features = loaded.features  # the model's own feature path
             results.append(dict(run_episodes(env, lambda env, X=X, Y=Y, features=features: RawNearestPolicy(X, Y, features), seeds,
                                              name="raw 1-NN", progress=not quiet),
                                 name=f"1-NN on raw {'pixels' if pre.kind == 'image' else 'inputs'} "
@@ -207,7 +207,7 @@ def cmd_evaluate(args: argparse.Namespace) -> int:
 
 def cmd_demo(args: argparse.Namespace) -> int:
     """collect -> learn -> evaluate, with everything under one run folder."""
-    from mlr.cli import main as mlr_main
+    from mlr.cli.learn import describe
     from mlr.report import write_report
 
     run_dir = Path(args.dir)
@@ -227,13 +227,12 @@ def cmd_demo(args: argparse.Namespace) -> int:
           f"{sum(s['success'] for s in summaries)}/{len(summaries)}")
     print(f"== 2. learn: gray {args.resize[0]} x {args.resize[1]}, {args.n_components} components")
     model = run_dir / "model.mlr"
-    learn_args = ["learn", str(memory), "-o", str(model), "-n", str(args.n_components),
-                  "--resize", f"{args.resize[0]}x{args.resize[1]}"]
-    if args.quiet:
-        learn_args.append("-q")
-    status = mlr_main(learn_args)
-    if status != 0:
-        return status
+    t1 = time.perf_counter()
+    learned = Model.learn(memory, resize=tuple(args.resize), n_components=args.n_components, progress=not args.quiet)
+    learned.save(model)
+    print(f"learned from {len(learned)} samples in {time.perf_counter() - t1:.2f} s")
+    print(describe(learned.eigenspace))
+    print(f"wrote {model} ({model.stat().st_size / 1e6:.2f} MB)")
     seed = 1000
     print(f"== 3. evaluate on {args.eval_episodes} held-out seeds ({seed}..{seed + args.eval_episodes - 1})")
     run = evaluate_model(model, env_id=FORKLIFT, task=args.task, episodes=args.eval_episodes, seed=seed,

@@ -11,7 +11,7 @@ from typing import List, Tuple
 
 import mlr
 from mlr import _core
-from mlr._cli_args import CliError
+from mlr.cli.args import CliError
 from mlr._progress import ProgressBar
 from mlr.seed_layout import export_seed, import_seed, seed_recordings
 
