@@ -215,6 +215,10 @@ void Recognizer::build_index() {
     const size_t at = static_cast<size_t>(std::ceil(0.99 * static_cast<double>(count_))) - 1;
     std::nth_element(sorted.begin(), sorted.begin() + at, sorted.end());
     novelty_reference_ = sorted[at];
+    // residuals within rounding of zero (an eigenspace that holds the samples whole, as
+    // for a few standardised state values) are no reference: the gate is off
+    const double spread = std::sqrt(eigenspace_->total_variance() / static_cast<double>(eigenspace_->n_samples()));
+    if (novelty_reference_ <= 1e-4 * spread) novelty_reference_ = std::numeric_limits<double>::quiet_NaN();
   }
 }
 

@@ -20,6 +20,14 @@ InputSpec = Union[str, Sequence[Union[str, Tuple[str, float]]], Mapping[str, flo
 
 CARD_FORMAT = 1
 
+# The defaults of Model.learn (and so of `mlr learn ROOT`), chosen by measurement
+# (bench/defaults_sweep.py and the CartPole runs in the README): images are reduced to
+# at most 300 pixels (120 x 160 -> 15 x 20) and keep 95 % of the variance in at most 20
+# components; numeric inputs alone, already standardised, keep every component up to 20.
+DEFAULT_MAX_PIXELS = 300
+DEFAULT_IMAGE_RULE = {"retained_variance": 0.95, "max_components": 20}
+DEFAULT_NUMERIC_RULE = {"retained_variance": 1.0, "max_components": 20}
+
 
 def parse_inputs(spec: Optional[InputSpec]) -> Optional[List[Tuple[str, Optional[float]]]]:
     """Channels and weights: "camera,ir:0.3,pose:0.05", a list of names or (name,
@@ -153,7 +161,7 @@ class Model:
         retained_variance: Optional[float] = None,
         max_components: Optional[int] = None,
         resize: Optional[Tuple[int, int]] = None,
-        max_pixels: Optional[int] = None,
+        max_pixels: Optional[int] = DEFAULT_MAX_PIXELS,
         gray: bool = True,
         rule: str = "vote",
         novelty_threshold: Optional[float] = 3.0,
@@ -167,8 +175,8 @@ class Model:
         ["ir", "pose"], {"camera": 1, "ir": 0.5}. Default: the recordings' image channels,
         or, if they have none, every numeric channel but the outputs. One image alone
         (no weight) is learned as gray bytes, resized to ``resize`` (height, width), or
-        if None reduced to at most ``max_pixels`` pixels with its aspect kept (None:
-        the recorded size).
+        if None reduced to at most ``max_pixels`` pixels with its aspect kept (default
+        300: 120 x 160 becomes 15 x 20; None: the recorded size).
         Any other mix is fused: each channel is first scaled by the recorded data to a
         total variance of 1 (numeric channels standardised column by column, an image
         by one factor for all its pixels), then multiplied by its weight, so that
@@ -177,7 +185,9 @@ class Model:
         outputs: the channel(s) recognition hands back (default "action", else
         "command"). n_components, retained_variance, max_components, method, seed: as
         in mlr.learn (the paper's rule: retained_variance and max_components together,
-        whichever limit comes first). rule, novelty_threshold: the memory index's
+        whichever limit comes first). With none of the three: 95 % in at most 20
+        components where an image is among the inputs, every component up to 20 for
+        numeric inputs alone (their few standardised values all count). rule, novelty_threshold: the memory index's
         consensus rule and novelty gate (None: no gate).
         """
         started = time.perf_counter()
@@ -206,9 +216,11 @@ class Model:
                 raise ValueError(f"Model.learn: no input channels besides the outputs in {', '.join(names)}")
         preprocess = _standardised(memory, schema, chosen, output_names, gray, resize, max_pixels)
         X = memory.inputs(preprocess, progress=progress)
-        eigenspace = learn(X, n_components=n_components, retained_variance=retained_variance,
-                           max_components=max_components, method=method, seed=seed, preprocess=preprocess,
-                           progress=progress)
+        keep = dict(n_components=n_components, retained_variance=retained_variance, max_components=max_components)
+        if all(v is None for v in keep.values()):
+            images = any(p.kind == "image" for p in preprocess.parts)
+            keep = dict(DEFAULT_IMAGE_RULE if images else DEFAULT_NUMERIC_RULE)
+        eigenspace = learn(X, method=method, seed=seed, preprocess=preprocess, progress=progress, **keep)
         Y = memory.outputs(output_names)
         threshold = float("inf") if novelty_threshold is None else float(novelty_threshold)
         recognizer = _core.Recognizer(eigenspace, inputs=X, outputs=Y, provenance=memory.provenance, rule=rule,

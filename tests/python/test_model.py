@@ -90,6 +90,12 @@ def test_default_inputs_without_images_are_the_numeric_channels(tmp_path):
     assert model.inputs == ["state"] and model.eigenspace.n_components <= 2
     np.testing.assert_array_equal(model.recognize(np.array([4.0, 100.0, 0.16])).output, [0])
     assert model.recognize(np.array([4.0, 100.0, 0.16])).provenance.index == 4
+    # by default numeric inputs alone keep every component: nothing lies off the
+    # eigenspace but rounding, so the novelty gate has no reference and stays off
+    whole = mlr.Model.learn(tmp_path / "m")
+    assert whole.eigenspace.n_components == 3
+    assert whole.recognizer.novelty_reference is None
+    assert whole.recognize(np.array([1e3, -1e3, 5.0])).reason == mlr.Reason.MATCH
 
 
 def test_a_mix_of_image_and_numbers_and_the_cli(memory, tmp_path, mlr_cli):

@@ -84,8 +84,8 @@ struct Recognition {
   int64_t consensus = -1;            ///< the chosen stored sample, or -1 for none
   int agreement = 0;                 ///< how many metrics chose `consensus`
   /// The query's distance from the eigenspace divided by the stored samples' own
-  /// 99th percentile (NaN if the recognizer was built without those, or if they are
-  /// all zero: then the gate is off).
+  /// 99th percentile (NaN if the recognizer was built without those, or if that is
+  /// within rounding of zero, 1e-4 of the samples' RMS spread: then the gate is off).
   float novelty = std::numeric_limits<float>::quiet_NaN();
   std::vector<float> output;  ///< the command recorded with `consensus`, or the safe command
   Reason reason = Reason::kMatch;
@@ -123,7 +123,8 @@ class Recognizer {
   const Eigen::MatrixXf& outputs() const noexcept { return outputs_; }
   const std::vector<Provenance>& provenance() const noexcept { return provenance_; }
   const Eigen::VectorXf& residuals() const noexcept { return residuals_; }
-  /// The novelty reference: the 99th percentile of the stored residuals (NaN if none).
+  /// The novelty reference: the 99th percentile of the stored residuals (NaN if none,
+  /// or if it is within rounding of zero).
   double novelty_reference() const noexcept { return novelty_reference_; }
 
   /// Recognises one raw input (d values). Throws std::invalid_argument for a wrong

@@ -18,9 +18,6 @@ from mlr.cli.args import CliError, fusion, inputs, size
 from mlr.model import Model
 
 # `mlr learn ROOT`'s defaults, chosen by bench/defaults_sweep.py (README: choosing the defaults)
-DEFAULT_PIXELS = 300  # images are reduced to at most this many pixels, aspect kept: 120 x 160 -> 15 x 20
-DEFAULT_RETAINED_VARIANCE = 0.95
-DEFAULT_MAX_COMPONENTS = 20
 
 IMAGE_SUFFIXES = {".png", ".jpg", ".jpeg", ".bmp", ".pgm", ".ppm", ".tif", ".tiff", ".webp"}
 
@@ -129,11 +126,9 @@ def _learn_memory(args: argparse.Namespace) -> int:
         if args.fuse and inputs[0][1] is None:
             inputs[0] = (inputs[0][0], 1.0)
     rule = dict(n_components=args.n_components, retained_variance=args.retained_variance,
-                max_components=args.max_components)
-    if args.n_components is None and args.retained_variance is None and args.max_components is None:
-        rule = dict(retained_variance=DEFAULT_RETAINED_VARIANCE, max_components=DEFAULT_MAX_COMPONENTS)
+                max_components=args.max_components)  # none given: Model.learn's defaults
     t0 = time.perf_counter()
-    model = Model.learn(root, inputs, args.outputs, resize=args.resize, max_pixels=DEFAULT_PIXELS, gray=not args.color,
+    model = Model.learn(root, inputs, args.outputs, resize=args.resize, gray=not args.color,
                         rule=args.rule, novelty_threshold=None if args.novelty_threshold < 0 else args.novelty_threshold,
                         method=args.method, seed=args.seed, progress=not args.quiet, **rule)
     card = model.card
@@ -258,7 +253,8 @@ def cmd_index(args: argparse.Namespace) -> int:
                        novelty_threshold=None if args.novelty_threshold < 0 else args.novelty_threshold)
     out = Path(args.out) if args.out else model_path.with_suffix(".mlr")
     print(f"indexed {len(files)} frames with {commands.shape[1]} command values each in "
-          f"{time.perf_counter() - t0:.2f} s (rule {r.rule}, novelty reference {r.novelty_reference:.4g})")
+          f"{time.perf_counter() - t0:.2f} s (rule {r.rule}, novelty reference "
+          f"{'none: the gate is off' if r.novelty_reference is None else f'{r.novelty_reference:.4g}'})")
     if out.suffix == ".idx":  # the memory index alone, for an eigenspace kept apart
         r.save(str(out))
         print(f"wrote {out} ({out.stat().st_size / 1e6:.2f} MB)")
@@ -325,14 +321,14 @@ def add_learn_parsers(sub) -> None:
                        "default: model.mlr beside the input")
     learn.add_argument("-n", "--n-components", type=int, help="components to keep (exactly)")
     learn.add_argument("-r", "--retained-variance", type=float,
-                       help="keep components until this fraction of the variance (default "
-                            f"{DEFAULT_RETAINED_VARIANCE} with --max-components {DEFAULT_MAX_COMPONENTS} for memories)")
+                       help="keep components until this fraction of the variance (memories, by default: 0.95 "
+                            "with at most 20 components, or every component up to 20 for numeric inputs alone)")
     learn.add_argument("-m", "--max-components", type=int,
                        help="with --retained-variance: at most this many components, whichever comes first")
     learn.add_argument("--method", choices=["auto", "exact", "randomized"], default="auto")
     learn.add_argument("--resize", type=size, metavar="HxW",
                        help="resize images to HEIGHTxWIDTH first (memories: by default reduced to at most "
-                            f"{DEFAULT_PIXELS} pixels with their aspect, 120x160 -> 15x20)")
+                            "300 pixels with their aspect, 120x160 -> 15x20)")
     learn.add_argument("--color", action="store_true", help="keep colour (folders are made gray by default)")
     learn.add_argument("--gray", action="store_true", help="convert .npy colour images to gray")
     learn.add_argument("--seed", type=int, default=0)
