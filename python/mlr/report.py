@@ -43,13 +43,13 @@ def write_report(out: Path, results: List[dict], *, title: str, setup: dict, env
     figures = []
 
     # success per seed, one row per policy
-    fig, ax = plt.subplots(figsize=(8, 0.5 + 0.45 * len(results)))
+    fig, ax = plt.subplots(figsize=(9, 0.9 + 0.45 * len(results)))
     for row, r in enumerate(results):
         seeds = [e["seed"] for e in r["episodes"]]
         colors = [_color(e) for e in r["episodes"]]
         ax.scatter(range(len(seeds)), [row] * len(seeds), c=colors, marker="s", s=60)
     ax.set_yticks(range(len(results)), [r["name"] for r in results])
-    ax.set_xlabel("held-out episode (green: success, red: collision, yellow: time out, grey: not reported)")
+    ax.set_xlabel("held-out episode\n(green: success, red: collision, yellow: time out, grey: success not reported)")
     ax.set_ylim(-0.7, len(results) - 0.3)
     fig.tight_layout()
     fig.savefig(out / "success.png", dpi=100)
