@@ -770,7 +770,7 @@ def summarize_episodes(episodes: list) -> dict:
     """
     The statistics of a run of episodes, as mlr-recognize --sim reports them: each
     episode a dict with steps, time, return, gate_fires (steps given the safe action),
-    latencies_ms (each step's) and, where reported, success, collision (True, False or
+    latencies_ms (each step's; without them the latency quantiles are None) and, where reported, success, collision (True, False or
     None) and mean_route_distance. Returns episodes, successes, success_rate,
     success_ci95 (95% Wilson), return_mean, return_sd, return_ci95 (95% t-interval),
     collisions, mean_route_distance, mean_time, steps, gate_fire_rate and

@@ -202,6 +202,8 @@ def run_episodes(env, make_policy: Callable, seeds: Sequence[int], *, name: str 
         if bar:
             bar.close()
     summary = summarize(episodes)
+    for e in episodes:
+        del e["latencies_ms"]  # summarised; each episode keeps its own p50 and p99
     found = starts.ignored()
     summary["same_first_observation"] = found  # every seed alike: the environment ignores the seed
     summary["repeated_starts"] = repeated  # episodes that started where an earlier seed's did

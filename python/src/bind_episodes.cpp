@@ -25,7 +25,7 @@ Episode episode_of(const py::handle& item) {
     throw std::invalid_argument("summarize_episodes: expected dicts, got " + py::repr(item).cast<std::string>());
   }
   const py::dict d = py::reinterpret_borrow<py::dict>(item);
-  for (const char* key : {"steps", "time", "return", "gate_fires", "latencies_ms"}) {
+  for (const char* key : {"steps", "time", "return", "gate_fires"}) {
     if (!d.contains(key)) throw std::invalid_argument(std::string("summarize_episodes: an episode without '") + key + "'");
   }
   Episode e;
@@ -39,7 +39,7 @@ Episode episode_of(const py::handle& item) {
                                 ? d["mean_route_distance"].cast<double>()
                                 : std::nan("");
   e.gated = d["gate_fires"].cast<int64_t>();
-  e.latency_ms = d["latencies_ms"].cast<std::vector<double>>();
+  if (d.contains("latencies_ms")) e.latency_ms = d["latencies_ms"].cast<std::vector<double>>();
   return e;
 }
 
@@ -76,7 +76,7 @@ void BindEpisodes(py::module_& m) {
   }, py::arg("episodes"), R"doc(
 The statistics of a run of episodes, as mlr-recognize --sim reports them: each
 episode a dict with steps, time, return, gate_fires (steps given the safe action),
-latencies_ms (each step's) and, where reported, success, collision (True, False or
+latencies_ms (each step's; without them the latency quantiles are None) and, where reported, success, collision (True, False or
 None) and mean_route_distance. Returns episodes, successes, success_rate,
 success_ci95 (95% Wilson), return_mean, return_sd, return_ci95 (95% t-interval),
 collisions, mean_route_distance, mean_time, steps, gate_fire_rate and
