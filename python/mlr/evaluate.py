@@ -320,6 +320,82 @@ def success_text(summary: dict) -> str:
     return f"{summary['successes']}/{summary['episodes']} ({100 * summary['success_rate']:.0f}%)"
 
 
+class BaselineError(ValueError):
+    """A baseline that cannot run: unknown, or without what it needs."""
+
+
+def evaluate_model(model, env, seeds: Sequence[int], *, baselines: Sequence[str] = (), memory=None,
+                   expert: Optional[Callable] = None, expert_name: Optional[str] = None,
+                   policy_options: Optional[dict] = None, progress: bool = True) -> dict:
+    """Runs a model (an mlr.Model's file) and baselines in `env`, an episode per seed.
+
+    baselines: "expert" (``expert``, a callable, or the forklift's scripted expert;
+    other environments without one get a note instead), "replay" (open-loop replay of
+    the demonstration starting nearest, needs ``memory``) and "raw-nn" (1-NN on the raw
+    inputs, needs ``memory``). policy_options go to MLRPolicy (a Discrete action space
+    votes). Returns the results (one per policy, ``run_episodes``'s), the notes, one
+    warning for an environment that ignores the seed however many runs saw it, the
+    demonstrations' (x, y) paths for the report and the setup.
+    """
+    from gymnasium import spaces
+
+    from mlr.model import Model
+    from mlr.policy import MLRPolicy
+
+    loaded = Model.load(model)
+    e, pre = loaded.eigenspace, loaded.preprocess
+    seeds = [int(s) for s in seeds]
+    options = {"discrete": isinstance(env.action_space, spaces.Discrete), **(policy_options or {})}
+    mlr_run = run_episodes(env, lambda env: MLRPolicy(Model.load(model), **options), seeds, name="mlr",
+                           progress=progress)
+    results = [dict(mlr_run, name="mlr (eigenspace recognition)", recognizes=True)]
+    notes = []
+    for b in baselines:
+        if b == "expert":
+            if expert is not None:
+                baseline, label = expert, f"expert ({expert_name or getattr(expert, '__name__', 'given')})"
+            elif type(env.unwrapped).__name__ == "ForkliftEnv":
+                from mlr.envs import ForkliftExpert
+
+                baseline, label = ForkliftExpert(), "expert (scripted, true state)"
+            else:
+                from mlr.experts import SUGGESTED
+
+                notes.append(f"no expert baseline: {env_name(env)} has no built-in expert: give --expert "
+                             f"module:function (for example "
+                             f"{SUGGESTED.get(env_name(env), 'mlr.experts:cartpole for CartPole-v1')})")
+                continue
+            results.append(dict(run_episodes(env, expert_policy(baseline), seeds, name="expert", progress=progress),
+                                name=label))
+        elif b in ("replay", "raw-nn"):
+            if memory is None:
+                raise BaselineError(f"the {b} baseline needs the demonstrations")
+            if b == "replay":
+                demos = demonstrations_of(memory)
+                results.append(dict(run_episodes(env, lambda env: ReplayPolicy(demos), seeds, name="replay",
+                                                 progress=progress), name="open-loop replay of a demonstration"))
+            else:
+                X = np.asarray(memory.inputs(pre))
+                Y = memory.outputs(loaded.card.get("outputs") or ["action"])
+                results.append(dict(run_episodes(env, lambda env: RawNearestPolicy(X, Y, loaded.features), seeds, name="raw 1-NN", progress=progress),
+                                    name=f"1-NN on raw {'pixels' if pre.kind == 'image' else 'inputs'} "
+                                         f"({pre.n_features} values, no PCA)"))
+        else:
+            raise BaselineError(f"unknown baseline {b!r}: expected expert, replay or raw-nn")
+    demos = None
+    if memory is not None:
+        demos = [r.numeric("pose")[:, :2] for r in memory.recordings if "pose" in [c.name for c in r.schema.channels]]
+    found = list(dict.fromkeys(w for r in results for w in r.get("warnings", [])))[:1]
+    setup = {"model": str(model), "components": e.n_components, "features": e.n_features,
+             "memory": str(memory.root) if memory is not None else None,
+             "samples": len(memory) if memory is not None else None,
+             "env": env_name(env), "seeds": f"{seeds[0]}..{seeds[-1]}", "episodes": len(seeds)}
+    if found:
+        setup["warning"] = found[0]
+    return {"env": env, "results": results, "demonstrations": demos, "seeds": seeds, "setup": setup,
+            "warnings": found, "notes": notes}
+
+
 def table(results: List[dict]) -> str:
     """The evaluation table, Markdown: success where the environment reports it, and the
     return (mean, 95% t-interval) beside it always."""

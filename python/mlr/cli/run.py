@@ -14,11 +14,10 @@ import numpy as np
 import mlr
 from mlr.cli.args import CliError, floats, size
 from mlr.collect import collect
-from mlr.evaluate import (RawNearestPolicy, ReplayPolicy, SeedIgnoredWarning, demonstrations_of, expert_policy,
-                          mean_interval, run_episodes, success_count, table)
+from mlr import evaluate
+from mlr.evaluate import (SeedIgnoredWarning, mean_interval, success_count, table)
 from mlr.experts import SUGGESTED, load_expert
 from mlr.model import Model
-from mlr.policy import MLRPolicy
 
 FORKLIFT = "mlr/Forklift-v0"
 FORKLIFT_NOISE = [0.1, 0.3, 0.0]
@@ -97,86 +96,33 @@ def cmd_collect(args: argparse.Namespace) -> int:
     return 0
 
 
-def _mlr_row(name: str, result: dict) -> dict:
-    result["name"] = name
-    result["recognizes"] = True
-    return result
-
-
-def evaluate_model(model: Path, *, env_id: str, task: Optional[str], episodes: int, seed: int,
+def evaluate_model(model: Path, *, env_id: Optional[str], task: Optional[str], episodes: int, seed: int,
                    baselines: List[str], memory_root: Optional[Path], rule: Optional[str], k: int,
                    novelty_threshold: Optional[float], quiet: bool, size: Optional[tuple] = None,
                    expert: Optional[str] = None) -> dict:
-    """Runs the model and the baselines on the held-out seeds. expert: the expert
-    baseline's module:function (default: the forklift's scripted expert; other
-    environments without one skip that baseline, with a note)."""
+    """`mlr evaluate`'s arguments resolved (the environment the model's card names, the
+    camera it was learned on, the expert spec), then mlr.evaluate.evaluate_model."""
     loaded = Model.load(model)
-    card, e = loaded.card, loaded.eigenspace
-    pre = e.preprocess
+    card = loaded.card
     env_id = env_id or card.get("env") or FORKLIFT
     if size is None and env_id == FORKLIFT:
         # the camera the model was learned on
-        size = next((tuple(p.source_shape[:2]) for p in pre.parts if p.kind == "image"), None)
+        size = next((tuple(p.source_shape[:2]) for p in loaded.preprocess.parts if p.kind == "image"), None)
     env = _make_env(env_id, task or card.get("task"), size)
     expert_given = _expert(expert) if expert is not None else None  # a wrong spec stops before any run
-    seeds = list(range(seed, seed + episodes))
-    import gymnasium
-
-    policy_options = {"rule": rule, "k": k, "discrete": isinstance(env.action_space, gymnasium.spaces.Discrete)}
+    root = memory_root or (Path(card["memory"]) if card.get("memory") else None)
+    memory = mlr.Memory.open(root) if root is not None and root.is_dir() else None
+    policy_options = {"rule": rule, "k": k}
     if novelty_threshold is not None:
         policy_options["novelty_threshold"] = novelty_threshold
-    results = [_mlr_row("mlr (eigenspace recognition)",
-                        run_episodes(env, lambda env: MLRPolicy(Model.load(model), **policy_options), seeds,
-                                     name="mlr",
-                                     progress=not quiet))]
-    memory, notes = None, []
-    root = memory_root or (Path(card["memory"]) if card.get("memory") else None)
-    if root is not None and root.is_dir():
-        memory = mlr.Memory.open(root)
-    for b in baselines:
-        if b == "expert":
-            if expert_given is not None:
-                baseline, label = expert_given, f"expert ({expert})"
-            elif env_id == FORKLIFT:
-                from mlr.envs import ForkliftExpert
-
-                baseline, label = ForkliftExpert(), "expert (scripted, true state)"
-            else:
-                notes.append(f"no expert baseline: {_no_expert(env_id)}")
-                continue
-            results.append(dict(run_episodes(env, expert_policy(baseline), seeds, name="expert",
-                                             progress=not quiet), name=label))
-        elif b == "replay":
-            if memory is None:
-                raise CliError("the replay baseline needs the demonstrations: --memory ROOT")
-            demos = demonstrations_of(memory)
-            results.append(dict(run_episodes(env, lambda env, demos=demos: ReplayPolicy(demos), seeds, name="replay",
-                                             progress=not quiet), name="open-loop replay of a demonstration"))
-        elif b == "raw-nn":
-            if memory is None:
-                raise CliError("the raw 1-NN baseline needs the demonstrations: --memory ROOT")
-            X = np.asarray(memory.inputs(pre))
-            Y = memory.outputs(card.get("outputs") or ["action"])
-            features = loaded.features  # the model's own feature path
-            results.append(dict(run_episodes(env, lambda env, X=X, Y=Y, features=features: RawNearestPolicy(X, Y, features), seeds,
-                                             name="raw 1-NN", progress=not quiet),
-                                name=f"1-NN on raw {'pixels' if pre.kind == 'image' else 'inputs'} "
-                                     f"({pre.n_features} values, no PCA)"))
-        else:
-            raise CliError(f"unknown baseline {b!r}: expected expert, replay or raw-nn")
-    demos = None
-    if memory is not None:
-        demos = [r.numeric("pose")[:, :2] for r in memory.recordings if "pose" in [c.name for c in r.schema.channels]]
-    # one warning for an environment that ignores the seed, however many runs saw it
-    found = list(dict.fromkeys(w for r in results for w in r.get("warnings", [])))[:1]
-    setup = {"model": str(model), "components": e.n_components, "features": e.n_features,
-             "memory": str(root) if root else None, "samples": len(memory) if memory else None,
-             "env": env_id, "task": task or card.get("task"), "seeds": f"{seeds[0]}..{seeds[-1]}",
-             "episodes": episodes}
-    if found:
-        setup["warning"] = found[0]
-    return {"env": env, "results": results, "demonstrations": demos, "seeds": seeds, "setup": setup,
-            "warnings": found, "notes": notes}
+    try:
+        run = evaluate.evaluate_model(model, env, list(range(seed, seed + episodes)), baselines=baselines,
+                                      memory=memory, expert=expert_given, expert_name=expert,
+                                      policy_options=policy_options, progress=not quiet)
+    except evaluate.BaselineError as e:
+        raise CliError(f"{e}" + (": --memory ROOT" if "demonstrations" in str(e) else "")) from None
+    run["setup"].update({"env": env_id, "task": task or card.get("task")})
+    return run
 
 
 def cmd_evaluate(args: argparse.Namespace) -> int:
