@@ -570,7 +570,6 @@ void Recognizer::predict_projected(const float* omega, int64_t m, int k, Metric 
   std::vector<float> scores(m * k);
   search_projected(omega, m, k, metric, indices.data(), scores.data());
   const int64_t out_dim = outputs_.rows();
-  const bool maximise = metric_maximises(metric);
   for (int64_t q = 0; q < m; ++q) {
     std::vector<double> w(k, 1.0);
     if (weights == Weights::kSoftmax) {

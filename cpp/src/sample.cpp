@@ -35,9 +35,8 @@ double ChannelView::value(int64_t k) const noexcept {
 }
 
 std::string ChannelView::describe() const {
-  std::string s;
-  for (size_t i = 0; i < shape.size(); ++i) s += (i ? " x " : "") + std::to_string(shape[i]);
-  if (shape.empty()) s = "1";
+  std::string s = shape.empty() ? "1" : std::to_string(shape[0]);
+  for (size_t i = 1; i < shape.size(); ++i) s += " x " + std::to_string(shape[i]);
   return s + " " + value_type_name(type) + (image ? " image" : " values");
 }
 
