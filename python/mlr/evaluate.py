@@ -327,7 +327,7 @@ class BaselineError(ValueError):
 def evaluate_model(model, env, seeds: Sequence[int], *, baselines: Sequence[str] = (), memory=None,
                    expert: Optional[Callable] = None, expert_name: Optional[str] = None,
                    policy_options: Optional[dict] = None, progress: bool = True) -> dict:
-    """Runs a model (an mlr.Model's file) and baselines in `env`, an episode per seed.
+    """Runs a model (an mlr.Model, or its file) and baselines in `env`, an episode per seed.
 
     baselines: "expert" (``expert``, a callable, or the forklift's scripted expert;
     other environments without one get a note instead), "replay" (open-loop replay of
@@ -342,11 +342,11 @@ def evaluate_model(model, env, seeds: Sequence[int], *, baselines: Sequence[str]
     from mlr.model import Model
     from mlr.policy import MLRPolicy
 
-    loaded = Model.load(model)
+    loaded = model if isinstance(model, Model) else Model.load(model)
     e, pre = loaded.eigenspace, loaded.preprocess
     seeds = [int(s) for s in seeds]
     options = {"discrete": isinstance(env.action_space, spaces.Discrete), **(policy_options or {})}
-    mlr_run = run_episodes(env, lambda env: MLRPolicy(Model.load(model), **options), seeds, name="mlr",
+    mlr_run = run_episodes(env, lambda env: MLRPolicy(loaded, **options), seeds, name="mlr",
                            progress=progress)
     results = [dict(mlr_run, name="mlr (eigenspace recognition)", recognizes=True)]
     notes = []
@@ -386,7 +386,7 @@ def evaluate_model(model, env, seeds: Sequence[int], *, baselines: Sequence[str]
     if memory is not None:
         demos = [r.numeric("pose")[:, :2] for r in memory.recordings if "pose" in [c.name for c in r.schema.channels]]
     found = list(dict.fromkeys(w for r in results for w in r.get("warnings", [])))[:1]
-    setup = {"model": str(model), "components": e.n_components, "features": e.n_features,
+    setup = {"model": str(model) if not isinstance(model, Model) else repr(model), "components": e.n_components, "features": e.n_features,
              "memory": str(memory.root) if memory is not None else None,
              "samples": len(memory) if memory is not None else None,
              "env": env_name(env), "seeds": f"{seeds[0]}..{seeds[-1]}", "episodes": len(seeds)}

@@ -116,12 +116,12 @@ def evaluate_model(model: Path, *, env_id: Optional[str], task: Optional[str], e
     if novelty_threshold is not None:
         policy_options["novelty_threshold"] = novelty_threshold
     try:
-        run = evaluate.evaluate_model(model, env, list(range(seed, seed + episodes)), baselines=baselines,
+        run = evaluate.evaluate_model(loaded, env, list(range(seed, seed + episodes)), baselines=baselines,
                                       memory=memory, expert=expert_given, expert_name=expert,
                                       policy_options=policy_options, progress=not quiet)
     except evaluate.BaselineError as e:
         raise CliError(f"{e}" + (": --memory ROOT" if "demonstrations" in str(e) else "")) from None
-    run["setup"].update({"env": env_id, "task": task or card.get("task")})
+    run["setup"].update({"model": str(model), "env": env_id, "task": task or card.get("task")})
     return run
 
 
