@@ -58,8 +58,11 @@ Image decode_image(const std::string& bytes, const std::string& name) {
   return image;
 }
 
-std::string encode_png(const uint8_t* pixels, int height, int width, int channels, int level) {
-  check_shape("encode_png", height, width, channels);
+namespace {
+
+std::string encode(const char* what, const char* extension, const uint8_t* pixels, int height, int width,
+                   int channels, const std::vector<int>& params) {
+  check_shape(what, height, width, channels);
   const cv::Mat in(height, width, CV_8UC(channels), const_cast<uint8_t*>(pixels));
   cv::Mat bgr;
   if (channels == 3) {
@@ -68,10 +71,24 @@ std::string encode_png(const uint8_t* pixels, int height, int width, int channel
     bgr = in;
   }
   std::vector<uint8_t> buffer;
-  if (!cv::imencode(".png", bgr, buffer, {cv::IMWRITE_PNG_COMPRESSION, std::clamp(level, 0, 9)})) {
-    throw std::runtime_error("encode_png: OpenCV could not encode the image");
+  if (!cv::imencode(extension, bgr, buffer, params)) {
+    throw std::runtime_error(std::string(what) + ": OpenCV could not encode the image");
   }
   return std::string(buffer.begin(), buffer.end());
+}
+
+}  // namespace
+
+std::string encode_png(const uint8_t* pixels, int height, int width, int channels, int level) {
+  return encode("encode_png", ".png", pixels, height, width, channels,
+                {cv::IMWRITE_PNG_COMPRESSION, std::clamp(level, 0, 9)});
+}
+
+std::string encode_jpeg(const uint8_t* pixels, int height, int width, int channels, int quality) {
+  if (quality < 1 || quality > 100) {
+    throw std::invalid_argument("encode_jpeg: expected a quality in [1, 100], got " + std::to_string(quality));
+  }
+  return encode("encode_jpeg", ".jpg", pixels, height, width, channels, {cv::IMWRITE_JPEG_QUALITY, quality});
 }
 
 Image read_image(const std::string& path) {

@@ -6,7 +6,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Channel', 'Eigenspace', 'FormatError', 'Memory', 'Model', 'Preprocess', 'PreprocessPart', 'Provenance', 'Reason', 'Recognition', 'Recognizer', 'RecordingIssue', 'RecordingReader', 'RecordingWriter', 'Schema', 'active_isa', 'detected_isa', 'export_seed', 'import_seed', 'is_seed_recording', 'learn', 'load_images', 'num_threads', 'read_image', 'repair_recording', 'seed_keys', 'set_max_isa', 'set_num_threads', 'sim', 'summarize_episodes', 'supported_isas', 't_quantile_975', 'wilson_interval', 'write_image']
+__all__: list[str] = ['Channel', 'Eigenspace', 'FormatError', 'Memory', 'Model', 'Preprocess', 'PreprocessPart', 'Provenance', 'Reason', 'Recognition', 'Recognizer', 'RecordingIssue', 'RecordingReader', 'RecordingWriter', 'Schema', 'active_isa', 'detected_isa', 'encode_image', 'export_seed', 'import_seed', 'is_seed_recording', 'learn', 'load_images', 'num_threads', 'read_image', 'repair_recording', 'seed_keys', 'set_max_isa', 'set_num_threads', 'sim', 'summarize_episodes', 'supported_isas', 't_quantile_975', 'wilson_interval', 'write_image']
 class FormatError(ValueError):
     """
     A file that is not a valid mlr (or OpenCV) file: truncated, corrupted, foreign or of an unsupported version. The message names the file and the problem.
@@ -33,6 +33,11 @@ class PreprocessPart:
     def offset(self) -> typing.Any:
         """
         One offset for the part (a float), or one per value (an array).
+        """
+    @property
+    def output_shape(self) -> tuple:
+        """
+        The shape of what it gives: (height, width, channels) after gray and resize, or (n,).
         """
     @property
     def scale(self) -> typing.Any:
@@ -731,6 +736,10 @@ def active_isa() -> str:
 def detected_isa() -> str:
     """
     The fastest kernel level this CPU supports: 'scalar', 'avx2', 'avx512' or 'amx'.
+    """
+def encode_image(image: numpy.ndarray, format: str = 'jpeg', quality: typing.SupportsInt | typing.SupportsIndex = 80) -> bytes:
+    """
+    Encodes a gray or RGB uint8 image as JPEG (quality 1 to 100) or PNG bytes, for display.
     """
 def export_seed(recording: str, dest: str, progress: typing.Any = None) -> str:
     ...

@@ -1,10 +1,12 @@
 """Scripted dataset collection: run an expert in a gymnasium environment and record
-every step into Memory, one recording per episode."""
+every step into Memory, one recording per episode; episodes that failed are set aside
+(ROOT/.rejected/, which Memory does not read) unless asked to keep them."""
 
 from __future__ import annotations
 
 import json
 import os
+import shutil
 from pathlib import Path
 from typing import Callable, Dict, List, Optional, Sequence, Union
 
@@ -17,6 +19,8 @@ from mlr.memory import Channel, Recording, Schema
 
 _PathLike = Union[str, "os.PathLike[str]"]
 _DTYPES = {"uint8", "int32", "int64", "float32", "float64"}
+KEEP = ("successful", "all")
+REJECTED = ".rejected"  # hidden: Memory.open skips folders whose name starts with "."
 
 
 def _channel(name: str, space) -> Channel:
@@ -65,6 +69,13 @@ def _values(observation, schema: Schema) -> Dict[str, np.ndarray]:
     return out
 
 
+def action_label(action, discrete: bool) -> np.ndarray:
+    """An expert's action as the "action" channel records it: a flat vector, int64 for
+    a Discrete action space."""
+    clean = np.asarray(action).reshape(-1)
+    return clean.astype(np.int64) if discrete else clean
+
+
 def collect(
     env,
     expert: Optional[Callable] = None,
@@ -75,6 +86,7 @@ def collect(
     label: str = "demo",
     durability: Union[str, int] = 10,
     max_steps: Optional[int] = None,
+    keep: str = "successful",
     progress: bool = True,
 ) -> List[dict]:
     """Runs `expert` for `episodes` episodes of `env` and records each as
@@ -91,7 +103,15 @@ def collect(
     mlr.evaluate.EpisodeOutcome), success_step, collision and end. An episode that
     started from the same observation as an earlier seed's names that seed under
     ``same_first_observation_as``; when all of them did (an environment that ignores the
-    seed), a SeedIgnoredWarning is issued, once. Returns those summaries.
+    seed), a SeedIgnoredWarning is issued, once.
+
+    keep: "successful" (default): once every episode is recorded, those that did not
+    succeed are moved to ROOT/.rejected/<name>/ (replacing an earlier rejected one of
+    that name), out of the memory (Memory skips hidden folders) but kept to be looked
+    at; "success" counts as mlr.evaluate.success_count does (an episode that never
+    reported it failed once any episode did), so an environment that never reports
+    success keeps everything. "all": every episode stays. Returns the summaries, each
+    with ``kept`` (whether it is in the memory) and ``recording`` (where it is now).
     """
     import gymnasium
 
@@ -99,6 +119,8 @@ def collect(
         env = gymnasium.make(env)
     if int(episodes) < 1:
         raise ValueError(f"collect: expected episodes >= 1, got {episodes}")
+    if keep not in KEEP:
+        raise ValueError(f"collect: keep must be one of {KEEP}, got {keep!r}")
     seeds = list(range(int(episodes))) if seeds is None else [int(s) for s in seeds]
     if len(seeds) != int(episodes):
         raise ValueError(f"collect: expected {episodes} seeds, got {len(seeds)}")
@@ -139,11 +161,10 @@ def collect(
                                   durability=durability) as recording:
                 while True:
                     action = call(env, observation)
-                    clean = np.asarray(action).reshape(-1)
+                    clean = action_label(action, discrete)
                     executed = perturb(action) if perturb is not None else action
                     time_stamp = steps / rate if rate > 0 else float(steps)
-                    recording.append(time_stamp=time_stamp, action=clean.astype(np.int64) if discrete else clean,
-                                     **_values(observation, schema))
+                    recording.append(time_stamp=time_stamp, action=clean, **_values(observation, schema))
                     observation, reward, terminated, truncated, info = env.step(
                         int(clean[0]) if discrete and perturb is None else executed)
                     total += float(reward)
@@ -166,7 +187,23 @@ def collect(
             bar.close()
     if starts.ignored():
         warn_same_start(env, *starts.ignored())
+    reported = any(s["success"] is not None for s in summaries)
+    for summary in summaries:
+        summary["kept"] = keep == "all" or not reported or summary["success"] is True
+        if not summary["kept"]:
+            summary["recording"] = str(_reject(Path(summary["recording"])))
+            _write_json(Path(summary["recording"]) / "episode.json", summary)
     return summaries
+
+
+def _reject(recording: Path) -> Path:
+    """Moves a recording into ROOT/.rejected/ (replacing one of its name); gives its new path."""
+    target = recording.parent / REJECTED / recording.name
+    target.parent.mkdir(exist_ok=True)
+    if target.exists():
+        shutil.rmtree(target)
+    os.replace(recording, target)
+    return target
 
 
 def _write_json(path: Path, value) -> None:

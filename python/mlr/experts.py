@@ -8,19 +8,27 @@ named ``observation`` or ``obs`` (it sees what a policy would see).
 
 The scripted experts below read the observation only. Each docstring gives its return
 over seeds 0..19 on gymnasium 1.4.0, measured with `measure` (mean ± standard deviation).
+
+Third-party benchmarks' own scripted experts, adapted: `metaworld` (Farama's Meta-World
+3.x, its ``metaworld.policies``), with its 50 tasks registered as ``mlr/MetaWorld-<task>``
+(``mlr/MetaWorld-push-v3``) when the package is installed: state observations, seeded by
+reset(seed=...).
 """
 
 from __future__ import annotations
 
+import functools
 import importlib
+import importlib.util
 import inspect
 import math
 from typing import Callable
 
 import numpy as np
 
-__all__ = ["SUGGESTED", "cartpole", "expert_caller", "expert_name", "load_expert", "measure", "mountain_car",
-           "mountain_car_continuous", "pendulum"]
+__all__ = ["METAWORLD_TASKS", "SUGGESTED", "cartpole", "expert_caller", "expert_name", "load_expert", "measure",
+           "metaworld", "metaworld_env", "mountain_car", "mountain_car_continuous", "pendulum",
+           "register_metaworld"]
 
 # which expert to name for which environment, for messages
 SUGGESTED = {
@@ -164,3 +172,132 @@ def mountain_car(observation) -> int:
     """
     velocity = float(np.asarray(observation).reshape(-1)[1])
     return 2 if velocity > 0 else 0
+
+
+# ---- Meta-World's own scripted policies ----
+
+# Meta-World 3.x's MT50 tasks (metaworld.policies.ENV_POLICY_MAP's keys; a test checks
+# that they agree), named here so that registering them does not import mujoco
+METAWORLD_TASKS = (
+    "assembly-v3", "basketball-v3", "bin-picking-v3", "box-close-v3", "button-press-topdown-v3",
+    "button-press-topdown-wall-v3", "button-press-v3", "button-press-wall-v3", "coffee-button-v3",
+    "coffee-pull-v3", "coffee-push-v3", "dial-turn-v3", "disassemble-v3", "door-close-v3", "door-lock-v3",
+    "door-open-v3", "door-unlock-v3", "drawer-close-v3", "drawer-open-v3", "faucet-close-v3", "faucet-open-v3",
+    "hammer-v3", "hand-insert-v3", "handle-press-side-v3", "handle-press-v3", "handle-pull-side-v3",
+    "handle-pull-v3", "lever-pull-v3", "peg-insert-side-v3", "peg-unplug-side-v3", "pick-out-of-hole-v3",
+    "pick-place-v3", "pick-place-wall-v3", "plate-slide-back-side-v3", "plate-slide-back-v3",
+    "plate-slide-side-v3", "plate-slide-v3", "push-back-v3", "push-v3", "push-wall-v3", "reach-v3",
+    "reach-wall-v3", "shelf-place-v3", "soccer-v3", "stick-pull-v3", "stick-push-v3", "sweep-into-v3",
+    "sweep-v3", "window-close-v3", "window-open-v3",
+)
+
+
+def _metaworld_module():
+    try:
+        import metaworld as module
+        import metaworld.policies  # noqa: F401
+    except ImportError as e:
+        raise ValueError(f"Meta-World is not installed ({e}): pip install metaworld") from None
+    return module
+
+
+@functools.lru_cache(maxsize=None)
+def _seeded_wrapper():
+    """The gymnasium wrapper class, made at first use (gymnasium stays out of `import mlr`)."""
+    import gymnasium
+
+    class MetaWorldSeeded(gymnasium.Wrapper):
+        """A Meta-World task whose object and goal positions are drawn from the seed of
+        reset(seed=...) (Meta-World's own envs ignore that seed and keep one draw); the
+        episode ends at the first success when terminate_on_success, as Meta-World's
+        own evaluation does."""
+
+        def __init__(self, env, task: str, terminate_on_success: bool):
+            super().__init__(env)
+            self.task = task
+            self.terminate_on_success = bool(terminate_on_success)
+
+        def reset(self, *, seed=None, options=None):
+            base = self.env.unwrapped
+            if seed is not None:
+                base.seed(int(seed))  # Meta-World's own seeding: its np_random and spaces
+            base._freeze_rand_vec = False  # a new draw every reset ...
+            base.seeded_rand_vec = True  # ... from the env's np_random, not numpy's global one
+            return self.env.reset(options=options)
+
+        def step(self, action):
+            observation, reward, terminated, truncated, info = self.env.step(action)
+            if self.terminate_on_success and float(info.get("success", 0.0)) > 0:
+                terminated = True
+            return observation, reward, terminated, truncated, info
+
+    return MetaWorldSeeded
+
+
+def metaworld_env(task: str = "push-v3", terminate_on_success: bool = True):
+    """A Meta-World 3.x task (``push-v3``, one of METAWORLD_TASKS) with its goal in the
+    observation (39 values: hand, gripper, objects, the previous frame's, the goal), its
+    object and goal positions drawn from reset(seed=...), at most 500 steps, success in
+    info["success"], ending at the first success (terminate_on_success). The entry point
+    of ``mlr/MetaWorld-<task>``."""
+    if task not in METAWORLD_TASKS:
+        raise ValueError(f"metaworld_env: expected a Meta-World task such as push-v3, got {task!r}")
+    module = _metaworld_module()
+    env = module.env_dict.ALL_V3_ENVIRONMENTS_GOAL_OBSERVABLE[f"{task}-goal-observable"](seed=0)
+    return _seeded_wrapper()(env, task, terminate_on_success)
+
+
+def register_metaworld() -> None:
+    """Registers ``mlr/MetaWorld-<task>`` for each of METAWORLD_TASKS (done on import
+    when metaworld is installed)."""
+    import gymnasium
+
+    for task in METAWORLD_TASKS:
+        env_id = f"mlr/MetaWorld-{task}"
+        if env_id not in gymnasium.registry:
+            gymnasium.register(env_id, entry_point="mlr.experts:metaworld_env", kwargs={"task": task},
+                               disable_env_checker=True)  # its observations leave its declared bounds
+        SUGGESTED[env_id] = "mlr.experts:metaworld"
+
+
+def _metaworld_task(env) -> str:
+    """The Meta-World task of an environment (any wrapper of one of its classes)."""
+    module = _metaworld_module()
+    base = getattr(env, "unwrapped", env)
+    name = _metaworld_names().get(type(base))
+    if name is None:
+        for task, cls in module.env_dict.ALL_V3_ENVIRONMENTS.items():
+            if isinstance(base, cls):
+                name = _metaworld_names()[type(base)] = task
+                break
+    if name is None:
+        raise ValueError(f"mlr.experts:metaworld: expected a Meta-World 3.x environment, got "
+                         f"{type(base).__name__}")
+    return name
+
+
+@functools.lru_cache(maxsize=None)
+def _metaworld_names() -> dict:
+    return {}
+
+
+@functools.lru_cache(maxsize=None)
+def _metaworld_policy(task: str):
+    return _metaworld_module().policies.ENV_POLICY_MAP[task]()
+
+
+def metaworld(env, observation) -> np.ndarray:
+    """Meta-World's own scripted policy for the environment's task
+    (``metaworld.policies.ENV_POLICY_MAP[task]().get_action``, written by Meta-World's
+    authors), on the observation: delta hand position and grip effort, float32. Works
+    for ``mlr/MetaWorld-<task>`` and Meta-World's own environments alike.
+
+    Success over seeds 1000..1049 of ``mlr/MetaWorld-push-v3``: 50/50 (metaworld 3.1.1,
+    mujoco 3.3.0; bench/improve_bench.py).
+    """
+    action = _metaworld_policy(_metaworld_task(env)).get_action(np.asarray(observation, np.float64))
+    return np.asarray(action, np.float32)
+
+
+if importlib.util.find_spec("metaworld") is not None:
+    register_metaworld()

@@ -6,7 +6,7 @@ from __future__ import annotations
 import hashlib
 import os
 from pathlib import Path
-from typing import List, Optional, Sequence, Union
+from typing import Callable, List, Optional, Sequence, Union
 
 import numpy as np
 
@@ -208,15 +208,17 @@ class Memory:
         """Where each row came from: recording label, sample index, time stamp."""
         return list(self._core.provenance)
 
-    def inputs(self, preprocess: _core.Preprocess, *, cache: bool = True, progress: bool = False) -> np.ndarray:
+    def inputs(self, preprocess: _core.Preprocess, *, cache: bool = True,
+               progress: Union[bool, Callable[[float], None]] = False) -> np.ndarray:
         """Each row's feature vector under `preprocess`: (rows, d), uint8 for image
         transforms and uint8 channels, float32 otherwise. Cached (read-only, memory
-        mapped) unless cache=False."""
+        mapped) unless cache=False. progress: True draws a bar on stderr; a callable
+        receives the fraction done."""
         floats = self._core.inputs_are_float(preprocess)
         dtype = np.float32 if floats else np.uint8
         shape = (len(self), preprocess.n_features)
-        bar = ProgressBar("loading") if progress else None
-        report = bar.update if bar else None
+        bar = ProgressBar("loading") if progress is True else None
+        report = bar.update if bar else (progress if callable(progress) else None)
         try:
             if not cache:
                 out = np.empty(shape, dtype)

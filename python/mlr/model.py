@@ -7,7 +7,7 @@ import json
 import os
 import time
 from pathlib import Path
-from typing import Dict, List, Mapping, Optional, Sequence, Tuple, Union
+from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -167,7 +167,7 @@ class Model:
         novelty_threshold: Optional[float] = 3.0,
         method: str = "auto",
         seed: int = 0,
-        progress: bool = False,
+        progress: Union[bool, Callable[[str, float], None]] = False,
     ) -> "Model":
         """Learns a model from a memory (an mlr.Memory or its root folder).
 
@@ -188,7 +188,8 @@ class Model:
         whichever limit comes first). With none of the three: 95 % in at most 20
         components where an image is among the inputs, every component up to 20 for
         numeric inputs alone (their few standardised values all count). rule, novelty_threshold: the memory index's
-        consensus rule and novelty gate (None: no gate).
+        consensus rule and novelty gate (None: no gate). progress: True draws bars on
+        stderr; a callable receives (stage, fraction) with stage "loading" or "learning".
         """
         started = time.perf_counter()
         if not isinstance(memory, Memory):
@@ -215,12 +216,17 @@ class Model:
             if not chosen:
                 raise ValueError(f"Model.learn: no input channels besides the outputs in {', '.join(names)}")
         preprocess = _standardised(memory, schema, chosen, output_names, gray, resize, max_pixels)
-        X = memory.inputs(preprocess, progress=progress)
+        if callable(progress):
+            report = progress
+            load_progress, learn_progress = (lambda f: report("loading", f)), (lambda f: report("learning", f))
+        else:
+            load_progress = learn_progress = bool(progress)
+        X = memory.inputs(preprocess, progress=load_progress)
         keep = dict(n_components=n_components, retained_variance=retained_variance, max_components=max_components)
         if all(v is None for v in keep.values()):
             images = any(p.kind == "image" for p in preprocess.parts)
             keep = dict(DEFAULT_IMAGE_RULE if images else DEFAULT_NUMERIC_RULE)
-        eigenspace = learn(X, method=method, seed=seed, preprocess=preprocess, progress=progress, **keep)
+        eigenspace = learn(X, method=method, seed=seed, preprocess=preprocess, progress=learn_progress, **keep)
         Y = memory.outputs(output_names)
         threshold = float("inf") if novelty_threshold is None else float(novelty_threshold)
         recognizer = _core.Recognizer(eigenspace, inputs=X, outputs=Y, provenance=memory.provenance, rule=rule,

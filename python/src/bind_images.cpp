@@ -1,4 +1,4 @@
-// Image files: mlr.read_image, mlr.write_image, and mlr._core.load_images.
+// Image files: mlr.read_image, mlr.write_image, mlr.encode_image, and mlr._core.load_images.
 #include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
@@ -37,6 +37,27 @@ void BindImages(py::module_& m) {
     py::gil_scoped_release release;
     write_image(p, c.data(), static_cast<int>(image.shape(0)), static_cast<int>(image.shape(1)), channels);
   }, py::arg("path"), py::arg("image"), "Writes a gray or RGB uint8 image; the format follows the extension.");
+  m.def("encode_image", [](const py::array& image, const std::string& format, int quality) {
+    if (!has_dtype<uint8_t>(image) || (image.ndim() != 2 && image.ndim() != 3)) {
+      throw std::invalid_argument("encode_image: expected a uint8 array (height, width[, 1 or 3]), got " +
+                                  py::str(image.dtype()).cast<std::string>() + " with " +
+                                  std::to_string(image.ndim()) + " dimensions");
+    }
+    if (format != "jpeg" && format != "png") {
+      throw std::invalid_argument("encode_image: expected format 'jpeg' or 'png', got '" + format + "'");
+    }
+    auto c = py::array_t<uint8_t, py::array::c_style>::ensure(image);
+    const int channels = image.ndim() == 3 ? static_cast<int>(image.shape(2)) : 1;
+    const int height = static_cast<int>(image.shape(0)), width = static_cast<int>(image.shape(1));
+    std::string bytes;
+    {
+      py::gil_scoped_release release;
+      bytes = format == "jpeg" ? encode_jpeg(c.data(), height, width, channels, quality)
+                               : encode_png(c.data(), height, width, channels, 1);
+    }
+    return py::bytes(bytes);
+  }, py::arg("image"), py::arg("format") = "jpeg", py::arg("quality") = 80,
+     "Encodes a gray or RGB uint8 image as JPEG (quality 1 to 100) or PNG bytes, for display.");
   m.def("load_images", [](const std::vector<std::string>& paths, const Preprocess& preprocess,
                           const py::object& progress) {
     py::array_t<uint8_t> out({static_cast<py::ssize_t>(paths.size()), static_cast<py::ssize_t>(preprocess.output_size())});

@@ -49,6 +49,11 @@ void BindPreprocess(py::module_& m) {
         if (!p.image) return py::make_tuple(p.size);
         return py::make_tuple(p.source_height, p.source_width, p.source_channels);
       }, "The shape of the channel it reads: (height, width, channels) or (n,).")
+      .def_property_readonly("output_shape", [](const PreprocessPart& p) -> py::tuple {
+        if (!p.image) return py::make_tuple(p.size);
+        const int h = p.height > 0 ? p.height : p.source_height, w = p.width > 0 ? p.width : p.source_width;
+        return py::make_tuple(h, w, p.gray ? 1 : p.source_channels);
+      }, "The shape of what it gives: (height, width, channels) after gray and resize, or (n,).")
       .def("__repr__", [](const PreprocessPart& p) {
         return "mlr.PreprocessPart(" + p.channel + ": " + (p.image ? "image" : "vector") + ", " +
                std::to_string(p.output_size()) + " values, weight " + std::to_string(p.weight) + ")";

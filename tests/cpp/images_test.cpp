@@ -175,5 +175,39 @@ TEST(Images, LoadImagesNamesTheFirstBadFile) {
                                        paths[3] + ": not a decodable image"));
 }
 
+// a smooth RGB image survives JPEG within a few levels; gray stays gray; bad shapes
+// and qualities throw before anything is encoded
+TEST(Images, EncodeJpegDecodesBackClose) {
+  const int h = 48, w = 64;
+  std::vector<uint8_t> rgb(static_cast<size_t>(h) * w * 3);
+  for (int y = 0; y < h; ++y) {
+    for (int x = 0; x < w; ++x) {
+      uint8_t* p = &rgb[(static_cast<size_t>(y) * w + x) * 3];
+      p[0] = static_cast<uint8_t>(2 * x);
+      p[1] = static_cast<uint8_t>(3 * y);
+      p[2] = 128;
+    }
+  }
+  const std::string jpeg = encode_jpeg(rgb.data(), h, w, 3, 95);
+  ASSERT_GE(jpeg.size(), 3u);
+  EXPECT_EQ(static_cast<unsigned char>(jpeg[0]), 0xFF);
+  EXPECT_EQ(static_cast<unsigned char>(jpeg[1]), 0xD8);
+  const Image back = decode_image(jpeg, "jpeg");
+  ASSERT_EQ(back.height, h);
+  ASSERT_EQ(back.width, w);
+  ASSERT_EQ(back.channels, 3);
+  double error = 0;
+  for (size_t i = 0; i < rgb.size(); ++i) error += std::abs(int(back.pixels[i]) - int(rgb[i]));
+  EXPECT_LT(error / rgb.size(), 3.0) << "mean absolute error; channels in RGB order";
+  const std::vector<uint8_t> gray(static_cast<size_t>(h) * w, 77);
+  const Image g = decode_image(encode_jpeg(gray.data(), h, w, 1), "gray");
+  EXPECT_EQ(g.channels, 1);
+  EXPECT_NEAR(g.pixels[100], 77, 2);
+  EXPECT_THROW(encode_jpeg(rgb.data(), h, w, 3, 0), std::invalid_argument);
+  EXPECT_THROW(encode_jpeg(rgb.data(), h, w, 3, 101), std::invalid_argument);
+  EXPECT_THROW(encode_jpeg(rgb.data(), 0, w, 3), std::invalid_argument);
+  EXPECT_THROW(encode_jpeg(rgb.data(), h, w, 2), std::invalid_argument);
+}
+
 }  // namespace
 }  // namespace mlr

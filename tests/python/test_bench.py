@@ -59,3 +59,12 @@ def test_quick_simulation_benchmark_runs(tmp_path):
     assert "| 900 x 700 | 1 | on |" in result.stdout and "| 160 x 120 | 2 | on |" in result.stdout
     report = json.loads((tmp_path / "s.json").read_text())
     assert not report["failed"] and all(row["runs"] for row in report["rows"])
+
+
+def test_quick_teaching_page_benchmark_runs(tmp_path):
+    command = [sys.executable, str(ROOT / "bench" / "teach_bench.py"), "--quick", "--json", str(tmp_path / "t.json")]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=300)
+    assert result.returncode == 0, result.stdout + result.stderr
+    assert "| 320x240 |" in result.stdout
+    row = json.loads((tmp_path / "t.json").read_text())["rows"][0]
+    assert row["latency_samples"] > 0 and row["frames_per_s"] > 0 and row["recorded"] > 0

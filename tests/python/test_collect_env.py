@@ -1,6 +1,7 @@
 """collect on third-party-like environments: success reported as info["success"] in
-the middle of an episode, an environment that ignores reset(seed=...), CartPole with
-mlr.experts' expert, the command line's collect, and the expert loader's errors."""
+the middle of an episode, failed episodes set aside (or kept), an environment that
+ignores reset(seed=...), CartPole with mlr.experts' expert, the command line's collect,
+and the expert loader's errors."""
 
 import json
 import textwrap
@@ -82,9 +83,58 @@ def test_success_reported_mid_episode_as_info_success_counts(tmp_path):
     assert episode["success"] is True and episode["success_step"] == summaries[0]["success_step"]
 
 
-def test_an_environment_that_never_reports_success_gives_none(tmp_path):
-    summaries = mlr.collect(FixedTask(), lambda observation: np.zeros(1, np.float32), 1, tmp_path, progress=False)
+def test_an_environment_that_never_reports_success_gives_none_and_keeps_everything(tmp_path):
+    with pytest.warns(SeedIgnoredWarning):
+        summaries = mlr.collect(FixedTask(), lambda observation: np.zeros(1, np.float32), 2, tmp_path, progress=False)
     assert summaries[0]["success"] is None and summaries[0]["success_step"] is None
+    assert all(s["kept"] for s in summaries) and len(mlr.Memory.open(tmp_path).recordings) == 2
+
+
+def right_from_the_right(observation):
+    """Succeeds from a start right of 0, fails (walks left) from the others."""
+    return 1 if observation[0] > 0 else 0
+
+
+def test_failed_episodes_are_set_aside_out_of_the_memory(tmp_path):
+    root = tmp_path / "m"
+    summaries = mlr.collect(LateSuccess(), right_from_the_right, 6, root, progress=False)
+    failed = [s for s in summaries if s["success"] is False]
+    assert 0 < len(failed) < 6  # the seeds give starts on both sides
+    assert all(s["kept"] is (s["success"] is True) for s in summaries)
+    memory = mlr.Memory.open(root)
+    assert [r.label for r in memory.recordings] == [f"demo-{s['seed']:06d}" for s in summaries if s["kept"]]
+    assert memory.skipped == []  # the hidden folder is not a recording to Memory
+    for s in failed:  # kept to be looked at, with its summary
+        assert s["recording"] == str(root / ".rejected" / f"demo-{s['seed']:06d}")
+        assert json.loads((root / ".rejected" / f"demo-{s['seed']:06d}" / "episode.json").read_text())["kept"] is False
+        assert len(mlr.Recording.open(s["recording"])) == s["steps"]
+
+
+def test_keep_all_keeps_failed_episodes(tmp_path):
+    summaries = mlr.collect(LateSuccess(), right_from_the_right, 6, tmp_path, keep="all", progress=False)
+    assert all(s["kept"] for s in summaries) and len(mlr.Memory.open(tmp_path).recordings) == 6
+    assert not (tmp_path / ".rejected").exists()
+    with pytest.raises(ValueError, match="keep must be one of \\('successful', 'all'\\), got 'failed'"):
+        mlr.collect(LateSuccess(), right, 1, tmp_path / "x", keep="failed", progress=False)
+
+
+def test_command_line_collect_says_how_many_it_kept(tmp_path, capsys, monkeypatch):
+    (tmp_path / "late_experts.py").write_text("def right_from_the_right(observation):\n"
+                                              "    return 1 if observation[0] > 0 else 0\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    gym.register("mlr_test/LateSuccess-v0", entry_point=LateSuccess)
+    try:
+        args = ["collect", "--env", "mlr_test/LateSuccess-v0", "--expert", "late_experts:right_from_the_right",
+                "--episodes", "6", "-q"]
+        assert main(args + ["--root", str(tmp_path / "m")]) == 0
+        out = capsys.readouterr().out
+        kept = len(mlr.Memory.open(tmp_path / "m").recordings)
+        assert f"kept {kept} successful episodes" in out and f"discarded {6 - kept} that failed" in out
+        assert "--keep-failed keeps them" in out and str(tmp_path / "m" / ".rejected") in out
+        assert main(args + ["--root", str(tmp_path / "all"), "--keep-failed"]) == 0
+        assert "kept all 6 episodes" in capsys.readouterr().out
+    finally:
+        gym.registry.pop("mlr_test/LateSuccess-v0")
 
 
 def test_an_environment_that_ignores_the_seed_is_warned_about_once(tmp_path):
@@ -156,6 +206,7 @@ def test_command_line_collect_on_cartpole(tmp_path, capsys):
     out, err = capsys.readouterr()
     assert status == 0, err
     assert "recorded 2 episodes (1000 samples, expert success not reported by the environment, return 500.0" in out
+    assert "kept all 2 episodes (1000 samples) in the memory" in out
     assert "warning" not in err
     assert len(mlr.Memory.open(tmp_path / "m").recordings) == 2
 

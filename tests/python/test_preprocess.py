@@ -72,3 +72,12 @@ def test_apply_checks_the_shape(rng):
 def test_bad_json(text):
     with pytest.raises(ValueError):
         mlr.Preprocess.from_json(text)
+
+
+def test_a_fused_parts_output_shape():
+    image = mlr.Preprocess.image_part("camera", 120, 160, 3, True, 15, 20)
+    same = mlr.Preprocess.image_part("camera", 120, 160, 3, False)
+    vector = mlr.Preprocess.vector_part("ir", 8)
+    assert image.output_shape == (15, 20, 1) and image.n_features == 300
+    assert same.output_shape == (120, 160, 3) and same.n_features == 120 * 160 * 3
+    assert vector.output_shape == (8,)

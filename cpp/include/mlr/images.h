@@ -42,6 +42,11 @@ PngHeader read_png_header(std::string_view bytes);
 /// (smallest). Throws std::invalid_argument for a bad shape.
 std::string encode_png(const uint8_t* pixels, int height, int width, int channels, int level = 1);
 
+/// Encodes an image (channels 1 or 3, RGB) as baseline JPEG bytes at `quality` (1 to
+/// 100), for display: a camera stream, a preview. Throws std::invalid_argument for a
+/// bad shape or quality.
+std::string encode_jpeg(const uint8_t* pixels, int height, int width, int channels, int quality = 80);
+
 /// Writes an image (channels 1 or 3, RGB); the format follows the extension.
 /// Throws std::invalid_argument for a bad shape, IoError if it cannot be written.
 void write_image(const std::string& path, const uint8_t* pixels, int height, int width, int channels);

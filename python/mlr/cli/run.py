@@ -13,7 +13,7 @@ import numpy as np
 
 import mlr
 from mlr.cli.args import CliError, floats, size
-from mlr.collect import collect
+from mlr.collect import REJECTED, collect
 from mlr import evaluate
 from mlr.evaluate import (SeedIgnoredWarning, mean_interval, success_count, table)
 from mlr.experts import SUGGESTED, load_expert
@@ -59,6 +59,16 @@ def _returns_text(returns: List[float]) -> str:
     return f"{float(np.mean(returns)):.1f}{ci}"
 
 
+def kept_text(summaries: List[dict], root) -> str:
+    """How many episodes the memory kept and how many failed ones were set aside."""
+    kept = [s for s in summaries if s["kept"]]
+    rejected = len(summaries) - len(kept)
+    if rejected == 0:
+        return f"kept all {len(kept)} episodes ({sum(s['steps'] for s in kept)} samples) in the memory"
+    return (f"kept {len(kept)} successful episodes ({sum(s['steps'] for s in kept)} samples); discarded {rejected} "
+            f"that failed (moved to {Path(root) / REJECTED}, which learning does not read; --keep-failed keeps them)")
+
+
 def cmd_collect(args: argparse.Namespace) -> int:
     if args.env != FORKLIFT:
         for option, value in (("--task", args.task), ("--size", args.size), ("--noise", args.noise)):
@@ -80,7 +90,7 @@ def cmd_collect(args: argparse.Namespace) -> int:
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", SeedIgnoredWarning)  # said below, as a line of its own
         summaries = collect(env, expert, args.episodes, args.root, seeds=seeds, label=args.label,
-                            progress=not args.quiet)
+                            keep="all" if args.keep_failed else "successful", progress=not args.quiet)
     for w in caught:
         if not issubclass(w.category, SeedIgnoredWarning):
             warnings.showwarning(w.message, w.category, w.filename, w.lineno)
@@ -90,6 +100,7 @@ def cmd_collect(args: argparse.Namespace) -> int:
                else "expert success not reported by the environment")
     print(f"recorded {len(summaries)} episodes ({steps} samples, {success}, return "
           f"{_returns_text([s['return'] for s in summaries])}) into {args.root} in {time.perf_counter() - t0:.1f} s")
+    print(kept_text(summaries, args.root))
     for message in dict.fromkeys(str(w.message) for w in caught if issubclass(w.category, SeedIgnoredWarning)):
         print(f"warning: {message}", file=sys.stderr)
     print(f"next: mlr learn {args.root} -o model.mlr")
@@ -170,7 +181,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
     summaries = collect(env, ForkliftExpert(noise=args.noise, seed=0), args.episodes, memory,
                         seeds=range(args.episodes), progress=not args.quiet)
     print(f"   {sum(s['steps'] for s in summaries)} samples, expert success "
-          f"{sum(s['success'] for s in summaries)}/{len(summaries)}")
+          f"{sum(s['success'] is True for s in summaries)}/{len(summaries)}; {kept_text(summaries, memory)}")
     print(f"== 2. learn: gray {args.resize[0]} x {args.resize[1]}, {args.n_components} components")
     model = run_dir / "model.mlr"
     t1 = time.perf_counter()
@@ -209,6 +220,9 @@ def add_run_parsers(sub) -> None:
     c.add_argument("--noise", type=floats,
                    help="the forklift expert's action noise, std of velocity, angular velocity, fork "
                         "(default 0.1,0.3,0)")
+    c.add_argument("--keep-failed", action="store_true",
+                   help="keep episodes that did not succeed in the memory (default: move them to ROOT/.rejected/; "
+                        "environments that never report success keep every episode)")
     c.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     c.set_defaults(run=cmd_collect)
 

@@ -1,0 +1,197 @@
+"""`mlr teach` against bad input: malformed and hostile WebSocket messages, a second
+page, a driver that vanishes mid-recording, a page from another site, a model that does
+not fit the environment, and a non-loopback address without consent."""
+
+from __future__ import annotations
+
+import json
+import socket
+import subprocess
+import sys
+import time
+
+import numpy as np
+import pytest
+
+import mlr
+from websockets.sync.client import connect
+
+from _teach import TeachServer
+
+
+def receive_state(ws, timeout=10.0):
+    """The next state message (skipping frames and other messages)."""
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        message = ws.recv(timeout=timeout)
+        if isinstance(message, str):
+            m = json.loads(message)
+            if m["type"] == "state":
+                return m
+    raise AssertionError("no state message")
+
+
+def receive(ws, kind, timeout=10.0):
+    deadline = time.monotonic() + timeout
+    while time.monotonic() < deadline:
+        message = ws.recv(timeout=timeout)
+        if isinstance(message, str):
+            m = json.loads(message)
+            if m["type"] == kind:
+                return m
+    raise AssertionError(f"no {kind} message")
+
+
+@pytest.fixture
+def server(tmp_path):
+    s = TeachServer(tmp_path / "memory", "--size", "60x80")
+    yield s
+    err = s.stop()
+    assert "Traceback" not in err, err
+
+
+HOSTILE = [
+    b"\x00\x01binary",
+    "not json{",
+    "[1, 2, 3]",
+    "null",
+    json.dumps({"no": "type"}),
+    json.dumps({"type": "launch-missiles"}),
+    json.dumps({"type": "command", "linear": "fast", "angular": 0}),
+    json.dumps({"type": "command", "linear": 1e309, "angular": 0}),
+    '{"type": "command", "linear": NaN, "angular": 0}',
+    json.dumps({"type": "command", "linear": 5, "angular": 0}),
+    json.dumps({"type": "command", "linear": True, "angular": 0}),
+    json.dumps({"type": "reset", "seed": -1}),
+    json.dumps({"type": "reset", "seed": 2**80}),
+    json.dumps({"type": "record", "on": "yes"}),
+    json.dumps({"type": "record", "on": True, "rate_hz": 0}),
+    json.dumps({"type": "mode", "mode": "warp"}),
+    json.dumps({"type": "browse", "recording": "../../etc", "index": 0}),
+    json.dumps({"type": "browse", "recording": "missing-recording", "index": 0}),
+    json.dumps({"type": "browse", "recording": "x", "index": -5}),
+    json.dumps({"type": "learn", "inputs": "x" * 5000}),
+    json.dumps({"type": "learn", "inputs": 7}),
+    json.dumps({"type": "command", "linear": 0, "angular": 0, "pad": "x" * 20000}),
+    json.dumps({"type": "mode", "mode": "auto"}),  # no model yet
+]
+
+
+def test_hostile_messages_get_errors_and_break_nothing(server):
+    with connect(server.ws_url) as ws:
+        ws.send(json.dumps({"type": "claim"}))
+        assert receive(ws, "role")["driver"] is True
+        for message in HOSTILE:
+            ws.send(message)
+            error = receive(ws, "error")["error"]
+            assert error and "Traceback" not in error, (message, error)
+        # the station still steps, answers and drives
+        ws.send(json.dumps({"type": "ping", "t": 1.5}))
+        assert receive(ws, "pong")["t"] == 1.5
+        ws.send(json.dumps({"type": "command", "linear": 0.5, "angular": 0.0, "seq": 1}))
+        first = receive_state(ws)["step"]
+        assert receive_state(ws)["step"] > first
+
+
+def test_a_message_too_big_for_the_socket_closes_only_that_page(server):
+    with connect(server.ws_url, max_size=None) as ws:
+        ws.send("x" * 200_000)
+        with pytest.raises(Exception):
+            for _ in range(100):
+                ws.recv(timeout=5)
+    with connect(server.ws_url) as ws:  # the server lives on
+        ws.send(json.dumps({"type": "claim"}))
+        assert receive(ws, "role")["driver"] is True
+
+
+def test_two_pages_one_drives_the_other_watches(server):
+    with connect(server.ws_url) as driver, connect(server.ws_url) as watcher:
+        driver.send(json.dumps({"type": "claim"}))
+        assert receive(driver, "role")["driver"] is True
+        watcher.send(json.dumps({"type": "claim"}))
+        role = receive(watcher, "role")
+        assert role["driver"] is False and "watches" in role["error"]
+        watcher.send(json.dumps({"type": "command", "linear": 1, "angular": 0, "seq": 1}))
+        assert "watches" in receive(watcher, "error")["error"]
+        watcher.send(json.dumps({"type": "record", "on": True}))
+        assert "watches" in receive(watcher, "error")["error"]
+        s = receive_state(watcher)
+        assert s["driver"] is False and s["watchers"] == 1
+        assert receive_state(driver)["driver"] is True
+        # the watcher's stop button works: a stop always does
+        driver.send(json.dumps({"type": "command", "linear": 1, "angular": 0, "seq": 2}))
+        deadline = time.monotonic() + 10
+        while receive_state(driver)["command"][0] < 0.5:
+            assert time.monotonic() < deadline
+        watcher.send(json.dumps({"type": "stop"}))
+        deadline = time.monotonic() + 10
+        while True:
+            s = receive_state(driver)
+            if s["message"] == "stopped":
+                break
+            assert time.monotonic() < deadline
+
+
+def test_driver_vanishing_mid_recording_keeps_every_acknowledged_sample(server):
+    ws = connect(server.ws_url).__enter__()
+    ws.send(json.dumps({"type": "claim"}))
+    receive(ws, "role")
+    ws.send(json.dumps({"type": "command", "linear": 0.5, "angular": 0.1, "seq": 1}))
+    ws.send(json.dumps({"type": "record", "on": True, "rate_hz": 10}))
+    acknowledged = 0
+    while acknowledged < 15:
+        s = receive_state(ws)
+        acknowledged = s["recording"]["samples"]
+        ws.send(json.dumps({"type": "command", "linear": 0.5, "angular": 0.1, "seq": 1}))
+    path = s["recording"]["path"]
+    ws.socket.shutdown(socket.SHUT_RDWR)  # the network goes, without a close handshake
+    ws.socket.close()
+    time.sleep(1.5)
+    check = subprocess.run([sys.executable, "-m", "mlr", "memory", "check", str(server.memory)],
+                           capture_output=True, text=True)
+    assert check.returncode == 0, check.stdout + check.stderr
+    recording = mlr.Recording.open(path)
+    kept = len(recording)
+    assert kept >= acknowledged
+    assert not recording.issues
+    time.sleep(0.5)
+    assert len(mlr.Recording.open(path)) == kept, "the recording closed when its driver left"
+    with connect(server.ws_url) as again:  # a new page may drive
+        again.send(json.dumps({"type": "claim"}))
+        assert receive(again, "role")["driver"] is True
+        assert receive_state(again)["recording"]["active"] is False
+
+
+def test_a_page_from_another_site_is_refused(server):
+    with pytest.raises(Exception):
+        with connect(server.ws_url, origin="http://attacker.example") as ws:
+            ws.recv(timeout=5)
+    host = server.url.split("//")[1].rstrip("/")
+    with connect(server.ws_url, origin=f"http://{host}") as ws:
+        ws.send(json.dumps({"type": "claim"}))
+        assert receive(ws, "role")["driver"] is True
+
+
+def test_a_model_that_does_not_fit_the_environment(tmp_path):
+    from mlr.collect import collect
+
+    import gymnasium
+
+    import mlr.envs  # noqa: F401
+
+    env = gymnasium.make("mlr/Forklift-v0", width=80, height=60)
+    collect(env, mlr.envs.ForkliftExpert(), 1, tmp_path / "small", max_steps=30, keep="all", progress=False)
+    mlr.Model.learn(tmp_path / "small", resize=(30, 40)).save(tmp_path / "small.mlr")
+    result = subprocess.run([sys.executable, "-m", "mlr", "teach", str(tmp_path / "memory"), "--model",
+                             str(tmp_path / "small.mlr"), "--size", "120x160", "--port", "0", "--idle-exit", "1"],
+                            capture_output=True, text=True, timeout=60)
+    assert result.returncode == 1
+    assert "does not fit" in result.stderr and "Traceback" not in result.stderr, result.stderr
+    assert "160 x 120" in result.stderr
+
+
+def test_listening_beyond_loopback_needs_consent(tmp_path):
+    result = subprocess.run([sys.executable, "-m", "mlr", "teach", str(tmp_path / "m"), "--host", "0.0.0.0"],
+                            capture_output=True, text=True, timeout=30)
+    assert result.returncode == 2 and "--allow-remote" in result.stderr
+    assert not (tmp_path / "m").exists(), "nothing was started or written"
