@@ -89,6 +89,7 @@ def run_set(args, k: int, work: Path, expert_row: dict | None) -> dict:
     import gymnasium
 
     import mlr
+    import mlr.envs  # noqa: F401  (registers mlr/Forklift-v0)
     from mlr.experts import load_expert
     from mlr.improve import improve, learn_options_of
 

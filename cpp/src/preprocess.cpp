@@ -18,7 +18,8 @@ namespace {
 
 constexpr int kMaxSide = 1 << 15;
 
-void check_image(int source_height, int source_width, int source_channels, bool gray, int height, int width) {
+void check_image(int source_height, int source_width, int source_channels, bool gray, int height, int width,
+                 const ImageCrop& crop) {
   if (source_height < 1 || source_width < 1 || source_height > kMaxSide || source_width > kMaxSide) {
     fail("expected an image size in [1, 32768], got " + std::to_string(source_height) + " x " +
          std::to_string(source_width));
@@ -27,15 +28,23 @@ void check_image(int source_height, int source_width, int source_channels, bool 
     fail("expected 1 or 3 channels, got " + std::to_string(source_channels));
   }
   if (gray && source_channels != 3) fail("gray conversion needs 3 channels, got 1");
+  if (!crop.whole() && (crop.top < 0 || crop.left < 0 || crop.height < 1 || crop.width < 1 ||
+                        int64_t{crop.top} + crop.height > source_height ||
+                        int64_t{crop.left} + crop.width > source_width)) {
+    fail("expected a crop (top, left, height, width) inside the " + std::to_string(source_height) + " x " +
+         std::to_string(source_width) + " image, got (" + std::to_string(crop.top) + ", " +
+         std::to_string(crop.left) + ", " + std::to_string(crop.height) + ", " + std::to_string(crop.width) + ")");
+  }
   if (height < 0 || width < 0 || height > kMaxSide || width > kMaxSide || (height == 0) != (width == 0)) {
     fail("expected an output size in [1, 32768] (or 0 x 0 for the source size), got " + std::to_string(height) +
          " x " + std::to_string(width));
   }
 }
 
-// gray and resize one image into out (height x width x out-channels uint8)
+// crop, gray and resize one image into out (height x width x out-channels uint8)
 void transform_image(const PreprocessPart& p, const uint8_t* image, uint8_t* out) {
-  const cv::Mat in(p.source_height, p.source_width, CV_8UC(p.source_channels), const_cast<uint8_t*>(image));
+  const cv::Mat source(p.source_height, p.source_width, CV_8UC(p.source_channels), const_cast<uint8_t*>(image));
+  const cv::Mat in = p.crop.whole() ? source : source(cv::Rect(p.crop.left, p.crop.top, p.crop.width, p.crop.height));
   cv::Mat converted;  // never convert into `in`: it is the caller's image
   if (p.gray) {
     cv::cvtColor(in, converted, cv::COLOR_RGB2GRAY);
@@ -44,7 +53,7 @@ void transform_image(const PreprocessPart& p, const uint8_t* image, uint8_t* out
   }
   const int channels = p.gray ? 1 : p.source_channels;
   cv::Mat result(p.height, p.width, CV_8UC(channels), out);
-  if (p.height == p.source_height && p.width == p.source_width) {
+  if (p.height == converted.rows && p.width == converted.cols) {
     converted.copyTo(result);
   } else {
     cv::resize(converted, result, result.size(), 0, 0, cv::INTER_AREA);
@@ -85,17 +94,19 @@ Preprocess Preprocess::vector(int64_t n_features, std::string channel) {
 }
 
 PreprocessPart Preprocess::image_part(std::string channel, int source_height, int source_width, int source_channels,
-                                      bool gray, int height, int width, double scale, double weight, double offset) {
-  check_image(source_height, source_width, source_channels, gray, height, width);
+                                      bool gray, int height, int width, double scale, double weight, double offset,
+                                      ImageCrop crop) {
+  check_image(source_height, source_width, source_channels, gray, height, width, crop);
   PreprocessPart part;
   part.channel = std::move(channel);
   part.image = true;
   part.source_height = source_height;
   part.source_width = source_width;
   part.source_channels = source_channels;
+  part.crop = crop;
   part.gray = gray;
-  part.height = height == 0 ? source_height : height;
-  part.width = width == 0 ? source_width : width;
+  part.height = height != 0 ? height : crop.whole() ? source_height : crop.height;
+  part.width = width != 0 ? width : crop.whole() ? source_width : crop.width;
   part.scale = {scale};
   part.weight = weight;
   part.offset = {offset};
@@ -117,10 +128,11 @@ PreprocessPart Preprocess::vector_part(std::string channel, int64_t size, std::v
 }
 
 Preprocess Preprocess::image(int source_height, int source_width, int source_channels, bool gray, int height,
-                             int width, std::string channel) {
+                             int width, std::string channel, ImageCrop crop) {
   Preprocess p;
   p.kind_ = Kind::kImage;
-  p.parts_ = {image_part(std::move(channel), source_height, source_width, source_channels, gray, height, width)};
+  p.parts_ = {image_part(std::move(channel), source_height, source_width, source_channels, gray, height, width,
+                         1.0 / 255.0, 1, 0, crop)};
   return p;
 }
 
@@ -132,7 +144,7 @@ Preprocess Preprocess::fused(std::vector<PreprocessPart> parts) {
     check_weights(parts[i]);
     if (parts[i].image) {
       check_image(parts[i].source_height, parts[i].source_width, parts[i].source_channels, parts[i].gray,
-                  parts[i].height, parts[i].width);
+                  parts[i].height, parts[i].width, parts[i].crop);
     }
     for (size_t j = 0; j < i; ++j) {
       if (parts[i].channel == parts[j].channel) fail("channel '" + parts[i].channel + "' appears in two parts");
@@ -249,6 +261,7 @@ nlohmann::json part_json(const PreprocessPart& p, bool with_weights) {
          {"source", {p.source_height, p.source_width, p.source_channels}},
          {"gray", p.gray},
          {"size", {p.height, p.width}}};
+    if (!p.crop.whole()) j["crop"] = {p.crop.top, p.crop.left, p.crop.height, p.crop.width};
   } else {
     j = {{"kind", "vector"}, {"features", p.size}};
   }
@@ -303,9 +316,16 @@ PreprocessPart part_from(const nlohmann::json& j) {
     const auto& s = j.at("source");
     const auto& size = j.at("size");
     if (!s.is_array() || s.size() != 3 || !size.is_array() || size.size() != 2) fail("bad image shape");
+    ImageCrop crop;
+    if (j.contains("crop")) {
+      const auto& c = j.at("crop");
+      if (!c.is_array() || c.size() != 4) fail("expected crop [top, left, height, width], got " + c.dump());
+      crop = {small(c[0]), small(c[1]), small(c[2]), small(c[3])};
+      if (crop.whole()) fail("expected a crop of height >= 1, got " + c.dump());
+    }
     return Preprocess::image_part(channel, small(s[0]), small(s[1]), small(s[2]), j.at("gray").get<bool>(),
                                   small(size[0]), small(size[1]), number(j, "scale", 1), number(j, "weight", 1),
-                                  number(j, "offset", 0));
+                                  number(j, "offset", 0), crop);
   }
   fail("unknown kind '" + kind + "' (expected vector, image or fused)");
 }
@@ -336,7 +356,7 @@ Preprocess Preprocess::from_json(const std::string& text) {
     const PreprocessPart part = part_from(j);
     if (part.image) {
       return image(part.source_height, part.source_width, part.source_channels, part.gray, part.height, part.width,
-                   part.channel);
+                   part.channel, part.crop);
     }
     return vector(part.size, part.channel);
   } catch (const nlohmann::json::exception& e) {

@@ -21,6 +21,11 @@ class PreprocessPart:
     def channel(self) -> str:
         ...
     @property
+    def crop(self) -> typing.Any:
+        """
+        The rectangle (top, left, height, width) of the source it reads, or None for the whole image.
+        """
+    @property
     def gray(self) -> bool:
         ...
     @property
@@ -77,16 +82,17 @@ class Preprocess:
         A fused transform of parts from image_part() and vector_part().
         """
     @staticmethod
-    def image(source_height: typing.SupportsInt | typing.SupportsIndex, source_width: typing.SupportsInt | typing.SupportsIndex, source_channels: typing.SupportsInt | typing.SupportsIndex = 3, gray: bool = True, height: typing.SupportsInt | typing.SupportsIndex = 0, width: typing.SupportsInt | typing.SupportsIndex = 0, channel: str = '') -> Preprocess:
+    def image(source_height: typing.SupportsInt | typing.SupportsIndex, source_width: typing.SupportsInt | typing.SupportsIndex, source_channels: typing.SupportsInt | typing.SupportsIndex = 3, gray: bool = True, height: typing.SupportsInt | typing.SupportsIndex = 0, width: typing.SupportsInt | typing.SupportsIndex = 0, channel: str = '', crop: typing.Any = None) -> Preprocess:
         """
         An image transform for source_height x source_width x source_channels uint8
-        images (RGB when 3 channels): gray conversion (3 channels only) and a resize to
-        height x width (0 x 0 keeps the size).
+        images (RGB when 3 channels): a crop to the rectangle (top, left, height, width) of
+        the source (None: the whole image), gray conversion (3 channels only) and a resize
+        to height x width (0 x 0 keeps the size of the crop).
         """
     @staticmethod
-    def image_part(channel: str, source_height: typing.SupportsInt | typing.SupportsIndex, source_width: typing.SupportsInt | typing.SupportsIndex, source_channels: typing.SupportsInt | typing.SupportsIndex = 3, gray: bool = True, height: typing.SupportsInt | typing.SupportsIndex = 0, width: typing.SupportsInt | typing.SupportsIndex = 0, scale: typing.SupportsFloat | typing.SupportsIndex = 0.00392156862745098, weight: typing.SupportsFloat | typing.SupportsIndex = 1.0, offset: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> PreprocessPart:
+    def image_part(channel: str, source_height: typing.SupportsInt | typing.SupportsIndex, source_width: typing.SupportsInt | typing.SupportsIndex, source_channels: typing.SupportsInt | typing.SupportsIndex = 3, gray: bool = True, height: typing.SupportsInt | typing.SupportsIndex = 0, width: typing.SupportsInt | typing.SupportsIndex = 0, scale: typing.SupportsFloat | typing.SupportsIndex = 0.00392156862745098, weight: typing.SupportsFloat | typing.SupportsIndex = 1.0, offset: typing.SupportsFloat | typing.SupportsIndex = 0.0, crop: typing.Any = None) -> PreprocessPart:
         """
-        An image channel's part of a fused transform: pixels become (p - offset) * scale * weight (by default p / 255, in [0, 1]).
+        An image channel's part of a fused transform: the crop (top, left, height, width) of the source, if given, gray and resized; pixels become (p - offset) * scale * weight (by default p / 255, in [0, 1]).
         """
     @staticmethod
     def vector(n_features: typing.SupportsInt | typing.SupportsIndex, channel: str = '') -> Preprocess:

@@ -66,6 +66,9 @@ def learn_options_of(model: Model) -> dict:
     if images:
         options["resize"] = sizes.pop()
         options["gray"] = all(p.gray for p in images)
+        crops = {p.channel: p.crop for p in images if p.crop is not None}
+        if crops:
+            options["crop"] = crops
     return options
 
 

@@ -87,17 +87,35 @@ def reduced_size(height: int, width: int, max_pixels: Optional[int]) -> Tuple[in
     return max(1, int(height * f + 0.5)), max(1, int(width * f + 0.5))
 
 
+def _crops(crop, inputs) -> Dict[str, Tuple[int, int, int, int]]:
+    """Model.learn's crop as {image channel: (top, left, height, width)}."""
+    if crop is None:
+        return {}
+    if isinstance(crop, Mapping):
+        return {str(k): tuple(int(v) for v in r) for k, r in crop.items()}
+    try:
+        rectangle = tuple(int(v) for v in crop)
+    except (TypeError, ValueError):
+        raise ValueError(f"Model.learn: expected crop=(top, left, height, width) or {{channel: rectangle}}, "
+                         f"got {crop!r}") from None
+    return {name: rectangle for name, _ in inputs}  # checked against each image channel below
+
+
 def _standardised(memory: Memory, schema, inputs, outputs: List[str], gray: bool,
-                  resize: Optional[Tuple[int, int]], max_pixels: Optional[int]) -> _core.Preprocess:
-    """The transform of the inputs: one image alone stays bytes (gray, resized); any
-    other mix is fused, each channel scaled by the recorded data to a total variance of
-    1 (numeric channels column by column), then multiplied by its weight."""
+                  resize: Optional[Tuple[int, int]], max_pixels: Optional[int], crop=None) -> _core.Preprocess:
+    """The transform of the inputs: one image alone stays bytes (cropped, gray,
+    resized); any other mix is fused, each channel scaled by the recorded data to a
+    total variance of 1 (numeric channels column by column), then multiplied by its
+    weight."""
+    crops = _crops(crop, inputs)
 
     def image(channel, **weights):
         h, w, c = channel.shape
-        height, width = resize if resize else reduced_size(h, w, max_pixels)
+        rectangle = crops.get(channel.name)
+        ch, cw = (rectangle[2], rectangle[3]) if rectangle else (h, w)
+        height, width = resize if resize else reduced_size(ch, cw, max_pixels)
         return dict(channel=channel.name, source_height=h, source_width=w, source_channels=c,
-                    gray=gray and c == 3, height=height, width=width, **weights)
+                    gray=gray and c == 3, height=height, width=width, crop=rectangle, **weights)
 
     channels = []
     for name, weight in inputs:
@@ -108,6 +126,9 @@ def _standardised(memory: Memory, schema, inputs, outputs: List[str], gray: bool
         if name in outputs:
             raise ValueError(f"Model.learn: channel {name!r} is the output; it cannot be an input too")
         channels.append((channel, weight))
+    unknown = [name for name in crops if name not in {c.name for c, _ in channels if c.kind == "image"}]
+    if unknown and isinstance(crop, Mapping):
+        raise ValueError(f"Model.learn: crop names {', '.join(unknown)}, which is not an image input")
     if len(channels) == 1 and channels[0][0].kind == "image" and channels[0][1] is None:
         return _core.Preprocess.image(**image(channels[0][0]))
     parts = []
@@ -162,6 +183,7 @@ class Model:
         max_components: Optional[int] = None,
         resize: Optional[Tuple[int, int]] = None,
         max_pixels: Optional[int] = DEFAULT_MAX_PIXELS,
+        crop=None,
         gray: bool = True,
         rule: str = "vote",
         novelty_threshold: Optional[float] = 3.0,
@@ -176,7 +198,9 @@ class Model:
         or, if they have none, every numeric channel but the outputs. One image alone
         (no weight) is learned as gray bytes, resized to ``resize`` (height, width), or
         if None reduced to at most ``max_pixels`` pixels with its aspect kept (default
-        300: 120 x 160 becomes 15 x 20; None: the recorded size).
+        300: 120 x 160 becomes 15 x 20; None: the recorded size). crop: the rectangle
+        (top, left, height, width) of each image that is read, before gray and resize
+        (one for every image input, or {channel: rectangle}; None: the whole image).
         Any other mix is fused: each channel is first scaled by the recorded data to a
         total variance of 1 (numeric channels standardised column by column, an image
         by one factor for all its pixels), then multiplied by its weight, so that
@@ -215,7 +239,7 @@ class Model:
                 (c.name, None) for c in schema.channels if c.kind != "image" and c.name not in output_names]
             if not chosen:
                 raise ValueError(f"Model.learn: no input channels besides the outputs in {', '.join(names)}")
-        preprocess = _standardised(memory, schema, chosen, output_names, gray, resize, max_pixels)
+        preprocess = _standardised(memory, schema, chosen, output_names, gray, resize, max_pixels, crop)
         if callable(progress):
             report = progress
             load_progress, learn_progress = (lambda f: report("loading", f)), (lambda f: report("learning", f))

@@ -25,6 +25,22 @@ std::vector<double> as_numbers(const py::handle& value, const char* what) {
   return std::vector<double>(a.data(), a.data() + a.size());
 }
 
+// None (the whole image) or (top, left, height, width); the C++ checks the bounds
+ImageCrop crop_of(const py::object& value) {
+  if (value.is_none()) return {};
+  std::vector<int> v;
+  try {
+    v = value.cast<std::vector<int>>();
+  } catch (const py::cast_error&) {
+    v.clear();
+  }
+  if (v.size() != 4 || v[2] < 1) {
+    throw std::invalid_argument("Preprocess: expected crop=None or (top, left, height, width) with height >= 1, got " +
+                                py::repr(value).cast<std::string>());
+  }
+  return {v[0], v[1], v[2], v[3]};
+}
+
 py::object numbers_of(const std::vector<double>& v) {
   if (v.size() == 1) return py::float_(v[0]);
   py::array_t<double> out(static_cast<py::ssize_t>(v.size()));
@@ -49,6 +65,10 @@ void BindPreprocess(py::module_& m) {
         if (!p.image) return py::make_tuple(p.size);
         return py::make_tuple(p.source_height, p.source_width, p.source_channels);
       }, "The shape of the channel it reads: (height, width, channels) or (n,).")
+      .def_property_readonly("crop", [](const PreprocessPart& p) -> py::object {
+        if (!p.image || p.crop.whole()) return py::none();
+        return py::make_tuple(p.crop.top, p.crop.left, p.crop.height, p.crop.width);
+      }, "The rectangle (top, left, height, width) of the source it reads, or None for the whole image.")
       .def_property_readonly("output_shape", [](const PreprocessPart& p) -> py::tuple {
         if (!p.image) return py::make_tuple(p.size);
         const int h = p.height > 0 ? p.height : p.source_height, w = p.width > 0 ? p.width : p.source_width;
@@ -75,21 +95,29 @@ kind (image or numeric).
 )doc")
       .def_static("vector", &Preprocess::vector, py::arg("n_features"), py::arg("channel") = "",
                   "A plain vector of n_features values (no transform).")
-      .def_static("image", &Preprocess::image, py::arg("source_height"), py::arg("source_width"),
-                  py::arg("source_channels") = 3, py::arg("gray") = true, py::arg("height") = 0,
-                  py::arg("width") = 0, py::arg("channel") = "", R"doc(
+      .def_static("image", [](int source_height, int source_width, int source_channels, bool gray, int height,
+                              int width, std::string channel, const py::object& crop) {
+        return Preprocess::image(source_height, source_width, source_channels, gray, height, width,
+                                 std::move(channel), crop_of(crop));
+      }, py::arg("source_height"), py::arg("source_width"), py::arg("source_channels") = 3, py::arg("gray") = true,
+         py::arg("height") = 0, py::arg("width") = 0, py::arg("channel") = "", py::arg("crop") = py::none(), R"doc(
 An image transform for source_height x source_width x source_channels uint8
-images (RGB when 3 channels): gray conversion (3 channels only) and a resize to
-height x width (0 x 0 keeps the size).
+images (RGB when 3 channels): a crop to the rectangle (top, left, height, width) of
+the source (None: the whole image), gray conversion (3 channels only) and a resize
+to height x width (0 x 0 keeps the size of the crop).
 )doc")
       .def_static("fused", &Preprocess::fused, py::arg("parts"),
                   "A fused transform of parts from image_part() and vector_part().")
-      .def_static("image_part", &Preprocess::image_part, py::arg("channel"), py::arg("source_height"),
-                  py::arg("source_width"), py::arg("source_channels") = 3, py::arg("gray") = true,
-                  py::arg("height") = 0, py::arg("width") = 0, py::arg("scale") = 1.0 / 255.0,
-                  py::arg("weight") = 1.0, py::arg("offset") = 0.0,
-                  "An image channel's part of a fused transform: pixels become (p - offset) * scale * weight "
-                  "(by default p / 255, in [0, 1]).")
+      .def_static("image_part", [](std::string channel, int source_height, int source_width, int source_channels,
+                                   bool gray, int height, int width, double scale, double weight, double offset,
+                                   const py::object& crop) {
+        return Preprocess::image_part(std::move(channel), source_height, source_width, source_channels, gray, height,
+                                      width, scale, weight, offset, crop_of(crop));
+      }, py::arg("channel"), py::arg("source_height"), py::arg("source_width"), py::arg("source_channels") = 3,
+         py::arg("gray") = true, py::arg("height") = 0, py::arg("width") = 0, py::arg("scale") = 1.0 / 255.0,
+         py::arg("weight") = 1.0, py::arg("offset") = 0.0, py::arg("crop") = py::none(),
+         "An image channel's part of a fused transform: the crop (top, left, height, width) of the source, if "
+         "given, gray and resized; pixels become (p - offset) * scale * weight (by default p / 255, in [0, 1]).")
       .def_static("vector_part", [](std::string channel, int64_t size, const py::object& scale, double weight,
                                     const py::object& offset) {
         return Preprocess::vector_part(std::move(channel), size, as_numbers(scale, "scale"), weight,

@@ -155,6 +155,43 @@ TEST(Preprocess, KeepingTheSizeCopies) {
 }
 
 // JSON: to_json is one line and from_json(to_json(p)) == p for every kind
+// a crop reads only its rectangle: the same bytes as cropping the image by hand and
+// transforming that; the output size defaults to the crop's; it survives JSON; a crop
+// outside the image is refused
+TEST(Preprocess, CropReadsItsRectangle) {
+  const int h = 40, w = 60;
+  const std::vector<uint8_t> rgb = random_image(h, w, 3, 7);
+  const ImageCrop crop{10, 20, 24, 32};
+  std::vector<uint8_t> cropped;
+  for (int y = crop.top; y < crop.top + crop.height; ++y) {
+    const uint8_t* row = rgb.data() + (static_cast<size_t>(y) * w + crop.left) * 3;
+    cropped.insert(cropped.end(), row, row + crop.width * 3);
+  }
+  for (bool gray : {false, true}) {
+    for (int size : {0, 8}) {
+      const Preprocess with = Preprocess::image(h, w, 3, gray, size, size * 2, "camera", crop);
+      EXPECT_EQ(with.height(), size ? size : crop.height);
+      EXPECT_EQ(with.width(), size ? size * 2 : crop.width);
+      const Preprocess by_hand = Preprocess::image(crop.height, crop.width, 3, gray, size, size * 2);
+      EXPECT_EQ(run_transform(with, rgb), run_transform(by_hand, cropped)) << "gray " << gray << " size " << size;
+      const Preprocess back = Preprocess::from_json(with.to_json());
+      EXPECT_EQ(back, with) << with.to_json();
+      EXPECT_NE(with.to_json().find("\"crop\":[10,20,24,32]"), std::string::npos) << with.to_json();
+    }
+  }
+  const PreprocessPart part = Preprocess::image_part("camera", h, w, 3, true, 0, 0, 1.0 / 255, 1, 0, crop);
+  const Preprocess fused = Preprocess::fused({part, Preprocess::vector_part("fork", 1)});
+  EXPECT_EQ(Preprocess::from_json(fused.to_json()), fused);
+  EXPECT_EQ(fused.output_size(), 24 * 32 + 1);
+  for (const ImageCrop& bad : {ImageCrop{-1, 0, 5, 5}, ImageCrop{0, 0, 41, 5}, ImageCrop{30, 0, 11, 5},
+                               ImageCrop{0, 50, 5, 11}, ImageCrop{0, 0, 5, 0}}) {
+    EXPECT_TRUE(throws_with<std::invalid_argument>([&] { Preprocess::image(h, w, 3, true, 0, 0, "", bad); },
+                                                   "inside the 40 x 60 image"));
+  }
+  EXPECT_THROW(Preprocess::from_json(R"({"crop":[0,0,5],"gray":true,"kind":"image","size":[5,5],"source":[40,60,3]})"),
+               std::invalid_argument);
+}
+
 TEST(Preprocess, JsonRoundTrip) {
   for (const Preprocess& p :
        {Preprocess::vector(1), Preprocess::vector(630000), Preprocess::image(480, 640, 3, true, 60, 80),

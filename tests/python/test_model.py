@@ -132,3 +132,32 @@ def test_retained_variance_and_max_components_whichever_first():
     np.testing.assert_allclose(capped.singular_values, full.singular_values[:5], rtol=1e-6)
     loose = mlr.learn(X, retained_variance=0.3, max_components=20)
     assert loose.n_components == mlr.learn(X, retained_variance=0.3).n_components < 20
+
+
+def test_a_crop_reads_only_its_rectangle(memory, tmp_path, mlr_cli):
+    rectangle = (4, 2, 6, 10)
+    model = mlr.Model.learn(memory, crop=rectangle, resize=(3, 5), n_components=4)
+    part = model.preprocess.parts[0]
+    assert part.crop == rectangle and tuple(model.preprocess.output_shape[:2]) == (3, 5)
+    first = mlr.Memory.open(memory).recordings[0]
+    frame = first.image("camera", 0)
+    by_hand = mlr.Preprocess.image(6, 10, 3, True, 3, 5).apply(np.ascontiguousarray(frame[4:10, 2:12]))
+    observation = {"camera": frame, "ir": np.zeros(4), "pose": np.zeros(3)}
+    assert np.array_equal(model.features(observation), by_hand.reshape(-1))
+    changed = frame.copy()
+    changed[0:4] = 255 - changed[0:4]  # outside the rectangle: nothing changes
+    assert np.array_equal(model.features(dict(observation, camera=changed)), by_hand.reshape(-1))
+    model.save(tmp_path / "c.mlr")
+    assert mlr.Model.load(tmp_path / "c.mlr").preprocess.parts[0].crop == rectangle
+    model.eigenspace.to_opencv(str(tmp_path / "c.xml"))  # the cv::PCA interchange keeps it too
+    assert mlr.Eigenspace.from_opencv(str(tmp_path / "c.xml")).preprocess.parts[0].crop == rectangle
+    fused = mlr.Model.learn(memory, "camera,ir:0.5", crop={"camera": rectangle}, n_components=3)
+    assert fused.preprocess.parts[0].crop == rectangle and fused.preprocess.parts[1].crop is None
+    with pytest.raises(ValueError, match="inside the 12 x 16 image"):
+        mlr.Model.learn(memory, crop=(10, 0, 6, 4))
+    with pytest.raises(ValueError, match="not an image input"):
+        mlr.Model.learn(memory, "camera,ir", crop={"ir": rectangle})
+    with pytest.raises(ValueError, match="crop="):
+        mlr.Model.learn(memory, crop="top")
+    mlr_cli("learn", memory, "--crop", "4,2,6,10", "-n", "3", "-o", tmp_path / "cli.mlr", "-q")
+    assert mlr.Model.load(tmp_path / "cli.mlr").preprocess.parts[0].crop == rectangle

@@ -11,13 +11,21 @@
 
 namespace mlr {
 
+/// A rectangle of an image, in pixels of the source; height 0 means the whole image.
+struct ImageCrop {
+  int top = 0, left = 0, height = 0, width = 0;
+  bool whole() const noexcept { return height == 0; }
+  bool operator==(const ImageCrop&) const = default;
+};
+
 /// One part of a transform: a named channel of a recording, numeric or image, and
 /// how it becomes values of the feature vector.
 struct PreprocessPart {
   std::string channel;  ///< the recording channel it reads ("" where there is only one)
   bool image = false;
-  // images: source shape, gray conversion, output size
+  // images: source shape, the region read (crop), gray conversion, output size
   int source_height = 0, source_width = 0, source_channels = 0;
+  ImageCrop crop;
   bool gray = false;
   int height = 0, width = 0;
   // numeric channels: their number of values
@@ -39,8 +47,9 @@ struct PreprocessPart {
 /// A transform from raw input to a feature vector. Three kinds:
 ///   vector  n values, unchanged (uint8 or float32, as they come);
 ///   image   an image of source_height x source_width x source_channels (RGB order,
-///           row-major, uint8), optionally converted to gray and resized (area
-///           interpolation) to height x width, then flattened row by row; uint8;
+///           row-major, uint8), optionally cropped to a rectangle, converted to gray
+///           and resized (area interpolation) to height x width, then flattened row by
+///           row; uint8;
 ///   fused   several channels (images and numeric ones), each scaled and weighted,
 ///           concatenated into one float32 vector: the paper's fusion of camera, IR
 ///           and pose.
@@ -51,10 +60,11 @@ class Preprocess {
   /// A plain vector of n_features values (n_features >= 1), from `channel`.
   static Preprocess vector(int64_t n_features, std::string channel = "");
 
-  /// An image transform. channels is 1 or 3; gray needs channels == 3;
-  /// height/width of 0 mean "keep the source size". Throws std::invalid_argument.
+  /// An image transform. channels is 1 or 3; gray needs channels == 3; crop (if not
+  /// whole) must lie inside the source; height/width of 0 mean "keep the size" (of
+  /// the crop, else the source). Throws std::invalid_argument.
   static Preprocess image(int source_height, int source_width, int source_channels, bool gray,
-                          int height = 0, int width = 0, std::string channel = "");
+                          int height = 0, int width = 0, std::string channel = "", ImageCrop crop = {});
 
   /// A fused transform of named parts (distinct channel names, scale and weight
   /// finite, scale != 0, weight >= 0). Throws std::invalid_argument.
@@ -63,7 +73,7 @@ class Preprocess {
   /// An image part for fused(): the same checks as image(); pixels scale to [0, 1] by default.
   static PreprocessPart image_part(std::string channel, int source_height, int source_width, int source_channels,
                                    bool gray, int height = 0, int width = 0, double scale = 1.0 / 255.0, double weight = 1,
-                                   double offset = 0);
+                                   double offset = 0, ImageCrop crop = {});
   /// A numeric part for fused(): offset and scale hold one value, or one per value
   /// (size), all finite, scales non-zero.
   static PreprocessPart vector_part(std::string channel, int64_t size, std::vector<double> scale = {1},
@@ -111,7 +121,8 @@ class Preprocess {
   bool outputs_uint8(const Sample& sample) const;
 
   /// A one-line JSON description with sorted keys, e.g.
-  /// {"gray":true,"kind":"image","size":[60,80],"source":[480,640,3]}.
+  /// {"gray":true,"kind":"image","size":[60,80],"source":[480,640,3]} (with
+  /// "crop":[top,left,height,width] where a part reads a rectangle).
   std::string to_json() const;
   /// Parses to_json() output; throws std::invalid_argument on anything else.
   static Preprocess from_json(const std::string& json);

@@ -19,6 +19,14 @@ def size(text: str) -> tuple:
     return int(match.group(1)), int(match.group(2))
 
 
+def crop(text: str) -> tuple:
+    """TOP,LEFT,HEIGHT,WIDTH in pixels, e.g. 70,40,50,80."""
+    match = re.fullmatch(r"(\d+),(\d+),(\d+),(\d+)", text.replace(" ", ""))
+    if not match or int(match.group(3)) < 1 or int(match.group(4)) < 1:
+        raise argparse.ArgumentTypeError(f"expected TOP,LEFT,HEIGHT,WIDTH such as 70,40,50,80, got {text!r}")
+    return tuple(int(g) for g in match.groups())
+
+
 def floats(text: str) -> List[float]:
     """Numbers separated by commas."""
     try:

@@ -14,7 +14,7 @@ import numpy as np
 import mlr
 from mlr import _core
 from mlr._progress import ProgressBar
-from mlr.cli.args import CliError, fusion, inputs, size
+from mlr.cli.args import CliError, crop, fusion, inputs, size
 from mlr.model import Model
 
 # `mlr learn ROOT`'s defaults, chosen by bench/defaults_sweep.py (README: choosing the defaults)
@@ -128,7 +128,7 @@ def _learn_memory(args: argparse.Namespace) -> int:
     rule = dict(n_components=args.n_components, retained_variance=args.retained_variance,
                 max_components=args.max_components)  # none given: Model.learn's defaults
     t0 = time.perf_counter()
-    model = Model.learn(root, inputs, args.outputs, resize=args.resize, gray=not args.color,
+    model = Model.learn(root, inputs, args.outputs, resize=args.resize, gray=not args.color, crop=args.crop,
                         rule=args.rule, novelty_threshold=None if args.novelty_threshold < 0 else args.novelty_threshold,
                         method=args.method, seed=args.seed, progress=not args.quiet, **rule)
     card = model.card
@@ -158,8 +158,8 @@ def cmd_learn(args: argparse.Namespace) -> int:
         mlr.set_num_threads(args.threads)
     if source.is_dir() and _is_memory(source):
         return _learn_memory(args)
-    if args.inputs or args.fuse or args.channel or args.outputs:
-        raise CliError("--inputs, --fuse, --channel and --outputs are for memory roots (folders of recordings)")
+    if args.inputs or args.fuse or args.channel or args.outputs or args.crop:
+        raise CliError("--inputs, --fuse, --channel, --outputs and --crop are for memory roots (folders of recordings)")
     t0 = time.perf_counter()
     if source.is_dir():
         X, pre, what = _load_folder(source, gray=not args.color, resize=args.resize, quiet=args.quiet)
@@ -329,6 +329,8 @@ def add_learn_parsers(sub) -> None:
     learn.add_argument("--resize", type=size, metavar="HxW",
                        help="resize images to HEIGHTxWIDTH first (memories: by default reduced to at most "
                             "300 pixels with their aspect, 120x160 -> 15x20)")
+    learn.add_argument("--crop", type=crop, metavar="TOP,LEFT,HEIGHT,WIDTH",
+                       help="memory roots: read only this rectangle of each image (before gray and resize)")
     learn.add_argument("--color", action="store_true", help="keep colour (folders are made gray by default)")
     learn.add_argument("--gray", action="store_true", help="convert .npy colour images to gray")
     learn.add_argument("--seed", type=int, default=0)
