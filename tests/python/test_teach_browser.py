@@ -217,3 +217,21 @@ def test_recording_browser(station):
     wait_for(lambda: browser.execute_script(
         "const m = document.getElementById('browse-image'); return m.complete && m.naturalWidth == 160"),
         what="the sample's image")
+
+
+def test_task_and_camera_size_from_the_page(station):
+    from selenium.webdriver.common.by import By
+    from selenium.webdriver.support.ui import Select
+
+    server, browser, shots = station
+    Select(browser.find_element(By.ID, "task-select")).select_by_value("pallet")
+    Select(browser.find_element(By.ID, "size-select")).select_by_value("240x320")
+    browser.find_element(By.ID, "reset").click()
+    wait_for(lambda: state(browser)["task"] == "pallet" and state(browser)["size"] == [240, 320],
+             what="the pallet task at 320 x 240")
+    wait_for(lambda: browser.execute_script(
+        "const m = document.getElementById('camera'); return m.complete && m.naturalWidth == 320"),
+        what="a 320 x 240 camera frame")
+    # the route model learned at 160 x 120 does not fit the new camera: put aside, said so
+    assert state(browser)["model"] is None
+    assert "does not fit" in state(browser)["error"]

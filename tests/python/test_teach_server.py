@@ -74,6 +74,9 @@ HOSTILE = [
     json.dumps({"type": "learn", "inputs": 7}),
     json.dumps({"type": "command", "linear": 0, "angular": 0, "pad": "x" * 20000}),
     json.dumps({"type": "mode", "mode": "auto"}),  # no model yet
+    json.dumps({"type": "reset", "task": "moon"}),
+    json.dumps({"type": "reset", "height": 100}),
+    json.dumps({"type": "reset", "height": 4, "width": 4}),
 ]
 
 
@@ -160,6 +163,29 @@ def test_driver_vanishing_mid_recording_keeps_every_acknowledged_sample(server):
         again.send(json.dumps({"type": "claim"}))
         assert receive(again, "role")["driver"] is True
         assert receive_state(again)["recording"]["active"] is False
+
+
+def test_another_task_and_size_from_the_page(server):
+    with connect(server.ws_url) as ws:
+        ws.send(json.dumps({"type": "claim"}))
+        receive(ws, "role")
+        ws.send(json.dumps({"type": "reset", "seed": 5, "task": "pallet", "height": 90, "width": 120}))
+        deadline = time.monotonic() + 20
+        while True:
+            s = receive_state(ws)
+            if s["task"] == "pallet" and s["size"] == [90, 120]:
+                break
+            assert time.monotonic() < deadline, s
+        assert s["seed"] == 5
+        ws.send(json.dumps({"type": "record", "on": True}))
+        while receive_state(ws)["recording"]["samples"] < 3:
+            pass
+        path = receive_state(ws)["recording"]["path"]
+        ws.send(json.dumps({"type": "record", "on": False}))
+        receive_state(ws)
+    recording = mlr.Recording.open(path)
+    assert recording.image("camera", 0).shape == (90, 120, 3)
+    assert json.loads(recording.info["source"])["env_kwargs"]["task"] == "pallet"
 
 
 def test_a_page_from_another_site_is_refused(server):

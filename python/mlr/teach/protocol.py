@@ -81,7 +81,10 @@ _FIELDS = {
     # +1 raise, 0 hold. takeover: the person drives while the model would.
     "command": _command,
     "claim": None,                                          # become the driver if nobody is
-    "reset": lambda m: {"seed": None if m.get("seed") is None else _integer(m, "seed", 0, 2**62)},
+    "reset": lambda m: {"seed": None if m.get("seed") is None else _integer(m, "seed", 0, 2**62),
+                        "task": _text(m, "task", 16, "") or None,
+                        "height": _integer(m, "height", 8, 2048, 0) if "height" in m else None,
+                        "width": _integer(m, "width", 8, 2048, 0) if "width" in m else None},
     "record": lambda m: {"on": _flag(m, "on"), "rate_hz": _number(m, "rate_hz", 0.05, 100.0, 10.0)},
     "learn": lambda m: {"inputs": _text(m, "inputs", 200)},
     "mode": lambda m: {"mode": _text(m, "mode", 16)},
@@ -91,6 +94,7 @@ _FIELDS = {
     "ping": lambda m: {"t": _number(m, "t", -1e300, 1e300, 0.0)},
 }
 MODES = ("drive", "auto")
+TASKS = ("route", "pallet")
 
 
 def parse(text) -> Dict[str, Any]:
@@ -112,6 +116,10 @@ def parse(text) -> Dict[str, Any]:
     out = {"type": kind}
     if fields is not None:
         out.update(fields(message))
+    if kind == "reset" and out["task"] is not None and out["task"] not in TASKS:
+        raise ProtocolError(f"reset: expected a task among {', '.join(TASKS)}, got {out['task']!r}")
+    if kind == "reset" and (out["height"] is None) != (out["width"] is None):
+        raise ProtocolError("reset: expected both height and width, or neither")
     if kind == "mode" and out["mode"] not in MODES:
         raise ProtocolError(f"mode: expected one of {', '.join(MODES)}, got {out['mode']!r}")
     return out

@@ -142,7 +142,9 @@ async def _handle(hub: Hub, client: Client, message: dict) -> None:
         station.command(message["linear"], message["angular"], message["fork"], message["takeover"],
                         message["seq"])
     elif kind == "reset":
-        await asyncio.to_thread(station.call, station._reset, message["seed"])
+        task = message["task"] or station.task
+        size = (message["height"], message["width"]) if message["height"] else station.size
+        await asyncio.to_thread(station.call, station._configure, task, size, message["seed"])
     elif kind == "record":
         if message["on"]:
             await asyncio.to_thread(station.call, station._start_recording, message["rate_hz"])

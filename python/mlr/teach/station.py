@@ -191,11 +191,8 @@ class Station:
 
             import mlr.envs  # noqa: F401  (registers mlr/Forklift-v0)
 
-            self.env = gymnasium.make(FORKLIFT, task=self.task, height=self.size[0], width=self.size[1],
-                                      control_hz=self.control_hz, **self.env_kwargs)
-            self.schema = schema_of(self.env)
-            space = self.env.action_space
-            self._low, self._high = space.low.astype(np.float64), space.high.astype(np.float64)
+            self.env = None
+            self._make_env(self.task, self.size)
             self._reset(self.seed)
             if self._initial_model is not None:
                 self._load_model(self._initial_model)
@@ -307,6 +304,37 @@ class Station:
             self._record(observation, action, step)
         if correction:
             self._record_correction(observation, action, step)
+
+    def _make_env(self, task: str, size: Tuple[int, int]) -> None:
+        import gymnasium
+
+        env = gymnasium.make(FORKLIFT, task=task, height=int(size[0]), width=int(size[1]),
+                             control_hz=self.control_hz, **self.env_kwargs)
+        if self.env is not None:
+            self.env.close()
+        self.env, self.task, self.size = env, task, (int(size[0]), int(size[1]))
+        self.schema = schema_of(self.env)
+        space = self.env.action_space
+        self._low, self._high = space.low.astype(np.float64), space.high.astype(np.float64)
+
+    def _configure(self, task: str, size: Tuple[int, int], seed: Optional[int]) -> None:
+        """Another task or camera size: a new environment (the recording and any
+        take-over end first); a model that does not fit the new one is put aside."""
+        if (task, tuple(size)) == (self.task, self.size):
+            self._reset(seed)
+            return
+        self._end_recording()
+        self._end_corrections()
+        self._make_env(task, size)
+        self._frames = MemoryFrames(self.root)
+        self._reset(seed)
+        if self._policy is not None:
+            try:
+                self._load_model(self.model_info["path"])
+            except StationError as e:
+                self._policy, self.model_info = None, None
+                self.error = f"the model was put aside: {e}"
+        self.mode = "drive"
 
     # ---- the episode ----
 

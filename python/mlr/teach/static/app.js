@@ -130,6 +130,16 @@ function onState(s) {
   $("role").textContent = s.driver ? "you drive" : "watching";
   $("mode").textContent = s.mode + (s.help ? " (needs help)" : "");
   $("task").textContent = `${s.task}, ${s.size[1]} x ${s.size[0]}, seed ${s.seed}`;
+  if (!stats.configured) {  // the selectors start at what the station runs
+    stats.configured = true;
+    $("task-select").value = s.task;
+    const size = `${s.size[0]}x${s.size[1]}`;
+    if (![...$("size-select").options].some((o) => o.value === size)) {
+      const o = document.createElement("option"); o.value = size; o.textContent = `${s.size[1]} x ${s.size[0]}`;
+      $("size-select").append(o);
+    }
+    $("size-select").value = size;
+  }
   $("step").textContent = `${s.step} / ${fmt(s.time, 1)} s`;
   $("pose").textContent = s.pose.map((v) => fmt(v)).join(", ");
   $("fork").textContent = fmt(s.fork, 3) + " m";
@@ -369,7 +379,11 @@ function setupControls() {
     const active = stats.state && stats.state.recording.active;
     send({ type: "record", on: !active, rate_hz: Number($("rate").value) || 10 });
   });
-  $("reset").addEventListener("click", () => send({ type: "reset", seed: Math.max(0, Math.floor(Number($("seed").value) || 0)) }));
+  $("reset").addEventListener("click", () => {
+    const [height, width] = $("size-select").value.split("x").map(Number);
+    send({ type: "reset", seed: Math.max(0, Math.floor(Number($("seed").value) || 0)), task: $("task-select").value,
+           height, width });
+  });
   $("learn").addEventListener("click", () => send({ type: "learn", inputs: $("inputs").value }));
   $("auto").addEventListener("click", () => send({ type: "mode", mode: mode === "auto" ? "drive" : "auto" }));
   $("fork-up").addEventListener("pointerdown", () => { forkInput = 1; sendCommand(false); });
