@@ -202,15 +202,24 @@ def test_recording_browser(station):
     tab(browser, "browse")
     wait_for(lambda: browser.execute_script("return window.mlr.recordings && window.mlr.recordings.length >= 2"),
              what="the recordings list")
-    first = browser.execute_script("return window.mlr.recordings[0].recording")
+    from selenium.webdriver.support.ui import Select
+
+    # the demonstration (the longest recording; the corrections are short)
+    first = browser.execute_script(
+        "return window.mlr.recordings.reduce((a, b) => (b.samples > a.samples ? b : a)).recording")
+    Select(browser.find_element(By.ID, "recordings")).select_by_value(first)
     wait_for(lambda: (browser.execute_script("return window.mlr.sample") or {}).get("recording") == first,
-             what="the first sample")
+             what="the demonstration's sample")
     scrub = browser.find_element(By.ID, "scrub")
     scrub.click()
+    start = wait_for(lambda: (s := browser.execute_script("return window.mlr.sample")) and s["recording"] == first
+                     and s["index"] == int(scrub.get_attribute("value")) and s, what="the clicked sample")
+    pose = state(browser)["pose"]
     for _ in range(5):
         scrub.send_keys(Keys.ARROW_RIGHT)
-    sample = wait_for(lambda: (s := browser.execute_script("return window.mlr.sample")) and s["index"] > 0 and s,
-                      what="scrubbing")
+    sample = wait_for(lambda: (s := browser.execute_script("return window.mlr.sample")) and
+                      s["index"] == start["index"] + 5 and s, what="five steps of the scrubber")
+    assert state(browser)["pose"] == pose, "arrow keys on the scrubber scrub; they do not drive"
     stored = mlr.Recording.open(Path(server.memory) / first)
     assert sample["values"]["pose"] == pytest.approx(stored.numeric("pose")[sample["index"]].tolist(), abs=1e-6)
     assert sample["values"]["action"] == pytest.approx(stored.numeric("action")[sample["index"]].tolist(), abs=1e-6)

@@ -77,6 +77,8 @@ HOSTILE = [
     json.dumps({"type": "reset", "task": "moon"}),
     json.dumps({"type": "reset", "height": 100}),
     json.dumps({"type": "reset", "height": 4, "width": 4}),
+    "[" * 5000 + "]" * 5000,  # nested past the parser's recursion limit
+    '{"type": ' * 3000 + '"stop"' + "}" * 3000,
 ]
 
 
@@ -169,7 +171,7 @@ def test_another_task_and_size_from_the_page(server):
     with connect(server.ws_url) as ws:
         ws.send(json.dumps({"type": "claim"}))
         receive(ws, "role")
-        ws.send(json.dumps({"type": "reset", "seed": 5, "task": "pallet", "height": 90, "width": 120}))
+        ws.send(json.dumps({"type": "reset", "seed": 5, "task": "pallet", "height": 90, "width": 120}))  # empty memory
         deadline = time.monotonic() + 20
         while True:
             s = receive_state(ws)
@@ -186,6 +188,59 @@ def test_another_task_and_size_from_the_page(server):
     recording = mlr.Recording.open(path)
     assert recording.image("camera", 0).shape == (90, 120, 3)
     assert json.loads(recording.info["source"])["env_kwargs"]["task"] == "pallet"
+
+
+def test_a_foreign_host_name_is_refused(server):
+    # DNS rebinding: a page of another site whose name now points at 127.0.0.1
+    port = server.url.rsplit(":", 1)[1].rstrip("/")
+    with pytest.raises(Exception):
+        with connect(server.ws_url, origin=f"http://attacker.example:{port}",
+                     additional_headers={"Host": f"attacker.example:{port}"}) as ws:
+            ws.recv(timeout=5)
+    import urllib.error
+    import urllib.request
+
+    request = urllib.request.Request(server.url, headers={"Host": f"attacker.example:{port}"})
+    with pytest.raises(urllib.error.HTTPError) as refused:
+        urllib.request.urlopen(request, timeout=10)
+    assert refused.value.code == 421
+    assert b"mlr teach" in urllib.request.urlopen(server.url, timeout=10).read()
+
+
+def test_a_held_key_does_not_undo_a_stop(server):
+    with connect(server.ws_url) as driver, connect(server.ws_url) as watcher:
+        driver.send(json.dumps({"type": "claim"}))
+        receive(driver, "role")
+        driver.send(json.dumps({"type": "command", "linear": 1, "angular": 0, "seq": 1}))
+        while receive_state(driver)["command"][0] < 0.5:
+            pass
+        watcher.send(json.dumps({"type": "stop"}))
+        for seq in range(2, 12):  # the driver's page keeps sending its held key
+            driver.send(json.dumps({"type": "command", "linear": 1, "angular": 0, "seq": seq}))
+            s = receive_state(driver)
+        assert s["command"][0] == 0.0, "stopped, whatever the held key says"
+        driver.send(json.dumps({"type": "command", "linear": 0, "angular": 0, "seq": 20}))  # let go
+        driver.send(json.dumps({"type": "command", "linear": 1, "angular": 0, "seq": 21}))  # press again
+        deadline = time.monotonic() + 10
+        while receive_state(driver)["command"][0] < 0.5:
+            assert time.monotonic() < deadline, "a fresh press drives again"
+
+
+def test_a_memory_keeps_one_camera_size(server):
+    with connect(server.ws_url) as ws:
+        ws.send(json.dumps({"type": "claim"}))
+        receive(ws, "role")
+        ws.send(json.dumps({"type": "record", "on": True}))
+        while receive_state(ws)["recording"]["samples"] < 2:
+            pass
+        ws.send(json.dumps({"type": "record", "on": False}))
+        ws.send(json.dumps({"type": "reset", "height": 90, "width": 120}))
+        while receive_state(ws)["size"] != [90, 120]:
+            pass
+        ws.send(json.dumps({"type": "record", "on": True}))
+        error = receive(ws, "error")["error"]
+        assert "another layout" in error and "120 x 90" in error
+    assert len(mlr.Memory.open(server.memory).recordings) == 1
 
 
 def test_a_page_from_another_site_is_refused(server):

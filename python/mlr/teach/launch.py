@@ -5,9 +5,11 @@ from __future__ import annotations
 
 import os
 import re
+import selectors
 import signal
 import subprocess
 import sys
+import tempfile
 import time
 from pathlib import Path
 from typing import Optional, Union
@@ -23,23 +25,33 @@ class TeachProcess:
 
     def __init__(self, memory: _PathLike, *args: str, idle_exit: float = 20.0, timeout: float = 60.0) -> None:
         self.memory = Path(memory)
+        # stderr goes to a file: a pipe nobody reads would stall the server once full
+        self._stderr = tempfile.TemporaryFile(mode="w+")
         self.process = subprocess.Popen(
             [sys.executable, "-m", "mlr", "teach", str(memory), "--port", "0", "--idle-exit", str(idle_exit), *args],
-            stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+            stdout=subprocess.PIPE, stderr=self._stderr, text=True)
         self.url: Optional[str] = None
         deadline = time.monotonic() + timeout
-        while time.monotonic() < deadline:
-            line = self.process.stdout.readline()
-            if not line:
-                break
-            match = re.search(r"(http://\S+)", line)
-            if match:
-                self.url = match.group(1)
-                break
+        with selectors.DefaultSelector() as selector:
+            selector.register(self.process.stdout, selectors.EVENT_READ)
+            while self.url is None and time.monotonic() < deadline:
+                if not selector.select(timeout=max(0.0, deadline - time.monotonic())):
+                    continue
+                line = self.process.stdout.readline()
+                if not line:
+                    break
+                match = re.search(r"(http://\S+)", line)
+                if match:
+                    self.url = match.group(1)
         if self.url is None:
             self.process.kill()
-            raise RuntimeError(f"mlr teach did not start: {self.process.stderr.read()}")
+            self.process.wait()
+            raise RuntimeError(f"mlr teach did not start: {self._read_stderr()}")
         self.ws_url = self.url.replace("http://", "ws://") + "ws"
+
+    def _read_stderr(self) -> str:
+        self._stderr.seek(0)
+        return self._stderr.read()
 
     def stop(self) -> str:
         if self.process.poll() is None:
@@ -49,7 +61,7 @@ class TeachProcess:
             except subprocess.TimeoutExpired:
                 self.process.kill()
                 self.process.wait()
-        return self.process.stderr.read()
+        return self._read_stderr()
 
     def __enter__(self) -> "TeachProcess":
         return self

@@ -107,6 +107,8 @@ def parse(text) -> Dict[str, Any]:
         message = json.loads(text)
     except ValueError as e:
         raise ProtocolError(f"expected JSON, got {text[:40]!r}: {e}") from None
+    except RecursionError:
+        raise ProtocolError("expected a flat JSON object, got one nested too deeply") from None
     if not isinstance(message, dict):
         raise ProtocolError(f"expected a JSON object, got {type(message).__name__}")
     kind = message.get("type")

@@ -78,7 +78,8 @@ class Hub:
         if learned:
             self.learned_frames = learned
         for client in self.clients.values():
-            client.offer(dict(state, driver=client.ident == self.driver, watchers=len(self.clients) - 1), frames)
+            client.offer(dict(state, driver=client.ident == self.driver, driven=self.driver is not None,
+                              watchers=len(self.clients) - 1), frames)
 
 
 async def _sender(client: Client) -> None:
@@ -99,6 +100,15 @@ async def _sender(client: Client) -> None:
             for data in frames.values():
                 await ws.send_bytes(data)
             client.sent_states += 1
+
+
+def _host_allowed(connection, hosts) -> bool:
+    # DNS rebinding: a foreign name pointed at 127.0.0.1 arrives with its own Host header
+    host = connection.headers.get("host", "")
+    if hosts is None:
+        return True  # --allow-remote: any name this machine answers to
+    name = host.rsplit(":", 1)[0] if not host.startswith("[") else host[1:host.find("]")]
+    return name in hosts
 
 
 def _origin_allowed(websocket) -> bool:
@@ -125,7 +135,7 @@ async def _handle(hub: Hub, client: Client, message: dict) -> None:
                           "error": "another page drives this station: this one watches"})
         return
     if kind == "stop":  # from any page: a stop button always works
-        await asyncio.to_thread(station.halt)
+        station.halt()
         return
     if kind == "recordings":
         client.reply({"type": "recordings", "recordings": await asyncio.to_thread(station.recordings)})
@@ -156,8 +166,9 @@ async def _handle(hub: Hub, client: Client, message: dict) -> None:
         await asyncio.to_thread(station.learn, message["inputs"])
 
 
-def make_app(hub: Hub):
-    """The ASGI app: the page, its script and style, and /ws."""
+def make_app(hub: Hub, hosts=LOOPBACK):
+    """The ASGI app: the page, its script and style, and /ws. hosts: the names the
+    Host header may carry (loopback names, and the address it listens on)."""
     from starlette.applications import Starlette
     from starlette.responses import Response
     from starlette.routing import Route, WebSocketRoute
@@ -173,11 +184,13 @@ def make_app(hub: Hub):
 
     def page(name: str):
         async def endpoint(request):
+            if not _host_allowed(request, hosts):
+                return Response("unknown host", status_code=421, media_type="text/plain")
             return Response(files[name], media_type=types[name[name.rindex("."):]], headers=headers)
         return endpoint
 
     async def ws_endpoint(websocket):
-        if not _origin_allowed(websocket):
+        if not _host_allowed(websocket, hosts) or not _origin_allowed(websocket):
             await websocket.close(code=1008)
             return
         await websocket.accept()
@@ -199,6 +212,8 @@ def make_app(hub: Hub):
                     await _handle(hub, client, message)
                 except (protocol.ProtocolError, StationError, ValueError, OSError) as e:
                     client.reply({"type": "error", "error": str(e)})
+                except Exception as e:  # noqa: BLE001  (a defect here must not cut the driver's recording)
+                    client.reply({"type": "error", "error": f"internal error: {type(e).__name__}: {e}"})
                 if sender.done():
                     break
         except WebSocketDisconnect:
@@ -240,7 +255,8 @@ def serve(station: Station, *, host: str = "127.0.0.1", port: int = 8765, idle_e
     actual = sock.getsockname()[1]
     shown = f"[{host}]" if ":" in host else host
     url = f"http://{shown}:{actual}/"
-    config = uvicorn.Config(make_app(hub), log_level="warning", lifespan="off",
+    hosts = LOOPBACK if host.strip("[]") in LOOPBACK else None
+    config = uvicorn.Config(make_app(hub, hosts), log_level="warning", lifespan="off",
                             ws_max_size=4 * protocol.MAX_MESSAGE_BYTES, ws_ping_interval=5, ws_ping_timeout=10)
     server = uvicorn.Server(config)
 

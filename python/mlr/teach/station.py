@@ -110,7 +110,9 @@ class Station:
         self._thread: Optional[threading.Thread] = None
         self._ready = threading.Event()
         self._startup_error: Optional[BaseException] = None
-        self._lock = threading.Lock()  # guards the driver's command, written by the server's thread
+        self._lock = threading.Lock()  # guards the driver's command and the frames handed over
+        self._halted = False
+        self._halt_requested = False
         self._command = {"linear": 0.0, "angular": 0.0, "fork": 0.0, "takeover": False, "seq": 0, "at": 0.0}
         self.seed = int(seed)
         self.mode = "drive"
@@ -153,9 +155,14 @@ class Station:
         """Runs fn(*args) in the station's thread before its next step and returns its
         result (raising what it raised)."""
         done, box = threading.Event(), []
+        if self._thread is None or not self._thread.is_alive():
+            raise StationError(f"the station has stopped{': ' + self.error if self.error else ''}")
         self._requests.put((lambda: fn(*args), done, box))
-        if not done.wait(timeout):
-            raise StationError("the station did not answer in time")
+        deadline = time.monotonic() + timeout
+        while not done.wait(0.25):
+            if not self._thread.is_alive() or time.monotonic() > deadline:
+                raise StationError("the station did not answer" + ("" if self._thread.is_alive() else
+                                                                   f": it stopped ({self.error})"))
         ok, value = box[0]
         if not ok:
             raise value
@@ -167,15 +174,23 @@ class Station:
         """The driver's command: fractions of the speed ranges, fork -1/0/+1, and
         whether the person takes over from the model."""
         with self._lock:
+            idle = linear == 0 and angular == 0 and fork == 0 and not takeover
+            if self._halted and not idle:  # after a stop, nothing moves until every control is let go
+                self._command = dict(self._command, seq=int(seq), at=time.monotonic())
+                return
+            self._halted = False
             self._command = {"linear": float(linear), "angular": float(angular), "fork": float(fork),
                              "takeover": bool(takeover), "seq": int(seq), "at": time.monotonic()}
 
     def halt(self) -> None:
-        """The stop button: the robot stands still and the person has control."""
+        """The stop button (any thread, returns at once): the robot stands still, the
+        person has control, and commands stay ignored until the driver lets go of
+        every control (an all-zero command), so a held key cannot undo a stop."""
         with self._lock:
             self._command = dict(self._command, linear=0.0, angular=0.0, fork=0.0, takeover=False,
                                  at=time.monotonic())
-        self.call(self._halt)
+            self._halted = True
+            self._halt_requested = True
 
     def driver_left(self) -> None:
         """The driving client went away: stop the robot and close the recording."""
@@ -206,7 +221,19 @@ class Station:
         try:
             while not self._stop.is_set():
                 self._serve_requests()
-                self._tick()
+                if self._halt_requested:
+                    self._halt_requested = False
+                    self._halt()
+                try:
+                    self._tick()
+                except Exception as e:  # noqa: BLE001  (shown on the page; the station stops the robot and goes on)
+                    self.error = f"the last step failed ({type(e).__name__}: {e}): stopped"
+                    self._end_recording()
+                    self._end_corrections()
+                    self.mode, self.help = "drive", False
+                    with self._lock:
+                        self._command = dict(self._command, linear=0.0, angular=0.0, fork=0.0, takeover=False)
+                    time.sleep(period)
                 deadline += period
                 now = time.monotonic()
                 if deadline < now - period:  # fell behind: do not try to catch up
@@ -353,6 +380,7 @@ class Station:
         self._took_over = False
         self.help = False
         self.message = ""
+        self.error = ""
         self._return = 0.0
 
     def _finish_episode(self, end: str) -> None:
@@ -393,6 +421,7 @@ class Station:
             raise StationError("record: the episode is over: reset first")
         if self._recording is not None:
             return
+        self._check_memory_schema()
         self.record_rate_hz = float(rate_hz)
         self._record_every = max(1, int(round(self.control_hz / self.record_rate_hz)))
         source = json.dumps({"env": FORKLIFT, "env_kwargs": {"task": self.task, "height": self.size[0],
@@ -405,6 +434,21 @@ class Station:
                               "rate_hz": self.control_hz / self._record_every, "error": "",
                               "last": self._recording.path.name}
         self._record_start = self._step
+
+    def _check_memory_schema(self) -> None:
+        """A memory learns from one schema: recordings of another camera size or task
+        layout go into another memory root."""
+        for path in sorted(p for p in self.root.iterdir() if p.is_dir() and not p.name.startswith(".")):
+            try:
+                schema = Recording.open(path).schema
+            except (ValueError, OSError):
+                continue
+            if schema.to_json() != self.schema.to_json():
+                raise StationError(f"record: the memory {self.root} holds recordings of another layout "
+                                   f"({path.name}: {', '.join(f'{c.name} {list(c.shape)}' for c in schema.channels)}); "
+                                   f"this camera is {self.size[1]} x {self.size[0]}: go back to that size, "
+                                   "or start mlr teach with another memory")
+            return
 
     def _record(self, observation, action, step: int) -> None:
         try:
@@ -426,6 +470,11 @@ class Station:
 
     def _record_correction(self, observation, action, step: int) -> None:
         if self._corrections is None:
+            try:
+                self._check_memory_schema()
+            except StationError as e:
+                self.error = str(e).replace("record:", "take-over:") + " (this take-over is not recorded)"
+                return
             self._corrections = CorrectionRecorder(
                 self.root, self.schema, mode="takeover", model=str(self.model_info and self.model_info["path"]),
                 rate_hz=self.control_hz, durability=1,
@@ -463,6 +512,7 @@ class Station:
             raise StationError(f"the model {path} does not fit {FORKLIFT} ({self.task}, "
                                f"{self.size[1]} x {self.size[0]}): {e}") from None
         self._policy = MLRPolicy(model)
+        self.error = ""
         self._provenance = list(model.recognizer.provenance)
         card = model.card
         memory_root = Path(card.get("memory") or self.root)
@@ -511,7 +561,9 @@ class Station:
             os.replace(tmp, self.model_path)
             self.call(self._load_model, self.model_path)
             self.learn_state.update(running=False, stage="done", fraction=1.0, result=self._learned(model))
-            self._extra_frames.extend(self._eigen_frames(model))
+            frames = self._eigen_frames(model)
+            with self._lock:
+                self._extra_frames.extend(frames)
         except Exception as e:  # noqa: BLE001  (shown on the page; the loop goes on)
             self.learn_state.update(running=False, stage="failed", error=str(e))
 
@@ -568,9 +620,9 @@ class Station:
     def _publish(self, recognition, gated) -> None:
         frames: Frames = [(protocol.FRAME_CAMERA, _core.encode_image(self._observation["camera"], "jpeg",
                                                                      self.jpeg_quality))]
-        if self._extra_frames:
-            frames.extend(self._extra_frames)
-            self._extra_frames = []
+        with self._lock:
+            extra, self._extra_frames = self._extra_frames, []
+        frames.extend(extra)
         state = {
             "type": "state", "step": self._step, "time": self._step / self.control_hz, "seed": self.seed,
             "task": self.task, "size": list(self.size), "control_hz": self.control_hz,

@@ -10,7 +10,7 @@ const stats = { frames: 0, frameTimes: [], latencies: [], state: null, errors: [
 window.mlr = stats;
 
 let ws = null;
-let seq = 0;
+let seq = Date.now() * 1000;  // grows across reloads, so a new page's commands are never taken for old ones
 let pending = null;          // {seq, at}: the newest command not yet seen applied
 const held = new Set();      // drive keys held down
 let joystick = null;         // {x, y} in [-1, 1] while dragged
@@ -24,21 +24,25 @@ function send(message) {
   if (ws && ws.readyState === WebSocket.OPEN) ws.send(JSON.stringify(message));
 }
 
+let shownError = "";
 function showError(text) {
   const box = $("error");
-  if (!text) { box.classList.add("hidden"); return; }
+  if (!text) { box.classList.add("hidden"); shownError = ""; return; }
+  if (text === shownError) return;
+  shownError = text;
   box.textContent = text;
   box.classList.remove("hidden");
   stats.errors.push(text);
+  if (stats.errors.length > 100) stats.errors.shift();
 }
 
 function setImage(id, bytes, type) {
   const img = $(id);
   const url = URL.createObjectURL(new Blob([bytes], { type }));
   const old = img.dataset.url;
-  img.onload = () => { if (old) URL.revokeObjectURL(old); };
   img.dataset.url = url;
   img.src = url;
+  if (old) URL.revokeObjectURL(old);  // the element holds the new one; the old one is freed at once
 }
 
 function onFrame(buffer) {
@@ -123,9 +127,14 @@ function onState(s) {
   stats.state = s;
   mode = s.mode;
   document.body.classList.toggle("mode-auto", s.mode === "auto");
+  if (s.episode_end) pending = null;  // no step is taken until a reset: nothing to measure
   if (pending && s.command_seq >= pending.seq) {
     stats.latencies.push(performance.now() - pending.at);
     pending = null;
+  }
+  if (!s.driven && stats.open && performance.now() - (stats.claimedAt || 0) > 1000) {
+    stats.claimedAt = performance.now();  // nobody drives (the driver left): this page may
+    send({ type: "claim" });
   }
   $("role").textContent = s.driver ? "you drive" : "watching";
   $("mode").textContent = s.mode + (s.help ? " (needs help)" : "");
@@ -156,7 +165,8 @@ function onState(s) {
     : s.message;
   banner.textContent = text || "";
   banner.classList.toggle("hidden", !text);
-  if (s.error) showError(s.error);
+  const reply = stats.reply && performance.now() - stats.reply.at < 8000 ? stats.reply.text : "";
+  showError(s.error || reply || (stats.role && stats.role.error && !s.driver ? stats.role.error : ""));
   const learn = s.learn;
   $("learn-progress").value = learn.running ? (learn.stage === "learning" ? 0.5 + 0.5 * learn.fraction : 0.5 * learn.fraction) : (learn.stage === "done" ? 1 : 0);
   $("learn-status").textContent = learn.error ? "failed: " + learn.error : (learn.stage || "");
@@ -211,7 +221,7 @@ function onMessage(event) {
   if (typeof event.data !== "string") { onFrame(event.data); return; }
   const m = JSON.parse(event.data);
   if (m.type === "state") onState(m);
-  else if (m.type === "error") showError(m.error);
+  else if (m.type === "error") { stats.reply = { text: m.error, at: performance.now() }; showError(m.error); }
   else if (m.type === "role") { stats.role = m; if (m.error) showError(m.error); }
   else if (m.type === "recordings") onRecordings(m.recordings);
   else if (m.type === "sample") onSample(m);
@@ -259,10 +269,11 @@ function sendCommand(force) {
   send({ type: "command", linear: c.linear, angular: c.angular, fork: c.fork, takeover: c.takeover, seq });
 }
 
+const FORM = new Set(["INPUT", "SELECT", "TEXTAREA"]);
 document.addEventListener("keydown", (e) => {
-  if (e.target.tagName === "INPUT" && e.target.type !== "range") return;
+  if (FORM.has(e.target.tagName)) return;  // typing a seed or scrubbing a recording is not driving
   fast = e.shiftKey;
-  if (e.code === "Space") { e.preventDefault(); stop(); return; }
+  if (e.code === "Space") { e.preventDefault(); if (!e.repeat) stop(); return; }
   if (e.code === "KeyR") forkInput = 1;
   else if (e.code === "KeyF") forkInput = -1;
   else if (KEYS[e.code]) held.add(KEYS[e.code]);
@@ -271,6 +282,7 @@ document.addEventListener("keydown", (e) => {
   sendCommand(false);
 });
 document.addEventListener("keyup", (e) => {
+  if (FORM.has(e.target.tagName) && !held.size && !forkInput) return;
   fast = e.shiftKey;
   if (e.code === "KeyR" || e.code === "KeyF") forkInput = 0;
   else if (KEYS[e.code]) held.delete(KEYS[e.code]);
@@ -308,7 +320,9 @@ function pollGamepad() {
     const fork = up ? 1 : down ? -1 : 0;
     gamepadCommand = (linear || angular || fork) ? { linear, angular, fork } : null;
     $("gamepad-status").textContent = "gamepad: " + g.id;
-    if (g.buttons[1] && g.buttons[1].pressed) stop();
+    const stopPressed = Boolean(g.buttons[1] && g.buttons[1].pressed);
+    if (stopPressed && !stats.gamepadStop) stop();  // on the press, not on every frame it is held
+    stats.gamepadStop = stopPressed;
   } else gamepadCommand = null;
   sendCommand(false);
   requestAnimationFrame(pollGamepad);
