@@ -60,6 +60,12 @@ def keys(browser, *, down=(), up=()):
     chain.perform()
 
 
+def screenshot(browser, path):
+    browser.execute_script("window.scrollTo(0, 0)")  # clicks scroll their element into view
+    time.sleep(0.3)
+    browser.save_screenshot(str(path))
+
+
 def tab(browser, name):
     from selenium.webdriver.common.by import By
 
@@ -90,7 +96,7 @@ def test_drive_with_keys_and_record(station):
     acknowledged = s["recording"]["samples"]
     assert acknowledged >= 20
     assert s["pose"][1] > start[1] + 0.5, "the up arrow drove the forklift forward (north)"
-    browser.save_screenshot(str(shots / "teach_drive.png"))
+    screenshot(browser, shots / "teach_drive.png")
 
     check = memory_check(server.memory)
     assert check.returncode == 0, check.stdout + check.stderr
@@ -118,7 +124,7 @@ def test_learn_from_the_page(station):
     assert n_eigen == min(8, learned["n_components"])
     assert "components keep" in browser.find_element(By.ID, "learned-summary").text
     assert Path(str(server.memory) + ".mlr").is_file()
-    browser.save_screenshot(str(shots / "teach_learn.png"))
+    screenshot(browser, shots / "teach_learn.png")
 
 
 def test_recognition_drives_and_shows_its_match(station):
@@ -156,7 +162,7 @@ def test_recognition_drives_and_shows_its_match(station):
     assert names == ["msd", "smsd", "mncs", "smcs"]
     assert browser.find_element(By.ID, "novelty").text != "-"
     assert matches, "the page named the matched memory"
-    browser.save_screenshot(str(shots / "teach_recognition.png"))
+    screenshot(browser, shots / "teach_recognition.png")
 
 
 def test_take_over_records_corrections(station):
