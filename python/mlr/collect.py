@@ -14,7 +14,7 @@ import numpy as np
 
 from mlr._progress import ProgressBar
 from mlr.evaluate import EpisodeOutcome, StartCheck, env_name, warn_same_start
-from mlr.experts import SUGGESTED, expert_caller, expert_name, load_expert
+from mlr.experts import expert_caller, expert_name, resolve_expert
 from mlr.memory import Channel, Recording, Schema
 
 _PathLike = Union[str, "os.PathLike[str]"]
@@ -124,16 +124,7 @@ def collect(
     seeds = list(range(int(episodes))) if seeds is None else [int(s) for s in seeds]
     if len(seeds) != int(episodes):
         raise ValueError(f"collect: expected {episodes} seeds, got {len(seeds)}")
-    if expert is None:
-        from mlr.envs import ForkliftEnv, ForkliftExpert
-
-        if not isinstance(env.unwrapped, ForkliftEnv):
-            hint = f"; mlr has {SUGGESTED[env_name(env)]}" if env_name(env) in SUGGESTED else ""
-            raise ValueError(f"collect: expected an expert for {env_name(env)} (only the forklift has one built in"
-                             f"{hint})")
-        expert = ForkliftExpert(noise=[0.1, 0.3, 0.0], seed=seeds[0])
-    elif isinstance(expert, str):
-        expert = load_expert(expert)
+    expert = resolve_expert(env, expert, "collect", noise=[0.1, 0.3, 0.0], seed=seeds[0])
     call = expert_caller(expert)
     perturb = getattr(expert, "perturb", None)
     schema = schema_of(env)

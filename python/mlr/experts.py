@@ -28,7 +28,7 @@ import numpy as np
 
 __all__ = ["METAWORLD_TASKS", "SUGGESTED", "cartpole", "expert_caller", "expert_name", "load_expert", "measure",
            "metaworld", "metaworld_env", "mountain_car", "mountain_car_continuous", "pendulum",
-           "register_metaworld"]
+           "register_metaworld", "resolve_expert"]
 
 # which expert to name for which environment, for messages
 SUGGESTED = {
@@ -72,6 +72,24 @@ def load_expert(spec: str):
                          f"got a {type(value).__name__}")
     expert_caller(value)  # its signature is checked now, not at the first step
     return value
+
+
+def resolve_expert(env, expert, caller: str, **forklift_options):
+    """The expert for `env` as collect and improve take it: a callable as it is, a
+    ``module:function`` spec loaded, or None: the forklift's scripted expert (made with
+    forklift_options) for mlr/Forklift-v0, else a ValueError naming the suggested one."""
+    if expert is None:
+        from mlr.envs import ForkliftEnv, ForkliftExpert
+        from mlr.evaluate import env_name
+
+        if not isinstance(env.unwrapped, ForkliftEnv):
+            hint = f"; mlr has {SUGGESTED[env_name(env)]}" if env_name(env) in SUGGESTED else ""
+            raise ValueError(f"{caller}: expected an expert for {env_name(env)} (only the forklift has one built in"
+                             f"{hint})")
+        return ForkliftExpert(**forklift_options)
+    if isinstance(expert, str):
+        return load_expert(expert)
+    return expert
 
 
 def expert_caller(expert: Callable) -> Callable:

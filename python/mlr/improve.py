@@ -24,7 +24,7 @@ import numpy as np
 from mlr.collect import _values, action_label, schema_of
 from mlr.corrections import CorrectionRecorder, is_correction
 from mlr.evaluate import env_name, run_episodes, success_count
-from mlr.experts import SUGGESTED, expert_caller, expert_name, load_expert
+from mlr.experts import expert_caller, expert_name, resolve_expert
 from mlr.memory import Memory
 from mlr.model import Model
 from mlr.policy import MLRPolicy
@@ -260,16 +260,7 @@ def improve(
         both = sorted(set(eval_seeds) & set(seeds))
         raise ValueError(f"improve: the evaluation seeds must be held out, but {len(both)} are correction seeds too "
                          f"(first {both[0]})")
-    if expert is None:
-        from mlr.envs import ForkliftEnv, ForkliftExpert
-
-        if not isinstance(env.unwrapped, ForkliftEnv):
-            hint = f"; mlr has {SUGGESTED[env_name(env)]}" if env_name(env) in SUGGESTED else ""
-            raise ValueError(f"improve: expected an expert for {env_name(env)} (only the forklift has one built in"
-                             f"{hint})")
-        expert = ForkliftExpert()
-    elif isinstance(expert, str):
-        expert = load_expert(expert)
+    expert = resolve_expert(env, expert, "improve")
     call = expert_caller(expert)
     perturb = getattr(expert, "perturb", None)
     schema = schema_of(env)

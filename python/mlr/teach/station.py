@@ -340,6 +340,7 @@ class Station:
         if self.env is not None:
             self.env.close()
         self.env, self.task, self.size = env, task, (int(size[0]), int(size[1]))
+        self._memory_fits = False  # checked again at the next recording
         self.schema = schema_of(self.env)
         space = self.env.action_space
         self._low, self._high = space.low.astype(np.float64), space.high.astype(np.float64)
@@ -437,7 +438,10 @@ class Station:
 
     def _check_memory_schema(self) -> None:
         """A memory learns from one schema: recordings of another camera size or task
-        layout go into another memory root."""
+        layout go into another memory root. Checked once per environment (the station
+        itself only adds recordings of its own schema)."""
+        if self._memory_fits:
+            return
         for path in sorted(p for p in self.root.iterdir() if p.is_dir() and not p.name.startswith(".")):
             try:
                 schema = Recording.open(path).schema
@@ -448,7 +452,8 @@ class Station:
                                    f"({path.name}: {', '.join(f'{c.name} {list(c.shape)}' for c in schema.channels)}); "
                                    f"this camera is {self.size[1]} x {self.size[0]}: go back to that size, "
                                    "or start mlr teach with another memory")
-            return
+            break
+        self._memory_fits = True
 
     def _record(self, observation, action, step: int) -> None:
         try:
