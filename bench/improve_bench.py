@@ -27,6 +27,7 @@ here is timed: the environments and the policies are deterministic for given see
 from __future__ import annotations
 
 import contextlib
+import json
 import shutil
 import statistics
 import sys
@@ -85,6 +86,36 @@ def subset_memory(pool: dict, target: int, root: Path) -> tuple:
     return root, total, len(chosen)
 
 
+def learn_options(text: str | None) -> dict:
+    """--learn's JSON as Model.learn options: inputs given as objects become mlr.View."""
+    import mlr
+
+    if not text:
+        return {}
+    options = json.loads(text)
+    if not isinstance(options, dict):
+        raise SystemExit(f"improve_bench: --learn expects a JSON object of Model.learn options, got {text!r}")
+    if isinstance(options.get("inputs"), list):
+        options["inputs"] = [mlr.View(**v) if isinstance(v, dict) else v for v in options["inputs"]]
+    for key in ("resize", "crop"):
+        if isinstance(options.get(key), list):
+            options[key] = tuple(options[key])
+    return options
+
+
+def json_ready(value):
+    """Learn options as JSON values (a View as its fields)."""
+    import dataclasses
+
+    if dataclasses.is_dataclass(value):
+        return json_ready(dataclasses.asdict(value))
+    if isinstance(value, dict):
+        return {k: json_ready(v) for k, v in value.items()}
+    if isinstance(value, (list, tuple)):
+        return [json_ready(v) for v in value]
+    return value
+
+
 def run_set(args, k: int, work: Path, expert_row: dict | None) -> dict:
     import gymnasium
 
@@ -93,15 +124,14 @@ def run_set(args, k: int, work: Path, expert_row: dict | None) -> dict:
     from mlr.experts import load_expert
     from mlr.improve import improve, learn_options_of
 
-    env = gymnasium.make(args.env)
+    env = gymnasium.make(args.env, **args.env_kwargs)
     expert = load_expert(args.expert)
     eval_seeds = list(range(1000, 1000 + args.eval))
     demos = demonstration_set(env, expert, work / "demos", list(range(100 * k, 100 * k + args.demos)))
     log(f"set {k}: {demos['kept']}/{demos['episodes']} demonstrations kept, {demos['samples']} samples")
-    model = mlr.Model.learn(work / "demos")
+    model = mlr.Model.learn(work / "demos", **learn_options(args.learn))
     options = learn_options_of(model)
-    out = {"set": k, "demonstrations": demos, "learn_options": {a: list(v) if isinstance(v, tuple) else v
-                                                                 for a, v in options.items()}, "modes": {}}
+    out = {"set": k, "demonstrations": demos, "learn_options": json_ready(options), "modes": {}}
     for mode in args.modes:
         root = work / mode
         shutil.copytree(work / "demos", root)
@@ -189,7 +219,13 @@ def main(argv=None) -> int:
     parser = bench_parser(__doc__, "improve.json", "3 demonstrations, 1 round of 2 episodes, 5 held-out episodes",
                           repeats_default=1, repeats_help="demonstration sets, each with its own seeds (default 1)")
     parser.add_argument("--env", default="mlr/MetaWorld-push-v3", help="a gymnasium id (default mlr/MetaWorld-push-v3)")
+    parser.add_argument("--env-kwargs", type=json.loads, default={},
+                        help='the environment\'s keyword arguments as JSON, e.g. \'{"task": "pallet"}\'')
     parser.add_argument("--expert", default="mlr.experts:metaworld", help="module:function (default mlr.experts:metaworld)")
+    parser.add_argument("--learn", default=None,
+                        help="Model.learn options for the first model as JSON (inputs may be mlr.View fields: "
+                             '[{"channel": "camera", "weight": 1, "color": "red_excess", "crop": [70, 40, 50, 80]}]); '
+                             "default: mlr learn's defaults")
     parser.add_argument("--demos", type=positive_int, default=20, help="expert demonstrations (default 20)")
     parser.add_argument("--rounds", type=positive_int, default=3, help="rounds of corrections (default 3)")
     parser.add_argument("--episodes", type=positive_int, default=10, help="correction episodes a round (default 10)")
@@ -229,7 +265,8 @@ def main(argv=None) -> int:
     print(f"{args.env}, {args.demos} demonstrations, {args.rounds} rounds of {args.episodes} correction episodes, "
           f"{args.eval} held-out episodes (seeds 1000..{999 + args.eval}), {args.repeats} set(s)\n")
     print(text)
-    report = {"env": args.env, "expert": args.expert, "demos": args.demos, "rounds": args.rounds,
+    report = {"env": args.env, "env_kwargs": args.env_kwargs, "learn": args.learn, "expert": args.expert,
+              "demos": args.demos, "rounds": args.rounds,
               "episodes": args.episodes, "eval": args.eval, "tolerance": args.tolerance,
               "takeover_steps": args.takeover_steps, "beta": args.beta, "sets": sets, "table": text,
               "machine": machine_info(mlr.cpu_info())}

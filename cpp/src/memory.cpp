@@ -130,9 +130,11 @@ void Memory::fill(const Preprocess& preprocess, T* out, const std::function<void
   const auto& parts = preprocess.parts();
   const int64_t d = preprocess.output_size();
   std::vector<std::string> names;
+  std::vector<bool> repeated;  // a channel several parts read (views of one image) goes into the sample once
   for (const PreprocessPart& part : parts) {
     // the transform itself checks each row's channels against what it expects
     names.push_back(resolve(part, part.image));
+    repeated.push_back(std::find(names.begin(), names.end() - 1, names.back()) != names.end() - 1);
   }
   // numeric channels of every recording, read once; each channel is given to the
   // transform as what the recording holds (an image, or values of its own size), so
@@ -156,6 +158,7 @@ void Memory::fill(const Preprocess& preprocess, T* out, const std::function<void
         const RecordingReader& rec = recordings_[at.recording];
         Sample sample;
         for (size_t p = 0; p < parts.size(); ++p) {
+          if (repeated[p]) continue;
           const Channel& c = *channels[at.recording][p];
           if (c.is_image()) {
             images[p] = rec.image(names[p], at.sample);

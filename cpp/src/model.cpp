@@ -66,7 +66,7 @@ std::shared_ptr<const Eigenspace> with_camera_named(std::shared_ptr<const Eigens
   const Preprocess& old = e->preprocess();
   const Preprocess pre = old.is_fused() ? Preprocess::fused(parts)
                          : old.is_image() ? Preprocess::image(old.source_height(), old.source_width(), old.source_channels(),
-                                                              old.gray(), old.height(), old.width(), "camera",
+                                                              old.color(), old.height(), old.width(), "camera",
                                                               old.parts()[0].crop)
                                           : Preprocess::vector(old.output_size(), "camera");
   return std::make_shared<const Eigenspace>(e->mean(), e->components(), e->singular_values(), e->n_samples(),

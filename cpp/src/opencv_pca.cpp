@@ -47,6 +47,7 @@ void export_opencv_pca(const Eigenspace& e, const std::string& path) {
       fs << "mlr_source_height" << pre.source_height() << "mlr_source_width" << pre.source_width()
          << "mlr_source_channels" << pre.source_channels() << "mlr_gray" << (pre.gray() ? 1 : 0)
          << "mlr_height" << pre.height() << "mlr_width" << pre.width();
+      if (pre.color().converts() && !pre.gray()) fs << "mlr_color" << pre.color().name();
       const ImageCrop& crop = pre.parts()[0].crop;
       if (!crop.whole()) {
         fs << "mlr_crop_top" << crop.top << "mlr_crop_left" << crop.left << "mlr_crop_height" << crop.height
@@ -146,8 +147,13 @@ Eigenspace import_opencv_pca(const std::string& path, int64_t n_samples) {
         crop = {number("mlr_crop_top"), number("mlr_crop_left"), number("mlr_crop_height"), number("mlr_crop_width")};
         if (crop.whole()) fail("<mlr_crop_height> must be at least 1");
       }
+      ImageColor color(number("mlr_gray") != 0);
+      if (const detail::XmlNode* named = root->child("mlr_color"); named != nullptr) {
+        color = ImageColor::parse(detail::opencv_string(*named));
+        if (number("mlr_gray") != 0) fail("<mlr_color> comes with <mlr_gray>0</mlr_gray>");
+      }
       preprocess = Preprocess::image(number("mlr_source_height"), number("mlr_source_width"),
-                                     number("mlr_source_channels"), number("mlr_gray") != 0,
+                                     number("mlr_source_channels"), color,
                                      number("mlr_height"), number("mlr_width"), "", crop);
     } catch (const std::invalid_argument& e) {
       fail(std::string("bad preprocessing (") + e.what() + ")");

@@ -1,8 +1,9 @@
-// Preprocess: validation, the image transform (gray, area resize), fusion of
-// channels, and the JSON form saved in models.
+// Preprocess: validation, the image transform (crop, colour, area resize), fusion
+// of channels, and the JSON form saved in models.
 #include "mlr/preprocess.h"
 
 #include <cmath>
+#include <cstdio>
 #include <cstring>
 #include <nlohmann/json.hpp>
 #include <opencv2/imgproc.hpp>
@@ -18,8 +19,8 @@ namespace {
 
 constexpr int kMaxSide = 1 << 15;
 
-void check_image(int source_height, int source_width, int source_channels, bool gray, int height, int width,
-                 const ImageCrop& crop) {
+void check_image(int source_height, int source_width, int source_channels, const ImageColor& color, int height,
+                 int width, const ImageCrop& crop) {
   if (source_height < 1 || source_width < 1 || source_height > kMaxSide || source_width > kMaxSide) {
     fail("expected an image size in [1, 32768], got " + std::to_string(source_height) + " x " +
          std::to_string(source_width));
@@ -27,7 +28,7 @@ void check_image(int source_height, int source_width, int source_channels, bool 
   if (source_channels != 1 && source_channels != 3) {
     fail("expected 1 or 3 channels, got " + std::to_string(source_channels));
   }
-  if (gray && source_channels != 3) fail("gray conversion needs 3 channels, got 1");
+  if (color.converts() && source_channels != 3) fail(color.name() + " conversion needs 3 channels, got 1");
   if (!crop.whole() && (crop.top < 0 || crop.left < 0 || crop.height < 1 || crop.width < 1 ||
                         int64_t{crop.top} + crop.height > source_height ||
                         int64_t{crop.left} + crop.width > source_width)) {
@@ -41,18 +42,39 @@ void check_image(int source_height, int source_width, int source_channels, bool 
   }
 }
 
-// crop, gray and resize one image into out (height x width x out-channels uint8)
+// the colour conversion of an RGB image into one channel (never into `in`: it is the
+// caller's image)
+cv::Mat convert_color(const cv::Mat& in, const ImageColor& color) {
+  cv::Mat converted;
+  switch (color.kind) {
+    case ImageColor::Kind::kNone:
+      return in;
+    case ImageColor::Kind::kGray:
+      cv::cvtColor(in, converted, cv::COLOR_RGB2GRAY);
+      break;
+    case ImageColor::Kind::kRedExcess: {
+      cv::Mat planes[3];
+      cv::split(in, planes);
+      cv::subtract(planes[0], planes[2], converted);  // uint8 arithmetic saturates at 0
+      break;
+    }
+    case ImageColor::Kind::kKey: {
+      const int t = color.tolerance;
+      const cv::Scalar low(color.key[0] - t, color.key[1] - t, color.key[2] - t);
+      const cv::Scalar high(color.key[0] + t, color.key[1] + t, color.key[2] + t);
+      cv::inRange(in, low, high, converted);
+      break;
+    }
+  }
+  return converted;
+}
+
+// crop, convert and resize one image into out (height x width x out-channels uint8)
 void transform_image(const PreprocessPart& p, const uint8_t* image, uint8_t* out) {
   const cv::Mat source(p.source_height, p.source_width, CV_8UC(p.source_channels), const_cast<uint8_t*>(image));
   const cv::Mat in = p.crop.whole() ? source : source(cv::Rect(p.crop.left, p.crop.top, p.crop.width, p.crop.height));
-  cv::Mat converted;  // never convert into `in`: it is the caller's image
-  if (p.gray) {
-    cv::cvtColor(in, converted, cv::COLOR_RGB2GRAY);
-  } else {
-    converted = in;
-  }
-  const int channels = p.gray ? 1 : p.source_channels;
-  cv::Mat result(p.height, p.width, CV_8UC(channels), out);
+  const cv::Mat converted = convert_color(in, p.color);
+  cv::Mat result(p.height, p.width, CV_8UC(p.output_channels()), out);
   if (p.height == converted.rows && p.width == converted.cols) {
     converted.copyTo(result);
   } else {
@@ -78,8 +100,60 @@ void check_weights(const PreprocessPart& p) {
 
 }  // namespace
 
+ImageColor ImageColor::red_excess() noexcept {
+  ImageColor c;
+  c.kind = Kind::kRedExcess;
+  return c;
+}
+
+ImageColor ImageColor::color_key(int r, int g, int b, int tolerance) {
+  for (int v : {r, g, b, tolerance}) {
+    if (v < 0 || v > 255) {
+      fail("a colour key needs R, G, B and a tolerance in [0, 255], got " + std::to_string(r) + ", " +
+           std::to_string(g) + ", " + std::to_string(b) + ", " + std::to_string(tolerance));
+    }
+  }
+  ImageColor c;
+  c.kind = Kind::kKey;
+  c.key = {static_cast<uint8_t>(r), static_cast<uint8_t>(g), static_cast<uint8_t>(b)};
+  c.tolerance = tolerance;
+  return c;
+}
+
+ImageColor ImageColor::parse(const std::string& name) {
+  if (name == "none") return ImageColor(false);
+  if (name == "gray") return ImageColor(true);
+  if (name == "red_excess") return red_excess();
+  if (name.rfind("key:", 0) == 0) {
+    int v[4];
+    int used = 0;
+    const std::string values = name.substr(4);
+    if (values.size() <= 16 && values.find_first_not_of("0123456789,") == std::string::npos &&
+        std::sscanf(values.c_str(), "%d,%d,%d,%d%n", &v[0], &v[1], &v[2], &v[3], &used) == 4 &&
+        used == static_cast<int>(values.size())) {
+      return color_key(v[0], v[1], v[2], v[3]);
+    }
+  }
+  fail("expected a colour conversion none, gray, red_excess or key:R,G,B,TOLERANCE, got '" + name.substr(0, 64) + "'");
+}
+
+std::string ImageColor::name() const {
+  switch (kind) {
+    case Kind::kNone:
+      return "none";
+    case Kind::kGray:
+      return "gray";
+    case Kind::kRedExcess:
+      return "red_excess";
+    case Kind::kKey:
+      break;
+  }
+  return "key:" + std::to_string(key[0]) + "," + std::to_string(key[1]) + "," + std::to_string(key[2]) + "," +
+         std::to_string(tolerance);
+}
+
 int64_t PreprocessPart::output_size() const noexcept {
-  return image ? int64_t{height} * width * (gray ? 1 : source_channels) : size;
+  return image ? int64_t{height} * width * output_channels() : size;
 }
 
 Preprocess Preprocess::vector(int64_t n_features, std::string channel) {
@@ -94,9 +168,9 @@ Preprocess Preprocess::vector(int64_t n_features, std::string channel) {
 }
 
 PreprocessPart Preprocess::image_part(std::string channel, int source_height, int source_width, int source_channels,
-                                      bool gray, int height, int width, double scale, double weight, double offset,
-                                      ImageCrop crop) {
-  check_image(source_height, source_width, source_channels, gray, height, width, crop);
+                                      ImageColor color, int height, int width, double scale, double weight,
+                                      double offset, ImageCrop crop) {
+  check_image(source_height, source_width, source_channels, color, height, width, crop);
   PreprocessPart part;
   part.channel = std::move(channel);
   part.image = true;
@@ -104,7 +178,7 @@ PreprocessPart Preprocess::image_part(std::string channel, int source_height, in
   part.source_width = source_width;
   part.source_channels = source_channels;
   part.crop = crop;
-  part.gray = gray;
+  part.color = color;
   part.height = height != 0 ? height : crop.whole() ? source_height : crop.height;
   part.width = width != 0 ? width : crop.whole() ? source_width : crop.width;
   part.scale = {scale};
@@ -127,11 +201,11 @@ PreprocessPart Preprocess::vector_part(std::string channel, int64_t size, std::v
   return part;
 }
 
-Preprocess Preprocess::image(int source_height, int source_width, int source_channels, bool gray, int height,
+Preprocess Preprocess::image(int source_height, int source_width, int source_channels, ImageColor color, int height,
                              int width, std::string channel, ImageCrop crop) {
   Preprocess p;
   p.kind_ = Kind::kImage;
-  p.parts_ = {image_part(std::move(channel), source_height, source_width, source_channels, gray, height, width,
+  p.parts_ = {image_part(std::move(channel), source_height, source_width, source_channels, color, height, width,
                          1.0 / 255.0, 1, 0, crop)};
   return p;
 }
@@ -143,11 +217,12 @@ Preprocess Preprocess::fused(std::vector<PreprocessPart> parts) {
     if (parts[i].output_size() < 1) fail("part '" + parts[i].channel + "' produces no values");
     check_weights(parts[i]);
     if (parts[i].image) {
-      check_image(parts[i].source_height, parts[i].source_width, parts[i].source_channels, parts[i].gray,
+      check_image(parts[i].source_height, parts[i].source_width, parts[i].source_channels, parts[i].color,
                   parts[i].height, parts[i].width, parts[i].crop);
     }
     for (size_t j = 0; j < i; ++j) {
-      if (parts[i].channel == parts[j].channel) fail("channel '" + parts[i].channel + "' appears in two parts");
+      if (parts[i] == parts[j]) fail("parts " + std::to_string(j) + " and " + std::to_string(i) + " (channel '" +
+                                     parts[i].channel + "') are the same");
     }
   }
   Preprocess p;
@@ -259,9 +334,12 @@ nlohmann::json part_json(const PreprocessPart& p, bool with_weights) {
   if (p.image) {
     j = {{"kind", "image"},
          {"source", {p.source_height, p.source_width, p.source_channels}},
-         {"gray", p.gray},
+         {"gray", p.color.kind == ImageColor::Kind::kGray},
          {"size", {p.height, p.width}}};
     if (!p.crop.whole()) j["crop"] = {p.crop.top, p.crop.left, p.crop.height, p.crop.width};
+    if (p.color.kind == ImageColor::Kind::kRedExcess || p.color.kind == ImageColor::Kind::kKey) {
+      j["color"] = p.color.name();
+    }
   } else {
     j = {{"kind", "vector"}, {"features", p.size}};
   }
@@ -323,7 +401,15 @@ PreprocessPart part_from(const nlohmann::json& j) {
       crop = {small(c[0]), small(c[1]), small(c[2]), small(c[3])};
       if (crop.whole()) fail("expected a crop of height >= 1, got " + c.dump());
     }
-    return Preprocess::image_part(channel, small(s[0]), small(s[1]), small(s[2]), j.at("gray").get<bool>(),
+    ImageColor color(j.at("gray").get<bool>());
+    if (j.contains("color")) {
+      if (!j.at("color").is_string()) fail("expected a string for 'color', got " + j.at("color").dump());
+      color = ImageColor::parse(j.at("color").get<std::string>());
+      if (!color.converts() || color.kind == ImageColor::Kind::kGray || j.at("gray").get<bool>()) {
+        fail("'color' names red_excess or a key (with gray false), got " + j.at("color").dump());
+      }
+    }
+    return Preprocess::image_part(channel, small(s[0]), small(s[1]), small(s[2]), color,
                                   small(size[0]), small(size[1]), number(j, "scale", 1), number(j, "weight", 1),
                                   number(j, "offset", 0), crop);
   }
@@ -355,7 +441,7 @@ Preprocess Preprocess::from_json(const std::string& text) {
     }
     const PreprocessPart part = part_from(j);
     if (part.image) {
-      return image(part.source_height, part.source_width, part.source_channels, part.gray, part.height, part.width,
+      return image(part.source_height, part.source_width, part.source_channels, part.color, part.height, part.width,
                    part.channel, part.crop);
     }
     return vector(part.size, part.channel);

@@ -23,6 +23,7 @@ from mlr._core import (
 from mlr._learn import learn
 from mlr.memory import Channel, Memory, Recording, RecordingIssue, Schema
 from mlr.model import Model
+from mlr.view import View
 from mlr._system import cpu_info
 from mlr.seed_layout import export_seed, import_seed
 from mlr.collect import collect
@@ -43,6 +44,7 @@ __all__ = [
     "Recording",
     "RecordingIssue",
     "Schema",
+    "View",
     "__version__",
     "collect",
     "cpu_info",

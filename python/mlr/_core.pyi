@@ -21,6 +21,11 @@ class PreprocessPart:
     def channel(self) -> str:
         ...
     @property
+    def color(self) -> typing.Any:
+        """
+        An image part's colour conversion: none, gray, red_excess or key:R,G,B,TOLERANCE (None for numbers).
+        """
+    @property
     def crop(self) -> typing.Any:
         """
         The rectangle (top, left, height, width) of the source it reads, or None for the whole image.
@@ -42,7 +47,7 @@ class PreprocessPart:
     @property
     def output_shape(self) -> tuple:
         """
-        The shape of what it gives: (height, width, channels) after gray and resize, or (n,).
+        The shape of what it gives: (height, width, channels) after colour and resize, or (n,).
         """
     @property
     def scale(self) -> typing.Any:
@@ -65,7 +70,8 @@ class Preprocess:
     
     Three kinds: ``Preprocess.vector(n)`` (no transform); ``Preprocess.image(...)``:
     an RGB or gray uint8 image of source_height x source_width x source_channels,
-    optionally converted to gray and resized (area interpolation) to height x width,
+    optionally cropped, its colour converted (gray, red excess max(R - B, 0), or a
+    colour key) and resized (area interpolation) to height x width,
     flattened row by row (uint8); and ``Preprocess.fused(parts)``: several channels
     (images and numeric ones), value k of each as (v - offset[k]) * scale[k] * weight,
     concatenated into one float32 vector, the paper's fusion of camera, IR and pose.
@@ -82,17 +88,20 @@ class Preprocess:
         A fused transform of parts from image_part() and vector_part().
         """
     @staticmethod
-    def image(source_height: typing.SupportsInt | typing.SupportsIndex, source_width: typing.SupportsInt | typing.SupportsIndex, source_channels: typing.SupportsInt | typing.SupportsIndex = 3, gray: bool = True, height: typing.SupportsInt | typing.SupportsIndex = 0, width: typing.SupportsInt | typing.SupportsIndex = 0, channel: str = '', crop: typing.Any = None) -> Preprocess:
+    def image(source_height: typing.SupportsInt | typing.SupportsIndex, source_width: typing.SupportsInt | typing.SupportsIndex, source_channels: typing.SupportsInt | typing.SupportsIndex = 3, gray: bool = True, height: typing.SupportsInt | typing.SupportsIndex = 0, width: typing.SupportsInt | typing.SupportsIndex = 0, channel: str = '', crop: typing.Any = None, color: typing.Any = None) -> Preprocess:
         """
         An image transform for source_height x source_width x source_channels uint8
         images (RGB when 3 channels): a crop to the rectangle (top, left, height, width) of
-        the source (None: the whole image), gray conversion (3 channels only) and a resize
-        to height x width (0 x 0 keeps the size of the crop).
+        the source (None: the whole image), a colour conversion (3 channels only) and a
+        resize to height x width (0 x 0 keeps the size of the crop). The conversion is
+        ``color`` where given: "none", "gray", "red_excess" (max(R - B, 0) per pixel: wood
+        and cardboard against gray floors) or "key:R,G,B,TOLERANCE" (255 where every channel
+        is within TOLERANCE of R, G, B, else 0); otherwise gray when ``gray`` is true.
         """
     @staticmethod
-    def image_part(channel: str, source_height: typing.SupportsInt | typing.SupportsIndex, source_width: typing.SupportsInt | typing.SupportsIndex, source_channels: typing.SupportsInt | typing.SupportsIndex = 3, gray: bool = True, height: typing.SupportsInt | typing.SupportsIndex = 0, width: typing.SupportsInt | typing.SupportsIndex = 0, scale: typing.SupportsFloat | typing.SupportsIndex = 0.00392156862745098, weight: typing.SupportsFloat | typing.SupportsIndex = 1.0, offset: typing.SupportsFloat | typing.SupportsIndex = 0.0, crop: typing.Any = None) -> PreprocessPart:
+    def image_part(channel: str, source_height: typing.SupportsInt | typing.SupportsIndex, source_width: typing.SupportsInt | typing.SupportsIndex, source_channels: typing.SupportsInt | typing.SupportsIndex = 3, gray: bool = True, height: typing.SupportsInt | typing.SupportsIndex = 0, width: typing.SupportsInt | typing.SupportsIndex = 0, scale: typing.SupportsFloat | typing.SupportsIndex = 0.00392156862745098, weight: typing.SupportsFloat | typing.SupportsIndex = 1.0, offset: typing.SupportsFloat | typing.SupportsIndex = 0.0, crop: typing.Any = None, color: typing.Any = None) -> PreprocessPart:
         """
-        An image channel's part of a fused transform: the crop (top, left, height, width) of the source, if given, gray and resized; pixels become (p - offset) * scale * weight (by default p / 255, in [0, 1]).
+        An image channel's part of a fused transform: the crop (top, left, height, width) of the source, if given, its colour converted (color, as in image(), else gray when gray is true) and resized; pixels become (p - offset) * scale * weight (by default p / 255, in [0, 1]). A channel may have several parts.
         """
     @staticmethod
     def vector(n_features: typing.SupportsInt | typing.SupportsIndex, channel: str = '') -> Preprocess:
@@ -128,6 +137,11 @@ class Preprocess:
     def channel(self) -> str:
         """
         The channel a vector or image transform reads.
+        """
+    @property
+    def color(self) -> typing.Any:
+        """
+        An image transform's colour conversion (none, gray, red_excess or key:R,G,B,TOLERANCE), else None.
         """
     @property
     def gray(self) -> bool:

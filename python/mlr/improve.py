@@ -17,7 +17,7 @@ from __future__ import annotations
 import json
 import os
 from pathlib import Path
-from typing import Callable, List, Optional, Sequence, Union
+from typing import Callable, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -28,6 +28,7 @@ from mlr.experts import expert_caller, expert_name, resolve_expert
 from mlr.memory import Memory
 from mlr.model import Model
 from mlr.policy import MLRPolicy
+from mlr.view import View
 
 __all__ = ["MODES", "improve", "learn_options_of", "rounds_table"]
 
@@ -41,10 +42,10 @@ DEFAULT_EVAL_SEEDS = range(1000, 1020)
 
 def learn_options_of(model: Model) -> dict:
     """The Model.learn options that learn `model` again the way it was learned: its
-    inputs with their weights, image size and gray conversion, outputs, number of
-    components (the count it kept, not the rule that chose it: the card records the
-    count), method, consensus rule and novelty gate. Raises ValueError for a fused
-    model whose images were learned at different sizes (give the options instead)."""
+    inputs with their weights (each image as an mlr.View with its colour conversion,
+    crop and size), outputs, number of components (the count it kept, not the rule
+    that chose it: the card records the count), method, consensus rule and novelty
+    gate."""
     card = model.card
     pre = model.preprocess
     options: dict = {"outputs": card.get("outputs") or None,
@@ -53,22 +54,15 @@ def learn_options_of(model: Model) -> dict:
                      "rule": model.recognizer.rule}
     threshold = model.recognizer.novelty_threshold
     options["novelty_threshold"] = None if threshold is None or not np.isfinite(threshold) else float(threshold)
-    images = [p for p in pre.parts if p.kind == "image"]
-    if pre.kind == "image":  # one image alone, learned as bytes
-        options["inputs"] = [pre.parts[0].channel]
-        sizes = {tuple(pre.output_shape[:2])}
-    else:
-        options["inputs"] = [(p.channel, float(p.weight)) for p in pre.parts]
-        sizes = {tuple(p.output_shape[:2]) for p in images}
-    if len(sizes) > 1:
-        raise ValueError(f"learn_options_of: the model's images were learned at different sizes {sorted(sizes)}; "
-                         "Model.learn takes one: give the learn options")
-    if images:
-        options["resize"] = sizes.pop()
-        options["gray"] = all(p.gray for p in images)
-        crops = {p.channel: p.crop for p in images if p.crop is not None}
-        if crops:
-            options["crop"] = crops
+    alone = pre.kind == "image"  # one image alone, learned as bytes: no weight
+
+    def view(part) -> Union[View, Tuple[str, float]]:
+        if part.kind != "image":
+            return (part.channel, float(part.weight))
+        return View(part.channel, None if alone else float(part.weight), color=part.color, crop=part.crop,
+                    resize=tuple(part.output_shape[:2]))
+
+    options["inputs"] = [view(p) for p in pre.parts]
     return options
 
 

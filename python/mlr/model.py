@@ -14,9 +14,10 @@ import numpy as np
 from mlr import _core
 from mlr._learn import learn
 from mlr.memory import Memory
+from mlr.view import View
 
 _PathLike = Union[str, "os.PathLike[str]"]
-InputSpec = Union[str, Sequence[Union[str, Tuple[str, float]]], Mapping[str, float]]
+InputSpec = Union[str, Sequence[Union[str, Tuple[str, float], View]], Mapping[str, float]]
 
 CARD_FORMAT = 1
 
@@ -29,20 +30,26 @@ DEFAULT_IMAGE_RULE = {"retained_variance": 0.95, "max_components": 20}
 DEFAULT_NUMERIC_RULE = {"retained_variance": 1.0, "max_components": 20}
 
 
-def parse_inputs(spec: Optional[InputSpec]) -> Optional[List[Tuple[str, Optional[float]]]]:
-    """Channels and weights: "camera,ir:0.3,pose:0.05", a list of names or (name,
-    weight) pairs, or a dict name -> weight. A name without a weight has weight None
-    (1 in a fused input)."""
+def parse_inputs(spec: Optional[InputSpec]) -> Optional[List[View]]:
+    """Channels and weights: "camera,ir:0.3,pose:0.05", a list of names, (name,
+    weight) pairs or mlr.View, or a dict name -> weight, as a list of View. A name
+    without a weight has weight None (1 in a fused input). A channel may come twice
+    only as views that differ (an image seen two ways)."""
     if spec is None:
         return None
-    if isinstance(spec, str):
-        items: list = [s.strip() for s in spec.split(",") if s.strip()]
+    if isinstance(spec, (str, View)):
+        items: list = [spec] if isinstance(spec, View) else [s.strip() for s in spec.split(",") if s.strip()]
     elif isinstance(spec, Mapping):
         items = list(spec.items())
     else:
         items = list(spec)
-    out: List[Tuple[str, Optional[float]]] = []
+    out: List[View] = []
     for item in items:
+        if isinstance(item, View):
+            if item in out or any(v.channel == item.channel and not (v.shapes_image or item.shapes_image) for v in out):
+                raise ValueError(f"Model.learn: channel {item.channel!r} is named twice in the inputs")
+            out.append(item)
+            continue
         if isinstance(item, str):
             name, _, weight = item.partition(":")
             pair = (name.strip(), weight.strip() if weight else None)
@@ -57,9 +64,9 @@ def parse_inputs(spec: Optional[InputSpec]) -> Optional[List[Tuple[str, Optional
             raise ValueError(f"Model.learn: input {name!r}: expected a number as its weight, got {weight!r}") from None
         if not name or (value is not None and not (np.isfinite(value) and value >= 0)):
             raise ValueError(f"Model.learn: expected CHANNEL[:WEIGHT] with a weight >= 0, got {item!r}")
-        if any(name == n for n, _ in out):
+        if any(name == v.channel for v in out):
             raise ValueError(f"Model.learn: channel {name!r} is named twice in the inputs")
-        out.append((name, value))
+        out.append(View(name, value))
     if not out:
         raise ValueError(f"Model.learn: expected at least one input channel, got {spec!r}")
     return out
@@ -101,44 +108,48 @@ def _crops(crop, inputs) -> Dict[str, Tuple[int, int, int, int]]:
     return {name: rectangle for name, _ in inputs}  # checked against each image channel below
 
 
-def _standardised(memory: Memory, schema, inputs, outputs: List[str], gray: bool,
+def _standardised(memory: Memory, schema, inputs: List[View], outputs: List[str], color: str,
                   resize: Optional[Tuple[int, int]], max_pixels: Optional[int], crop=None) -> _core.Preprocess:
-    """The transform of the inputs: one image alone stays bytes (cropped, gray,
-    resized); any other mix is fused, each channel scaled by the recorded data to a
-    total variance of 1 (numeric channels column by column), then multiplied by its
-    weight."""
-    crops = _crops(crop, inputs)
+    """The transform of the inputs: one image alone stays bytes (cropped, its colour
+    converted, resized); any other mix is fused, each view scaled by the recorded data
+    to a total variance of 1 (numeric channels column by column), then multiplied by
+    its weight. A view's own colour, crop and size come before Model.learn's."""
+    crops = _crops(crop, [(v.channel, v.weight) for v in inputs])
 
-    def image(channel, **weights):
+    def image(channel, view: View, **weights):
         h, w, c = channel.shape
-        rectangle = crops.get(channel.name)
+        rectangle = view.crop if view.crop is not None else crops.get(channel.name)
         ch, cw = (rectangle[2], rectangle[3]) if rectangle else (h, w)
-        height, width = resize if resize else reduced_size(ch, cw, max_pixels)
+        height, width = view.resize or resize or reduced_size(ch, cw, max_pixels)
+        conversion = view.color if view.color is not None else color if c == 3 else "none"
         return dict(channel=channel.name, source_height=h, source_width=w, source_channels=c,
-                    gray=gray and c == 3, height=height, width=width, crop=rectangle, **weights)
+                    color=conversion, height=height, width=width, crop=rectangle, **weights)
 
     channels = []
-    for name, weight in inputs:
+    for view in inputs:
         try:
-            channel = schema.channel(name)
+            channel = schema.channel(view.channel)
         except ValueError as e:
             raise ValueError(f"Model.learn: input {e}") from None
-        if name in outputs:
-            raise ValueError(f"Model.learn: channel {name!r} is the output; it cannot be an input too")
-        channels.append((channel, weight))
+        if view.channel in outputs:
+            raise ValueError(f"Model.learn: channel {view.channel!r} is the output; it cannot be an input too")
+        if channel.kind != "image" and view.shapes_image:
+            raise ValueError(f"Model.learn: input {view.channel!r} is numeric ({channel.size} values); colour, crop "
+                             "and resize are for images")
+        channels.append((channel, view))
     unknown = [name for name in crops if name not in {c.name for c, _ in channels if c.kind == "image"}]
     if unknown and isinstance(crop, Mapping):
         raise ValueError(f"Model.learn: crop names {', '.join(unknown)}, which is not an image input")
-    if len(channels) == 1 and channels[0][0].kind == "image" and channels[0][1] is None:
-        return _core.Preprocess.image(**image(channels[0][0]))
+    if len(channels) == 1 and channels[0][0].kind == "image" and channels[0][1].weight is None:
+        return _core.Preprocess.image(**image(*channels[0]))
     parts = []
-    for channel, weight in channels:
-        weight = 1.0 if weight is None else weight
+    for channel, view in channels:
+        weight = 1.0 if view.weight is None else view.weight
         if channel.kind == "image":
-            pixels = memory.inputs(_core.Preprocess.image(**image(channel)))
+            pixels = memory.inputs(_core.Preprocess.image(**image(channel, view)))
             spread = np.sqrt(_column_variance_sum(pixels))
-            parts.append(_core.Preprocess.image_part(**image(channel), scale=1.0 / spread if spread > 0 else 1 / 255,
-                                                     weight=weight))
+            parts.append(_core.Preprocess.image_part(**image(channel, view),
+                                                     scale=1.0 / spread if spread > 0 else 1 / 255, weight=weight))
         else:
             values = memory.outputs(channel.name).astype(np.float64)
             mean, sd = values.mean(axis=0), values.std(axis=0, ddof=1) if len(values) > 1 else np.zeros(values.shape[1])
@@ -147,6 +158,14 @@ def _standardised(memory: Memory, schema, inputs, outputs: List[str], gray: bool
             parts.append(_core.Preprocess.vector_part(channel.name, channel.size, scale=scale, weight=weight,
                                                       offset=mean))
     return _core.Preprocess.fused(parts)
+
+
+def _card_input(part) -> dict:
+    """One input as the card records it."""
+    out = {"channel": part.channel, "kind": part.kind, "weight": part.weight}
+    if part.kind == "image":
+        out.update(color=part.color, size=list(part.output_shape[:2]), crop=part.crop and list(part.crop))
+    return out
 
 
 class Model:
@@ -185,6 +204,7 @@ class Model:
         max_pixels: Optional[int] = DEFAULT_MAX_PIXELS,
         crop=None,
         gray: bool = True,
+        color: Optional[str] = None,
         rule: str = "vote",
         novelty_threshold: Optional[float] = 3.0,
         method: str = "auto",
@@ -201,6 +221,11 @@ class Model:
         300: 120 x 160 becomes 15 x 20; None: the recorded size). crop: the rectangle
         (top, left, height, width) of each image that is read, before gray and resize
         (one for every image input, or {channel: rectangle}; None: the whole image).
+        color: the colour conversion of images ("none", "gray", "red_excess",
+        "key:R,G,B,TOLERANCE"; see mlr.Preprocess.image); None: gray where ``gray``.
+        An mlr.View among the inputs sees its image its own way (colour, crop, size),
+        and one image may be seen several ways: [View("camera", 1, color="key:..."),
+        View("camera", 1, color="red_excess", crop=(70, 40, 50, 80), resize=(50, 80))].
         Any other mix is fused: each channel is first scaled by the recorded data to a
         total variance of 1 (numeric channels standardised column by column, an image
         by one factor for all its pixels), then multiplied by its weight, so that
@@ -235,11 +260,13 @@ class Model:
         chosen = parse_inputs(inputs)
         if chosen is None:
             images = [c.name for c in schema.channels if c.kind == "image"]
-            chosen = [(n, None) for n in images] if images else [
-                (c.name, None) for c in schema.channels if c.kind != "image" and c.name not in output_names]
+            chosen = [View(n) for n in images] if images else [
+                View(c.name) for c in schema.channels if c.kind != "image" and c.name not in output_names]
             if not chosen:
                 raise ValueError(f"Model.learn: no input channels besides the outputs in {', '.join(names)}")
-        preprocess = _standardised(memory, schema, chosen, output_names, gray, resize, max_pixels, crop)
+        if color is None:
+            color = "gray" if gray else "none"
+        preprocess = _standardised(memory, schema, chosen, output_names, color, resize, max_pixels, crop)
         if callable(progress):
             report = progress
             load_progress, learn_progress = (lambda f: report("loading", f)), (lambda f: report("learning", f))
@@ -265,7 +292,7 @@ class Model:
             "memory": str(memory.root.resolve()),
             "recordings": len(memory.recordings),
             "samples": len(memory),
-            "inputs": [{"channel": p.channel, "kind": p.kind, "weight": p.weight} for p in preprocess.parts],
+            "inputs": [_card_input(p) for p in preprocess.parts],
             "outputs": output_names,
             "env": source.get("env"),
             "env_kwargs": env_kwargs,

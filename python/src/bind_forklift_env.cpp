@@ -104,7 +104,7 @@ ir (8,), pose (3,), fork (1,) float32.
              o.gl_backend = gl_backend;
              return ForkliftEnv(o);
            }),
-           py::arg("task") = "route", py::arg("width") = 160, py::arg("height") = 120, py::arg("vertical_fov") = 1.0,
+           py::arg("task") = "route", py::arg("width") = 160, py::arg("height") = 120, py::arg("vertical_fov") = 0.0,
            py::arg("control_hz") = 10.0, py::arg("physics_hz") = 50.0, py::arg("time_limit") = 120.0,
            py::arg("pallets") = 3, py::arg("camera") = true, py::arg("gl_backend") = "auto")
       .def("observation_spec", [](const ForkliftEnv& env) {
@@ -162,6 +162,8 @@ ir (8,), pose (3,), fork (1,) float32.
       .def_property_readonly("width", [](const ForkliftEnv& env) { return env.options().width; })
       .def_property_readonly("height", [](const ForkliftEnv& env) { return env.options().height; })
       .def_property_readonly("control_hz", [](const ForkliftEnv& env) { return env.options().control_hz; })
+      .def_property_readonly("vertical_fov", [](const ForkliftEnv& env) { return env.options().camera_vertical_fov(); },
+                             "The camera's vertical field of view, rad (the task's default where none was given).")
       .def_property_readonly("pose", [](const ForkliftEnv& env) {
         const auto& p = env.forklift().pose;
         return py::make_tuple(p.x, p.y, p.yaw);
@@ -189,9 +191,10 @@ ir (8,), pose (3,), fork (1,) float32.
       .def_property_readonly("carrying", &ForkliftEnv::carrying);
 
   py::class_<sim::Expert>(s, "ForkliftExpert", R"doc(
-The scripted expert: pure pursuit along the route, or the pallet sequence. act(env)
-returns its command (3,) float32 for the environment's current state; call it after
-every reset and step, in order.
+The scripted expert: pure pursuit along the route (at ``speed``, looking ``lookahead``
+ahead), or the pallet law (approach, insert, lift, carry, set down; its own speeds).
+act(env) returns its command (3,) float32 for the environment's current state, which
+is all it depends on: it labels any state, in any order.
 )doc")
       .def(py::init([](double speed, double lookahead) {
              if (!(speed > 0 && speed <= 1.5)) {

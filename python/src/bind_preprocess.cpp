@@ -48,13 +48,27 @@ py::object numbers_of(const std::vector<double>& v) {
   return std::move(out);
 }
 
+// the colour conversion: color (a name) where given, else the gray flag
+ImageColor color_of(bool gray, const py::object& color) {
+  if (color.is_none()) return ImageColor(gray);
+  if (!py::isinstance<py::str>(color)) {
+    throw std::invalid_argument("Preprocess: expected color=None or a name (none, gray, red_excess, key:R,G,B,TOLERANCE), got " +
+                                py::repr(color).cast<std::string>());
+  }
+  return ImageColor::parse(color.cast<std::string>());
+}
+
 }  // namespace
 
 void BindPreprocess(py::module_& m) {
   py::class_<PreprocessPart>(m, "PreprocessPart", "One channel's part of a fused transform.")
       .def_readonly("channel", &PreprocessPart::channel)
       .def_property_readonly("kind", [](const PreprocessPart& p) { return p.image ? "image" : "vector"; })
-      .def_readonly("gray", &PreprocessPart::gray)
+      .def_property_readonly("gray", [](const PreprocessPart& p) { return p.color.kind == ImageColor::Kind::kGray; })
+      .def_property_readonly("color", [](const PreprocessPart& p) -> py::object {
+        if (!p.image) return py::none();
+        return py::str(p.color.name());
+      }, "An image part's colour conversion: none, gray, red_excess or key:R,G,B,TOLERANCE (None for numbers).")
       .def_property_readonly("offset", [](const PreprocessPart& p) { return numbers_of(p.offset); },
                              "One offset for the part (a float), or one per value (an array).")
       .def_property_readonly("scale", [](const PreprocessPart& p) { return numbers_of(p.scale); },
@@ -72,8 +86,8 @@ void BindPreprocess(py::module_& m) {
       .def_property_readonly("output_shape", [](const PreprocessPart& p) -> py::tuple {
         if (!p.image) return py::make_tuple(p.size);
         const int h = p.height > 0 ? p.height : p.source_height, w = p.width > 0 ? p.width : p.source_width;
-        return py::make_tuple(h, w, p.gray ? 1 : p.source_channels);
-      }, "The shape of what it gives: (height, width, channels) after gray and resize, or (n,).")
+        return py::make_tuple(h, w, p.output_channels());
+      }, "The shape of what it gives: (height, width, channels) after colour and resize, or (n,).")
       .def("__repr__", [](const PreprocessPart& p) {
         return "mlr.PreprocessPart(" + p.channel + ": " + (p.image ? "image" : "vector") + ", " +
                std::to_string(p.output_size()) + " values, weight " + std::to_string(p.weight) + ")";
@@ -86,7 +100,8 @@ transform that learning saw.
 
 Three kinds: ``Preprocess.vector(n)`` (no transform); ``Preprocess.image(...)``:
 an RGB or gray uint8 image of source_height x source_width x source_channels,
-optionally converted to gray and resized (area interpolation) to height x width,
+optionally cropped, its colour converted (gray, red excess max(R - B, 0), or a
+colour key) and resized (area interpolation) to height x width,
 flattened row by row (uint8); and ``Preprocess.fused(parts)``: several channels
 (images and numeric ones), value k of each as (v - offset[k]) * scale[k] * weight,
 concatenated into one float32 vector, the paper's fusion of camera, IR and pose.
@@ -96,28 +111,33 @@ kind (image or numeric).
       .def_static("vector", &Preprocess::vector, py::arg("n_features"), py::arg("channel") = "",
                   "A plain vector of n_features values (no transform).")
       .def_static("image", [](int source_height, int source_width, int source_channels, bool gray, int height,
-                              int width, std::string channel, const py::object& crop) {
-        return Preprocess::image(source_height, source_width, source_channels, gray, height, width,
+                              int width, std::string channel, const py::object& crop, const py::object& color) {
+        return Preprocess::image(source_height, source_width, source_channels, color_of(gray, color), height, width,
                                  std::move(channel), crop_of(crop));
       }, py::arg("source_height"), py::arg("source_width"), py::arg("source_channels") = 3, py::arg("gray") = true,
-         py::arg("height") = 0, py::arg("width") = 0, py::arg("channel") = "", py::arg("crop") = py::none(), R"doc(
+         py::arg("height") = 0, py::arg("width") = 0, py::arg("channel") = "", py::arg("crop") = py::none(),
+         py::arg("color") = py::none(), R"doc(
 An image transform for source_height x source_width x source_channels uint8
 images (RGB when 3 channels): a crop to the rectangle (top, left, height, width) of
-the source (None: the whole image), gray conversion (3 channels only) and a resize
-to height x width (0 x 0 keeps the size of the crop).
+the source (None: the whole image), a colour conversion (3 channels only) and a
+resize to height x width (0 x 0 keeps the size of the crop). The conversion is
+``color`` where given: "none", "gray", "red_excess" (max(R - B, 0) per pixel: wood
+and cardboard against gray floors) or "key:R,G,B,TOLERANCE" (255 where every channel
+is within TOLERANCE of R, G, B, else 0); otherwise gray when ``gray`` is true.
 )doc")
       .def_static("fused", &Preprocess::fused, py::arg("parts"),
                   "A fused transform of parts from image_part() and vector_part().")
       .def_static("image_part", [](std::string channel, int source_height, int source_width, int source_channels,
                                    bool gray, int height, int width, double scale, double weight, double offset,
-                                   const py::object& crop) {
-        return Preprocess::image_part(std::move(channel), source_height, source_width, source_channels, gray, height,
-                                      width, scale, weight, offset, crop_of(crop));
+                                   const py::object& crop, const py::object& color) {
+        return Preprocess::image_part(std::move(channel), source_height, source_width, source_channels,
+                                      color_of(gray, color), height, width, scale, weight, offset, crop_of(crop));
       }, py::arg("channel"), py::arg("source_height"), py::arg("source_width"), py::arg("source_channels") = 3,
          py::arg("gray") = true, py::arg("height") = 0, py::arg("width") = 0, py::arg("scale") = 1.0 / 255.0,
-         py::arg("weight") = 1.0, py::arg("offset") = 0.0, py::arg("crop") = py::none(),
+         py::arg("weight") = 1.0, py::arg("offset") = 0.0, py::arg("crop") = py::none(), py::arg("color") = py::none(),
          "An image channel's part of a fused transform: the crop (top, left, height, width) of the source, if "
-         "given, gray and resized; pixels become (p - offset) * scale * weight (by default p / 255, in [0, 1]).")
+         "given, its colour converted (color, as in image(), else gray when gray is true) and resized; pixels "
+         "become (p - offset) * scale * weight (by default p / 255, in [0, 1]). A channel may have several parts.")
       .def_static("vector_part", [](std::string channel, int64_t size, const py::object& scale, double weight,
                                     const py::object& offset) {
         return Preprocess::vector_part(std::move(channel), size, as_numbers(scale, "scale"), weight,
@@ -142,6 +162,10 @@ to height x width (0 x 0 keeps the size of the crop).
       }, "The shape of the transformed image (height, width, channels), or (n,), before flattening.")
       .def_property_readonly("n_features", &Preprocess::output_size, "Length of the feature vector.")
       .def_property_readonly("gray", &Preprocess::gray)
+      .def_property_readonly("color", [](const Preprocess& p) -> py::object {
+        if (!p.is_image()) return py::none();
+        return py::str(p.color().name());
+      }, "An image transform's colour conversion (none, gray, red_excess or key:R,G,B,TOLERANCE), else None.")
       .def("apply", [](const Preprocess& p, const py::array& image) {
         if (!p.is_image()) {
           throw std::invalid_argument("Preprocess.apply: this is a " + std::string(p.is_fused() ? "fused" : "vector") +

@@ -53,6 +53,11 @@ ForkliftOptions ForkliftOptions::paper() {
   return o;
 }
 
+double ForkliftOptions::camera_vertical_fov() const noexcept {
+  if (vertical_fov != 0) return vertical_fov;
+  return task == "pallet" ? 1.6 : 1.0;
+}
+
 void ForkliftOptions::validate() const {
   auto fail = [](const std::string& what) { throw std::invalid_argument("ForkliftEnv: " + what); };
   if (task != "route" && task != "pallet") fail("unknown task '" + task + "': expected 'route' or 'pallet'");
@@ -60,8 +65,8 @@ void ForkliftOptions::validate() const {
     fail("expected a camera of 16 to 4096 pixels a side, got " + std::to_string(width) + " x " +
          std::to_string(height));
   }
-  if (!(vertical_fov > 0.1 && vertical_fov < 3.0))
-    fail("expected vertical_fov in (0.1, 3.0) rad, got " + number(vertical_fov));
+  if (!(vertical_fov == 0 || (vertical_fov > 0.1 && vertical_fov < 3.0)))
+    fail("expected vertical_fov in (0.1, 3.0) rad (or 0 for the task's), got " + number(vertical_fov));
   if (!(control_hz >= 1 && control_hz <= 1000))
     fail("expected control_hz in [1, 1000], got " + number(control_hz));
   const double ratio = physics_hz / control_hz;
@@ -339,7 +344,7 @@ void ForkliftEnv::render(uint8_t* rgb) {
     std::memset(rgb, 0, static_cast<size_t>(options_.width) * options_.height * 3);
     return;
   }
-  renderer_->render(forklift_.camera(options_.vertical_fov), dynamic_boxes(), rgb);
+  renderer_->render(forklift_.camera(options_.camera_vertical_fov()), dynamic_boxes(), rgb);
 }
 
 void ForkliftEnv::render_map(int width, int height, uint8_t* rgb) {

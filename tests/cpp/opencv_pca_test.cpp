@@ -145,7 +145,9 @@ TEST(OpenCvPca, RoundTripIsExact) {
   const std::string path = dir.file("round.xml");
   const Eigen::MatrixXf x = pca_data(12, 30, 4);
   for (const Preprocess& pre :
-       {Preprocess::vector(12), Preprocess::image(4, 6, 3, true, 3, 4), Preprocess::image(2, 2, 3, false)}) {
+       {Preprocess::vector(12), Preprocess::image(4, 6, 3, true, 3, 4), Preprocess::image(2, 2, 3, false),
+        Preprocess::image(4, 6, 3, ImageColor::red_excess(), 3, 4),
+        Preprocess::image(8, 6, 3, ImageColor::color_key(184, 146, 94, 4), 3, 4, "", ImageCrop{1, 0, 6, 6})}) {
     SCOPED_TRACE(pre.to_json());
     const Eigenspace e = learned(x, 4, pre);
     export_opencv_pca(e, path);

@@ -4,6 +4,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
 
@@ -190,6 +191,79 @@ TEST(Preprocess, CropReadsItsRectangle) {
   }
   EXPECT_THROW(Preprocess::from_json(R"({"crop":[0,0,5],"gray":true,"kind":"image","size":[5,5],"source":[40,60,3]})"),
                std::invalid_argument);
+}
+
+// red excess and the colour key against per-pixel formulas, their names, JSON and
+// the interchange of parts reading one channel twice
+TEST(Preprocess, ColorConversionsMatchTheirFormulas) {
+  const int h = 30, w = 40;
+  std::vector<uint8_t> rgb = random_image(h, w, 3, 11);
+  for (int k = 0; k < 50; ++k) {  // some pixels near and on the key colour
+    uint8_t* px = rgb.data() + static_cast<size_t>(k * 23 % (h * w)) * 3;
+    px[0] = static_cast<uint8_t>(184 + k % 9 - 4), px[1] = static_cast<uint8_t>(146 + k % 7 - 3),
+    px[2] = static_cast<uint8_t>(94 + k % 11 - 5);
+  }
+  std::vector<uint8_t> excess(h * w), key(h * w);
+  for (int i = 0; i < h * w; ++i) {
+    const uint8_t* px = rgb.data() + static_cast<size_t>(i) * 3;
+    excess[i] = static_cast<uint8_t>(std::max(0, px[0] - px[2]));
+    const bool in = std::abs(px[0] - 184) <= 3 && std::abs(px[1] - 146) <= 3 && std::abs(px[2] - 94) <= 3;
+    key[i] = in ? 255 : 0;
+  }
+  const Preprocess red = Preprocess::image(h, w, 3, ImageColor::red_excess());
+  EXPECT_EQ(red.channels(), 1);
+  EXPECT_EQ(red.output_size(), h * w);
+  EXPECT_EQ(run_transform(red, rgb), excess);
+  const Preprocess keyed = Preprocess::image(h, w, 3, ImageColor::color_key(184, 146, 94, 3));
+  const std::vector<uint8_t> got = run_transform(keyed, rgb);
+  EXPECT_EQ(got, key);
+  EXPECT_GT(std::count(got.begin(), got.end(), 255), 5);
+  // a key at the ends of the range matches what is within the tolerance, no wrap-around
+  std::vector<uint8_t> ends = {0, 0, 0, 2, 2, 2, 3, 0, 0, 255, 255, 255, 250, 255, 255};
+  EXPECT_EQ(run_transform(Preprocess::image(1, 5, 3, ImageColor::color_key(0, 0, 0, 2)), ends),
+            (std::vector<uint8_t>{255, 255, 0, 0, 0}));
+  EXPECT_EQ(run_transform(Preprocess::image(1, 5, 3, ImageColor::color_key(255, 255, 255, 4)), ends),
+            (std::vector<uint8_t>{0, 0, 0, 255, 0}));
+  // then the crop and the resize, as for gray
+  const ImageCrop crop{4, 8, 20, 24};
+  const Preprocess small = Preprocess::image(h, w, 3, ImageColor::red_excess(), 5, 6, "camera", crop);
+  cv::Mat whole(h, w, CV_8UC1, excess.data()), resized;
+  cv::resize(whole(cv::Rect(8, 4, 24, 20)), resized, cv::Size(6, 5), 0, 0, cv::INTER_AREA);
+  EXPECT_EQ(run_transform(small, rgb), bytes_of(resized));
+
+  for (const ImageColor& c : {ImageColor(false), ImageColor(true), ImageColor::red_excess(),
+                              ImageColor::color_key(184, 146, 94, 4), ImageColor::color_key(0, 255, 7, 0)}) {
+    EXPECT_EQ(ImageColor::parse(c.name()), c) << c.name();
+    const Preprocess p = Preprocess::image(h, w, 3, c, 10, 10, "camera", crop);
+    EXPECT_EQ(Preprocess::from_json(p.to_json()), p) << p.to_json();
+  }
+  EXPECT_NE(keyed.to_json().find(R"("color":"key:184,146,94,3")"), std::string::npos) << keyed.to_json();
+  EXPECT_NE(red.to_json().find(R"("gray":false)"), std::string::npos) << red.to_json();
+  for (const std::string bad : {"", "grey", "key:", "key:1,2,3", "key:1,2,3,4,5", "key:256,0,0,1", "key:-1,0,0,1",
+                                "key:1,2,3,4x", "key: 1,2,3,4", "red"}) {
+    EXPECT_TRUE(throws_with<std::invalid_argument>([&] { ImageColor::parse(bad); }, "expected a colour conversion") ||
+                throws_with<std::invalid_argument>([&] { ImageColor::parse(bad); }, "in [0, 255]"))
+        << bad;
+  }
+  EXPECT_TRUE(throws_with<std::invalid_argument>([] { Preprocess::image(4, 4, 1, ImageColor::red_excess()); },
+                                                 "red_excess conversion needs 3 channels"));
+  EXPECT_TRUE(throws_with<std::invalid_argument>(
+      [] { Preprocess::from_json(R"({"color":"gray","gray":false,"kind":"image","size":[2,2],"source":[4,4,3]})"); },
+      "'color' names red_excess or a key"));
+  EXPECT_TRUE(throws_with<std::invalid_argument>(
+      [] { Preprocess::from_json(R"({"color":"red_excess","gray":true,"kind":"image","size":[2,2],"source":[4,4,3]})"); },
+      "'color' names red_excess or a key"));
+
+  // one channel read twice: the key at low resolution beside a full-resolution crop
+  const Preprocess views = Preprocess::fused(
+      {Preprocess::image_part("camera", h, w, 3, ImageColor::color_key(184, 146, 94, 3), 6, 8),
+       Preprocess::image_part("camera", h, w, 3, ImageColor::red_excess(), 0, 0, 1.0 / 255, 1, 0, crop),
+       Preprocess::vector_part("fork", 1)});
+  EXPECT_EQ(views.output_size(), 6 * 8 + 20 * 24 + 1);
+  EXPECT_EQ(Preprocess::from_json(views.to_json()), views);
+  const PreprocessPart twice = Preprocess::image_part("camera", h, w, 3, true, 6, 8);
+  EXPECT_TRUE(throws_with<std::invalid_argument>([&] { Preprocess::fused({twice, twice}); },
+                                                 "parts 0 and 1 (channel 'camera') are the same"));
 }
 
 TEST(Preprocess, JsonRoundTrip) {

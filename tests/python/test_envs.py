@@ -149,6 +149,14 @@ def test_bad_options_are_value_errors(kwargs, message):
         ForkliftEnv(**kwargs)
 
 
+def test_each_task_has_its_field_of_view():
+    assert ForkliftEnv(camera=False).sim.vertical_fov == 1.0
+    assert ForkliftEnv("pallet", camera=False).sim.vertical_fov == 1.6
+    assert ForkliftEnv("pallet", camera=False, vertical_fov=1.2).sim.vertical_fov == 1.2
+    with pytest.raises(ValueError, match="vertical_fov in \\(0.1, 3.0\\) rad"):
+        ForkliftEnv(vertical_fov=5.0)
+
+
 def test_the_paper_preset_is_900_by_700():
     env = ForkliftEnv(preset="paper")
     obs, _ = env.reset(seed=0)

@@ -161,3 +161,43 @@ def test_a_crop_reads_only_its_rectangle(memory, tmp_path, mlr_cli):
         mlr.Model.learn(memory, crop="top")
     mlr_cli("learn", memory, "--crop", "4,2,6,10", "-n", "3", "-o", tmp_path / "cli.mlr", "-q")
     assert mlr.Model.load(tmp_path / "cli.mlr").preprocess.parts[0].crop == rectangle
+
+
+def test_views_see_one_image_several_ways(memory, tmp_path):
+    views = [mlr.View("camera", 1.0, color="key:200,100,50,60", resize=(3, 4)),
+             mlr.View("camera", 2.0, color="red_excess", crop=(4, 2, 6, 10)),
+             ("ir", 0.5)]
+    model = mlr.Model.learn(memory, inputs=views, n_components=5)
+    parts = model.preprocess.parts
+    assert [p.color for p in parts[:2]] == ["key:200,100,50,60", "red_excess"] and parts[2].color is None
+    assert [p.output_shape for p in parts] == [(3, 4, 1), (6, 10, 1), (4,)]
+    assert [p.weight for p in parts] == [1.0, 2.0, 0.5]
+    assert [c.get("color") for c in model.card["inputs"]] == ["key:200,100,50,60", "red_excess", None]
+    # the features against numpy: the red excess of the crop, scaled as learned
+    frame = mlr.Memory.open(memory).recordings[0].image("camera", 0)
+    excess = np.maximum(frame[4:10, 2:12, 0].astype(int) - frame[4:10, 2:12, 2], 0)
+    features = model.features({"camera": frame, "ir": np.zeros(4), "pose": np.zeros(3)})
+    np.testing.assert_allclose(features[12:72], excess.reshape(-1) * parts[1].scale * 2.0, rtol=1e-5)
+    model.save(tmp_path / "v.mlr")
+    assert mlr.Model.load(tmp_path / "v.mlr").preprocess == model.preprocess
+    with pytest.raises(ValueError, match="named twice"):
+        mlr.Model.learn(memory, inputs=["camera", "camera"])
+    with pytest.raises(ValueError, match="named twice"):
+        mlr.Model.learn(memory, inputs=[mlr.View("camera", 1, color="gray"), mlr.View("camera", 1, color="gray")])
+    with pytest.raises(ValueError, match="'ir' is numeric"):
+        mlr.Model.learn(memory, inputs=[mlr.View("ir", 1, crop=(0, 0, 1, 1))])
+
+
+@pytest.mark.parametrize("kwargs, message", [
+    ({"channel": ""}, "expected a channel name"),
+    ({"channel": "c", "weight": -1}, "expected a weight >= 0"),
+    ({"channel": "c", "weight": "heavy"}, "expected a number as its weight"),
+    ({"channel": "c", "color": "grey"}, "expected a colour conversion none, gray, red_excess or key"),
+    ({"channel": "c", "color": "key:1,2,3"}, "expected a colour conversion"),
+    ({"channel": "c", "color": "key:300,2,3,4"}, "in \\[0, 255\\]"),
+    ({"channel": "c", "crop": (1, 2, 3)}, "expected crop \\(top, left, height, width\\)"),
+    ({"channel": "c", "resize": (0, 4)}, "expected resize \\(height, width\\) of at least 1"),
+])
+def test_bad_views_say_what_was_expected(kwargs, message):
+    with pytest.raises(ValueError, match=message):
+        mlr.View(**kwargs)

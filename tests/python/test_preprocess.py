@@ -81,3 +81,23 @@ def test_a_fused_parts_output_shape():
     assert image.output_shape == (15, 20, 1) and image.n_features == 300
     assert same.output_shape == (120, 160, 3) and same.n_features == 120 * 160 * 3
     assert vector.output_shape == (8,)
+
+
+def test_color_conversions_match_numpy(rng):
+    image = rng.integers(0, 256, (8, 10, 3), dtype=np.uint8)
+    image[2, 3] = (184, 146, 94)
+    image[5, 7] = (188, 142, 98)  # within 4 of the key in every channel
+    image[6, 1] = (189, 146, 94)  # one channel 5 off
+    excess = mlr.Preprocess.image(8, 10, 3, color="red_excess")
+    assert excess.color == "red_excess" and excess.output_shape == (8, 10, 1)
+    np.testing.assert_array_equal(excess.apply(image), np.maximum(image[..., 0].astype(int) - image[..., 2], 0).ravel())
+    key = mlr.Preprocess.image(8, 10, 3, color="key:184,146,94,4")
+    inside = (np.abs(image.astype(int) - [184, 146, 94]) <= 4).all(axis=2)
+    np.testing.assert_array_equal(key.apply(image), np.where(inside, 255, 0).ravel())
+    assert key.apply(image).reshape(8, 10)[2, 3] == 255 and key.apply(image).reshape(8, 10)[6, 1] == 0
+    assert mlr.Preprocess.from_json(key.to_json()) == key
+    assert mlr.Preprocess.image(8, 10, 3, gray=False, color="gray") == mlr.Preprocess.image(8, 10, 3, gray=True)
+    with pytest.raises(ValueError, match="red_excess conversion needs 3 channels"):
+        mlr.Preprocess.image(8, 10, 1, color="red_excess")
+    with pytest.raises(ValueError, match="expected color=None or a name"):
+        mlr.Preprocess.image(8, 10, 3, color=3)

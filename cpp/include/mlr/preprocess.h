@@ -3,6 +3,7 @@
 // exactly the transform learning saw.
 #pragma once
 
+#include <array>
 #include <cstdint>
 #include <string>
 #include <vector>
@@ -18,15 +19,43 @@ struct ImageCrop {
   bool operator==(const ImageCrop&) const = default;
 };
 
+/// How an image part turns its pixels into values, before the resize:
+///   none        as recorded (RGB stays 3 channels, gray 1);
+///   gray        RGB to gray (BT.601 weights, as OpenCV);
+///   red_excess  max(R - B, 0) per pixel, one channel: warm colours (wood, cardboard)
+///               stand out against gray floors and walls;
+///   key         255 where every channel is within `tolerance` of `key`, else 0: a
+///               colour key for an object rendered in one known colour.
+/// Every conversion but none needs 3 channels and gives 1.
+struct ImageColor {
+  enum class Kind : uint8_t { kNone, kGray, kRedExcess, kKey };
+  Kind kind = Kind::kNone;
+  std::array<uint8_t, 3> key{};  ///< kKey: the RGB colour matched
+  int tolerance = 0;             ///< kKey: the largest difference per channel that still matches
+
+  ImageColor() = default;
+  /// The historical gray flag: true is gray, false none.
+  ImageColor(bool gray) : kind(gray ? Kind::kGray : Kind::kNone) {}  // NOLINT(google-explicit-constructor)
+  static ImageColor red_excess() noexcept;
+  /// Throws std::invalid_argument unless each value is in [0, 255].
+  static ImageColor color_key(int r, int g, int b, int tolerance);
+  /// Parses name(): "none", "gray", "red_excess" or "key:R,G,B,TOLERANCE".
+  static ImageColor parse(const std::string& name);
+  std::string name() const;
+  /// Whether it converts colour (needs 3 channels and gives 1).
+  bool converts() const noexcept { return kind != Kind::kNone; }
+  bool operator==(const ImageColor&) const = default;
+};
+
 /// One part of a transform: a named channel of a recording, numeric or image, and
 /// how it becomes values of the feature vector.
 struct PreprocessPart {
   std::string channel;  ///< the recording channel it reads ("" where there is only one)
   bool image = false;
-  // images: source shape, the region read (crop), gray conversion, output size
+  // images: source shape, the region read (crop), colour conversion, output size
   int source_height = 0, source_width = 0, source_channels = 0;
   ImageCrop crop;
-  bool gray = false;
+  ImageColor color;
   int height = 0, width = 0;
   // numeric channels: their number of values
   int64_t size = 0;
@@ -38,6 +67,8 @@ struct PreprocessPart {
 
   /// Values this part contributes.
   int64_t output_size() const noexcept;
+  /// Channels of an image part's output: 1 where the colour is converted.
+  int output_channels() const noexcept { return color.converts() ? 1 : source_channels; }
   /// The offset and scale of value k.
   double offset_at(int64_t k) const noexcept { return offset.size() == 1 ? offset[0] : offset[k]; }
   double scale_at(int64_t k) const noexcept { return scale.size() == 1 ? scale[0] : scale[k]; }
@@ -47,9 +78,9 @@ struct PreprocessPart {
 /// A transform from raw input to a feature vector. Three kinds:
 ///   vector  n values, unchanged (uint8 or float32, as they come);
 ///   image   an image of source_height x source_width x source_channels (RGB order,
-///           row-major, uint8), optionally cropped to a rectangle, converted to gray
-///           and resized (area interpolation) to height x width, then flattened row by
-///           row; uint8;
+///           row-major, uint8), optionally cropped to a rectangle, its colour
+///           converted (ImageColor: gray, red excess, colour key) and resized (area
+///           interpolation) to height x width, then flattened row by row; uint8;
 ///   fused   several channels (images and numeric ones), each scaled and weighted,
 ///           concatenated into one float32 vector: the paper's fusion of camera, IR
 ///           and pose.
@@ -60,19 +91,22 @@ class Preprocess {
   /// A plain vector of n_features values (n_features >= 1), from `channel`.
   static Preprocess vector(int64_t n_features, std::string channel = "");
 
-  /// An image transform. channels is 1 or 3; gray needs channels == 3; crop (if not
-  /// whole) must lie inside the source; height/width of 0 mean "keep the size" (of
-  /// the crop, else the source). Throws std::invalid_argument.
-  static Preprocess image(int source_height, int source_width, int source_channels, bool gray,
+  /// An image transform. channels is 1 or 3; a colour conversion needs channels == 3;
+  /// crop (if not whole) must lie inside the source; height/width of 0 mean "keep the
+  /// size" (of the crop, else the source). Throws std::invalid_argument.
+  static Preprocess image(int source_height, int source_width, int source_channels, ImageColor color,
                           int height = 0, int width = 0, std::string channel = "", ImageCrop crop = {});
 
-  /// A fused transform of named parts (distinct channel names, scale and weight
-  /// finite, scale != 0, weight >= 0). Throws std::invalid_argument.
+  /// A fused transform of named parts (scale and weight finite, scale != 0, weight >=
+  /// 0). A channel may be read by several parts (views: an image's colour key at low
+  /// resolution beside a crop of it at full resolution), but no two parts may be equal.
+  /// Throws std::invalid_argument.
   static Preprocess fused(std::vector<PreprocessPart> parts);
 
   /// An image part for fused(): the same checks as image(); pixels scale to [0, 1] by default.
   static PreprocessPart image_part(std::string channel, int source_height, int source_width, int source_channels,
-                                   bool gray, int height = 0, int width = 0, double scale = 1.0 / 255.0, double weight = 1,
+                                   ImageColor color, int height = 0, int width = 0, double scale = 1.0 / 255.0,
+                                   double weight = 1,
                                    double offset = 0, ImageCrop crop = {});
   /// A numeric part for fused(): offset and scale hold one value, or one per value
   /// (size), all finite, scales non-zero.
@@ -93,11 +127,12 @@ class Preprocess {
   int source_height() const noexcept { return first().source_height; }
   int source_width() const noexcept { return first().source_width; }
   int source_channels() const noexcept { return first().source_channels; }
-  bool gray() const noexcept { return first().gray; }
+  bool gray() const noexcept { return first().color.kind == ImageColor::Kind::kGray; }
+  const ImageColor& color() const noexcept { return first().color; }
   int height() const noexcept { return first().height; }
   int width() const noexcept { return first().width; }
-  /// Channels of the output image (1 when gray).
-  int channels() const noexcept { return first().gray ? 1 : first().source_channels; }
+  /// Channels of the output image (1 when the colour is converted).
+  int channels() const noexcept { return first().output_channels(); }
   /// Values per raw input: n for vectors, source_height*source_width*source_channels
   /// for images, the sum over the parts for fused transforms.
   int64_t input_size() const noexcept;
@@ -110,7 +145,7 @@ class Preprocess {
   void apply(const uint8_t* image, int height, int width, int channels, uint8_t* out) const;
 
   /// Transforms one sample into output_size() values at out: each part reads the
-  /// channel Sample::channel_for names, an image through gray and resize, numbers as
+  /// channel Sample::channel_for names, an image through crop, colour and resize, numbers as
   /// they are (vector) or scaled and weighted (fused). Throws std::invalid_argument
   /// naming the part and what it expected when a channel is missing or does not fit.
   void apply(const Sample& sample, float* out) const;
@@ -122,7 +157,8 @@ class Preprocess {
 
   /// A one-line JSON description with sorted keys, e.g.
   /// {"gray":true,"kind":"image","size":[60,80],"source":[480,640,3]} (with
-  /// "crop":[top,left,height,width] where a part reads a rectangle).
+  /// "crop":[top,left,height,width] where a part reads a rectangle, and "color":
+  /// "red_excess" or "key:R,G,B,TOLERANCE" for those conversions, with gray false).
   std::string to_json() const;
   /// Parses to_json() output; throws std::invalid_argument on anything else.
   static Preprocess from_json(const std::string& json);

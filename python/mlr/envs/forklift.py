@@ -31,7 +31,9 @@ class ForkliftEnv(gymnasium.Env):
     task: "route" (start zone -> aisles -> goal zone) or "pallet" (carry a pallet to
     the drop zone). An episode ends (terminated) on success or a collision, and is
     truncated at ``time_limit`` simulated seconds. ``info`` holds is_success,
-    collision, route_distance, progress, steps, time and stage.
+    collision, route_distance, progress, steps, time and stage. ``vertical_fov``: the
+    camera's vertical field of view in rad; None takes the task's (1.0 on the route, 1.6
+    for the pallet, whose top would leave a 1.0 rad view before the tines enter).
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -48,7 +50,7 @@ class ForkliftEnv(gymnasium.Env):
         time_limit: float = 120.0,
         pallets: int = 3,
         camera: bool = True,
-        vertical_fov: float = 1.0,
+        vertical_fov: Optional[float] = None,
         gl_backend: str = "auto",
     ) -> None:
         if preset is not None:
@@ -58,7 +60,8 @@ class ForkliftEnv(gymnasium.Env):
         if render_mode is not None and render_mode not in self.metadata["render_modes"]:
             raise ValueError(f"ForkliftEnv: render_mode must be None or 'rgb_array', got {render_mode!r}")
         self.render_mode = render_mode
-        self._sim = _core.sim.ForkliftEnv(task, int(width), int(height), float(vertical_fov), float(control_hz),
+        fov = 0.0 if vertical_fov is None else float(vertical_fov)  # 0: the task's
+        self._sim = _core.sim.ForkliftEnv(task, int(width), int(height), fov, float(control_hz),
                                          5.0 * float(control_hz), float(time_limit), int(pallets), bool(camera),
                                          gl_backend)
         self.observation_space = spaces.Dict({s["name"]: _box(s) for s in self._sim.observation_spec()})

@@ -11,6 +11,7 @@
 #include <vector>
 
 #include "mlr/sim/expert.h"
+#include "mlr/sim/random.h"
 
 namespace mlr::sim {
 namespace {
@@ -259,6 +260,51 @@ TEST(ForkliftExpert, CarriesThePalletToTheDropZoneOnAtLeast95OfAHundredSeeds) {
     }
   }
   EXPECT_GE(successes, 95) << "failed seeds:" << failures;
+}
+
+// The pallet law labels states, not a plan: with every executed command perturbed
+// (uniform noise of std 0.05 m/s and 0.15 rad/s) it still succeeds nearly always, and
+// it recovers from a 1 s swerve at the start of the insertion.
+TEST(ForkliftExpert, PalletLawRecoversFromNoiseAndDisturbances) {
+  ForkliftEnv env(blind("pallet"));
+  const Expert expert;
+  const double half_v = 0.05 * std::sqrt(3.0), half_w = 0.15 * std::sqrt(3.0);
+  int noisy = 0, swerved = 0;
+  std::string failures;
+  for (uint64_t seed = 0; seed < 100; ++seed) {
+    Obs obs(env.options());
+    env.reset(seed, obs.out());
+    Random rng(seed);
+    StepResult r;
+    do {
+      const Command c = expert.act(env);
+      r = step(env, obs, c.velocity + rng.uniform(-half_v, half_v), c.angular_velocity + rng.uniform(-half_w, half_w),
+               c.fork);
+    } while (!r.terminated && !r.truncated);
+    noisy += r.info.is_success;
+    if (!r.info.is_success) failures += " " + std::to_string(seed);
+  }
+  EXPECT_GE(noisy, 85) << "failed seeds under noise:" << failures;
+  for (uint64_t seed = 0; seed < 20; ++seed) {
+    Obs obs(env.options());
+    env.reset(seed, obs.out());
+    int swerve = -1;  // steps of the swerve done; it starts 3 m from the pallet's centre
+    StepResult r;
+    do {
+      Command c = expert.act(env);
+      const Pose2& f = env.forklift().pose;
+      const Pose2& p = env.pallets()[0].pose;
+      if (swerve < 0 && std::hypot(p.x - f.x, p.y - f.y) < 3.0) swerve = 0;
+      if (swerve >= 0 && swerve < 10) {
+        c.angular_velocity = seed % 2 ? 0.4 : -0.4;
+        ++swerve;
+      }
+      r = step(env, obs, c.velocity, c.angular_velocity, c.fork);
+    } while (!r.terminated && !r.truncated);
+    EXPECT_EQ(swerve, 10) << "seed " << seed;
+    swerved += r.info.is_success;
+  }
+  EXPECT_GE(swerved, 18);
 }
 
 }  // namespace

@@ -1,6 +1,10 @@
 // The scripted experts that make demonstrations: pure pursuit along the route, and an
-// approach - insert - lift - carry - set down sequence for the pallet task. They read
-// the environment's true state (pose, route, pallet), as a teacher may.
+// approach - insert - lift - carry - set down law for the pallet task. They read the
+// environment's true state (pose, route, pallet), as a teacher may, and nothing else:
+// the command is a function of the present state, with no plan or phase kept, so the
+// expert labels any state a learner leads it to (DAgger) and recovers from where a
+// disturbance left it. Beyond 4.6 m from the pallet its command does not depend on the
+// pallet's yaw, which the camera cannot resolve from there (docs/pallet-task.md).
 #pragma once
 
 #include "mlr/sim/forklift.h"
@@ -9,8 +13,8 @@
 namespace mlr::sim {
 
 struct ExpertOptions {
-  double speed = 1.0;      ///< cruising speed, m/s
-  double lookahead = 1.2;  ///< pure pursuit's look-ahead distance, m
+  double speed = 1.0;      ///< route: cruising speed, m/s (the pallet law has its own)
+  double lookahead = 1.2;  ///< route: pure pursuit's look-ahead distance, m
 };
 
 /// Pure pursuit: the command that steers from `pose` towards the point `lookahead`
@@ -20,20 +24,15 @@ Command pure_pursuit(const Route& path, double s, const Pose2& pose, double spee
 class Expert {
  public:
   explicit Expert(ExpertOptions options = {}) : options_(options) {}
-  /// The expert's command for the environment's current state. Call after every
-  /// reset() and step(), in order (the pallet sequence keeps its place).
-  Command act(const ForkliftEnv& env);
+  /// The expert's command for the environment's current state (any state, in any
+  /// order: it keeps nothing between calls).
+  Command act(const ForkliftEnv& env) const;
 
  private:
-  Command route(const ForkliftEnv& env);
-  Command pallet(const ForkliftEnv& env);
+  Command route(const ForkliftEnv& env) const;
+  Command pallet(const ForkliftEnv& env) const;
 
   ExpertOptions options_;
-  int64_t last_steps_ = -1;
-  int phase_ = 0;  // pallet: 0 approach, 1 lift, 2 carry, 3 set down
-  Route path_;
-  double path_s_ = 0;
-  Pose2 insert_;  // where the forklift stands with the forks fully in, facing the pallet
 };
 
 }  // namespace mlr::sim

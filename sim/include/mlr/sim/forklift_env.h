@@ -32,7 +32,7 @@ struct ForkliftOptions {
   /// take a pallet to the drop zone.
   std::string task = "route";
   int width = 160, height = 120;  ///< camera image, pixels
-  double vertical_fov = 1.0;      ///< camera, rad
+  double vertical_fov = 0;        ///< camera, rad; 0: the task's (fov_for_task)
   double control_hz = 10;         ///< steps per simulated second
   double physics_hz = 50;         ///< collision checks per simulated second (a multiple of control_hz)
   double time_limit = 120;        ///< simulated seconds before the episode is truncated
@@ -44,6 +44,10 @@ struct ForkliftOptions {
   static ForkliftOptions paper();
   /// Throws std::invalid_argument naming the option, what it must be and what it is.
   void validate() const;
+  /// The camera's vertical field of view: vertical_fov, or where it is 0 the task's:
+  /// 1.0 rad on the route; 1.6 rad for the pallet, whose top leaves a 1.0 rad view in
+  /// the last 1.5 m before the tines enter (docs/pallet-task.md).
+  double camera_vertical_fov() const noexcept;
 };
 
 /// Caller-owned buffers an observation is written into (sizes as in the spec).
