@@ -3,6 +3,7 @@
 // the consensus rules and the novelty gate.
 #include "mlr/recognizer.h"
 
+#include <Eigen/Cholesky>
 #include <algorithm>
 #include <cmath>
 #include <functional>
@@ -566,10 +567,17 @@ void Recognizer::predict_projected(const float* omega, int64_t m, int k, Metric 
   if (weights == Weights::kSoftmax && !(temperature > 0 && std::isfinite(temperature))) {
     bad("expected a softmax temperature > 0, got " + std::to_string(temperature));
   }
+  if (weights == Weights::kLocalLinear && !(temperature > 0 && std::isfinite(temperature))) {
+    bad("expected a local linear ridge > 0, got " + std::to_string(temperature));
+  }
   std::vector<int64_t> indices(m * k);
   std::vector<float> scores(m * k);
   search_projected(omega, m, k, metric, indices.data(), scores.data());
   const int64_t out_dim = outputs_.rows();
+  if (weights == Weights::kLocalLinear) {
+    local_linear(omega, m, k, indices.data(), temperature, out);
+    return;
+  }
   for (int64_t q = 0; q < m; ++q) {
     std::vector<double> w(k, 1.0);
     if (weights == Weights::kSoftmax) {
@@ -593,6 +601,37 @@ void Recognizer::predict_projected(const float* omega, int64_t m, int k, Metric 
       double sum = 0;
       for (int i = 0; i < k; ++i) sum += w[i] * outputs_(c, indices[q * k + i]);
       out[q * out_dim + c] = static_cast<float>(sum / total);
+    }
+  }
+}
+
+void Recognizer::local_linear(const float* omega, int64_t m, int k, const int64_t* indices, double ridge,
+                              float* out) const {
+  const int64_t n = projections_.rows(), out_dim = outputs_.rows();
+  Eigen::MatrixXd X(k, n + 1), Y(k, out_dim);
+  for (int64_t q = 0; q < m; ++q) {
+    const Eigen::Map<const Eigen::VectorXf> query(omega + q * n, n);
+    Eigen::VectorXd d2(k);
+    for (int i = 0; i < k; ++i) {
+      const int64_t j = indices[q * k + i];
+      const Eigen::VectorXd offset = (projections_.col(j) - query).cast<double>();
+      d2[i] = offset.squaredNorm();
+      X.row(i).head(n) = offset.transpose();
+      X(i, n) = 1.0;
+      Y.row(i) = outputs_.col(j).cast<double>().transpose();
+    }
+    const double widest = d2.maxCoeff() > 0 ? d2.maxCoeff() : 1.0;
+    const Eigen::VectorXd w = ((1.0 - d2.array() / widest).max(0.0) + 1e-3).matrix();
+    const Eigen::MatrixXd WX = w.asDiagonal() * X, WY = w.asDiagonal() * Y;
+    Eigen::MatrixXd A = WX.transpose() * WX;
+    const double scale = WX.leftCols(n).squaredNorm() / k;
+    A.diagonal().head(n).array() += ridge * (scale > 0 ? scale : 1.0);
+    A(n, n) += 1e-12;
+    const Eigen::MatrixXd beta = A.ldlt().solve(WX.transpose() * WY);
+    for (int64_t c = 0; c < out_dim; ++c) {
+      const double v = beta(n, c);
+      // a degenerate fit falls back to the weighted mean of the neighbours
+      out[q * out_dim + c] = static_cast<float>(std::isfinite(v) ? v : (w.transpose() * Y.col(c))(0) / w.sum());
     }
   }
 }

@@ -647,7 +647,12 @@ class Recognizer:
         or softmax weights exp(-|score - best| / (temperature * |best|)), VINN style. The
         temperature is relative to the nearest neighbour's score, so it means the same in
         any units: a neighbour (1 + temperature) times as far as the nearest weighs 1/e of
-        it. X is (d,) (returns (out_dim,)) or (m, d) (returns (m, out_dim)).
+        it. weights="local_linear": locally weighted linear regression of the k best
+        samples' outputs on their eigenspace coordinates (kernel max(0, 1 - d^2/d_k^2) +
+        1e-3), with a ridge of `temperature` times their mean weighted squared distance on
+        the slopes; the fit's value at the query is the command (it interpolates a feedback
+        law rather than copying a neighbour's error). X is (d,) (returns (out_dim,)) or (m,
+        d) (returns (m, out_dim)).
         """
     def project(self, X: typing.Any) -> tuple:
         """

@@ -354,7 +354,7 @@ class Model:
 
     def policy(self, **options):
         """An MLRPolicy driving by this model (options: rule, k, metric, weights,
-        temperature, novelty_threshold, safe_action, discrete)."""
+        temperature, ridge, novelty_threshold, safe_action, discrete)."""
         from mlr.policy import MLRPolicy
 
         return MLRPolicy(self, **options)

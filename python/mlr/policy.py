@@ -28,8 +28,12 @@ class MLRPolicy:
     model: an mlr.Model or a model file (an Eigenspace with its Recognizer as
     ``index`` works too). rule: the consensus rule
     of the four metrics for k = 1 (default: the index's own). k > 1: the average of the
-    k best matches' actions under `metric` (weights "uniform" or "softmax"), or, for
-    discrete actions, a vote among them. novelty_threshold: the gate (None: the index's;
+    k best matches' actions under `metric` (weights "uniform" or "softmax"), or, with
+    weights "local_linear", a locally weighted linear fit of their actions on their
+    eigenspace coordinates, evaluated at the present one (``ridge`` on its slopes,
+    relative to the neighbours' spread): it interpolates a feedback law where copying
+    the nearest command copies its error too (measured on the pallet task:
+    docs/pallet-task.md); for discrete actions, a vote among them. novelty_threshold: the gate (None: the index's;
     float("inf"): off). safe_action: what the gate gives (default: the index's safe
     output, zeros: stop). discrete: actions are integers (a Discrete action space).
 
@@ -47,6 +51,7 @@ class MLRPolicy:
         metric: str = "msd",
         weights: str = "uniform",
         temperature: float = 1.0,
+        ridge: float = 0.01,
         novelty_threshold: Optional[float] = None,
         safe_action=None,
         discrete: bool = False,
@@ -66,14 +71,17 @@ class MLRPolicy:
         index = model.recognizer
         if int(k) < 1 or int(k) > len(index):
             raise ValueError(f"MLRPolicy: expected k in [1, {len(index)}], got {k}")
-        if weights not in ("uniform", "softmax"):
-            raise ValueError(f"MLRPolicy: weights must be 'uniform' or 'softmax', got {weights!r}")
+        if weights not in ("uniform", "softmax", "local_linear"):
+            raise ValueError(f"MLRPolicy: weights must be 'uniform', 'softmax' or 'local_linear', got {weights!r}")
+        if weights == "local_linear" and not (np.isfinite(ridge) and ridge > 0):
+            raise ValueError(f"MLRPolicy: expected a ridge > 0, got {ridge!r}")
         self.model = model
         self.recognizer = index
         self.k = int(k)
         self.metric = metric
         self.weights = weights
         self.temperature = float(temperature)
+        self.ridge = float(ridge)
         self.discrete = bool(discrete)
         if rule is not None or novelty_threshold is not None or safe_action is not None:
             # the policy's own options: a copy, so the model (and other policies of it) keep theirs
@@ -111,8 +119,8 @@ class MLRPolicy:
             values, counts = np.unique(votes, return_counts=True)
             action = np.asarray([values[np.argmax(counts)]], np.float32)  # ties: the smallest
         else:
-            action = np.asarray(self.recognizer.predict(x, self.k, self.metric, self.weights, self.temperature),
-                                np.float32)
+            parameter = self.ridge if self.weights == "local_linear" else self.temperature
+            action = np.asarray(self.recognizer.predict(x, self.k, self.metric, self.weights, parameter), np.float32)
         elapsed = time.perf_counter() - start
         self.last = recognition
         self.stats["steps"] += 1

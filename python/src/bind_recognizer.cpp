@@ -319,8 +319,11 @@ first, ties to the lowest index.
           w = Recognizer::Weights::kUniform;
         } else if (weights == "softmax") {
           w = Recognizer::Weights::kSoftmax;
+        } else if (weights == "local_linear") {
+          w = Recognizer::Weights::kLocalLinear;
         } else {
-          throw std::invalid_argument("Recognizer.predict: weights must be 'uniform' or 'softmax', got '" + weights + "'");
+          throw std::invalid_argument("Recognizer.predict: weights must be 'uniform', 'softmax' or 'local_linear', got '" +
+                                      weights + "'");
         }
         const Samples s = as_samples(x, "Recognizer.predict: X");
         if (k < 1 || k > r.size()) {
@@ -340,7 +343,12 @@ k-NN commands: the average of the k best samples' outputs, with uniform weights
 or softmax weights exp(-|score - best| / (temperature * |best|)), VINN style. The
 temperature is relative to the nearest neighbour's score, so it means the same in
 any units: a neighbour (1 + temperature) times as far as the nearest weighs 1/e of
-it. X is (d,) (returns (out_dim,)) or (m, d) (returns (m, out_dim)).
+it. weights="local_linear": locally weighted linear regression of the k best
+samples' outputs on their eigenspace coordinates (kernel max(0, 1 - d^2/d_k^2) +
+1e-3), with a ridge of `temperature` times their mean weighted squared distance on
+the slopes; the fit's value at the query is the command (it interpolates a feedback
+law rather than copying a neighbour's error). X is (d,) (returns (out_dim,)) or (m,
+d) (returns (m, out_dim)).
 )doc")
       .def("save", [](const Recognizer& r, const py::object& path) {
         const std::string p = py::str(path);

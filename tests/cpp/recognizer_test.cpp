@@ -652,6 +652,30 @@ TEST(RecognizerPredict, UniformAndSoftmaxByHand) {
   EXPECT_EQ(rows[3], 4);
 }
 
+// locally weighted linear regression gives a linear law of the coordinates back at
+// the query, between the samples and beyond them, where the mean of the neighbours
+// does not
+TEST(RecognizerPredict, LocalLinearInterpolatesALinearLaw) {
+  const auto line = make_eigenspace(3, (Eigen::VectorXd(1) << 1).finished(), 36);
+  const Eigen::MatrixXf w = (Eigen::MatrixXf(1, 5) << 0, 1, 3, 6, 7).finished();
+  Eigen::MatrixXf outputs(2, 5);
+  for (int j = 0; j < 5; ++j) outputs.col(j) << 2 * w(0, j) + 1, -w(0, j);
+  const Recognizer r(line, w, outputs);
+  for (float query : {0.9f, 2.0f, 6.5f, 8.0f}) {
+    float out[2];
+    r.predict_projected(&query, 1, 4, Metric::kMsd, Recognizer::Weights::kLocalLinear, 1e-6, out);
+    EXPECT_NEAR(out[0], 2 * query + 1, 1e-3) << query;
+    EXPECT_NEAR(out[1], -query, 1e-3) << query;
+    r.predict_projected(&query, 1, 4, Metric::kMsd, Recognizer::Weights::kUniform, 1.0, out);
+    EXPECT_GT(std::abs(out[0] - (2 * query + 1)), 0.5) << query;
+  }
+  const float query = 2.0f;
+  float out[2];
+  EXPECT_TRUE(throws_with<std::invalid_argument>(
+      [&] { r.predict_projected(&query, 1, 4, Metric::kMsd, Recognizer::Weights::kLocalLinear, 0.0, out); },
+      "expected a local linear ridge > 0, got 0"));
+}
+
 // every bad argument is a std::invalid_argument that says what was expected and what came
 TEST(RecognizerErrors, BadArgumentsNameWhatWasExpected) {
   const auto e = make_eigenspace(6, testing::decaying(3, 10, 0.5), 34);

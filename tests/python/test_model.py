@@ -201,3 +201,17 @@ def test_views_see_one_image_several_ways(memory, tmp_path):
 def test_bad_views_say_what_was_expected(kwargs, message):
     with pytest.raises(ValueError, match=message):
         mlr.View(**kwargs)
+
+
+def test_the_policy_fits_the_neighbours_commands_locally(memory):
+    model = mlr.Model.learn(memory, "ir,pose", n_components=5)
+    observation = {"ir": np.full(4, 2.5, np.float32), "pose": np.array([10, 1000, 0], np.float32)}
+    policy = model.policy(k=12, weights="local_linear", ridge=0.05)
+    x = model.features(observation)
+    expected = model.recognizer.predict(x, 12, "msd", "local_linear", 0.05)
+    np.testing.assert_allclose(policy(observation), expected, rtol=1e-6)
+    assert not np.allclose(expected, model.recognizer.predict(x, 12))  # not the plain mean
+    with pytest.raises(ValueError, match="expected a ridge > 0"):
+        model.policy(k=12, weights="local_linear", ridge=0)
+    with pytest.raises(ValueError, match="'uniform', 'softmax' or 'local_linear'"):
+        model.policy(k=12, weights="lwr")

@@ -217,6 +217,36 @@ def test_predict_uniform_and_softmax(model, rng):
     assert r.predict(X[0], k=2).shape == (2,)
 
 
+def test_predict_local_linear_against_numpy(model, rng):
+    e, _ = model
+    W = rng.standard_normal((80, 8)).astype(np.float32)
+    A, b = rng.standard_normal((8, 2)), np.array([0.5, -2.0])
+    linear = (W @ A + b).astype(np.float32)  # a linear law of the coordinates
+    outputs = linear + 0.05 * rng.standard_normal((80, 2)).astype(np.float32)
+    r = mlr.Recognizer(e, projections=W, outputs=outputs)
+    X = e.reconstruct(rng.standard_normal((5, 8)).astype(np.float32))
+    Q = e.project(X)
+    for k, ridge in ((20, 0.01), (40, 0.3)):
+        idx, _ = r.search_projected(Q, k=k, metric="msd")
+        got = r.predict(X, k=k, weights="local_linear", temperature=ridge)
+        for q in range(len(Q)):  # the oracle: weighted ridge least squares, by numpy
+            offsets = W[idx[q]].astype(np.float64) - Q[q]
+            d2 = (offsets ** 2).sum(axis=1)
+            w = np.maximum(0, 1 - d2 / d2.max()) + 1e-3
+            Xw = np.hstack([offsets, np.ones((k, 1))]) * w[:, None]
+            reg = np.diag([ridge * (Xw[:, :-1] ** 2).sum() / k] * 8 + [1e-12])
+            beta = np.linalg.solve(Xw.T @ Xw + reg, Xw.T @ (outputs[idx[q]] * w[:, None]))
+            np.testing.assert_allclose(got[q], beta[-1], rtol=1e-4, atol=1e-4)
+    # with little ridge and many neighbours it recovers the law itself, which a mean does not
+    fit = r.predict(X, k=60, weights="local_linear", temperature=1e-4)
+    truth = Q @ A + b
+    assert np.abs(fit - truth).max() < 0.1 < np.abs(r.predict(X, k=60) - truth).max()
+    with pytest.raises(ValueError, match="local linear ridge > 0"):
+        r.predict(X, k=4, weights="local_linear", temperature=0.0)
+    with pytest.raises(ValueError, match="'uniform', 'softmax' or 'local_linear'"):
+        r.predict(X, k=4, weights="lwr")
+
+
 def test_concurrent_queries_match_one_thread(model, rng):
     from concurrent.futures import ThreadPoolExecutor
 

@@ -159,7 +159,16 @@ class Recognizer {
   /// relative to the nearest neighbour's score, so a neighbour (1 + T) times as far
   /// as the nearest weighs 1/e of it in any units (when the best score is 0, the
   /// largest gap among the k is the scale). out is m x output_size() row-major.
-  enum class Weights { kUniform, kSoftmax };
+  ///
+  /// kLocalLinear: locally weighted linear regression (Atkeson, Moore and Schaal
+  /// 1997). The outputs of the k best samples are fitted as a linear function of their
+  /// coordinates minus the query's, each weighted by max(0, 1 - d^2 / d_k^2) + 1e-3 (d
+  /// the Euclidean distance in the eigenspace, d_k the k-th one), with a ridge of
+  /// `temperature` times the mean weighted squared distance on the slopes (not on the
+  /// intercept); the intercept, the fit's value at the query, is the command. It
+  /// interpolates a feedback law where copying a neighbour's command copies its
+  /// error too.
+  enum class Weights { kUniform, kSoftmax, kLocalLinear };
   void predict_projected(const float* omega, int64_t m, int k, Metric metric, Weights weights,
                          double temperature, float* out) const;
 
@@ -172,6 +181,8 @@ class Recognizer {
                                 std::shared_ptr<const Eigenspace> eigenspace);
 
  private:
+  // predict_projected's kLocalLinear fit of each query's k neighbours (indices m x k)
+  void local_linear(const float* omega, int64_t m, int k, const int64_t* indices, double ridge, float* out) const;
   Recognition decide(const float* omega, float residual) const;
   void build_index();
   // the k best samples for each metric whose bit is set; results[metric], best first
