@@ -95,7 +95,8 @@ def collect(
     env: a gymnasium environment or an id (gymnasium.make). expert: a callable or a
     ``module:function`` spec, called as expert(env), expert(env, observation) or
     expert(observation) (see mlr.experts), returning an action; default: the forklift's
-    scripted expert with action noise for mlr/Forklift-v0. If the expert has
+    scripted expert with the task's action noise for mlr/Forklift-v0
+    (mlr.envs.forklift.DEMONSTRATION_NOISE). If the expert has
     ``perturb(action)``, the perturbed action is executed and the clean one recorded,
     so the demonstrations show recoveries from small mistakes. seeds: one per episode
     (default 0, 1, ...), recorded in each recording's episode.json with its steps,
@@ -124,7 +125,7 @@ def collect(
     seeds = list(range(int(episodes))) if seeds is None else [int(s) for s in seeds]
     if len(seeds) != int(episodes):
         raise ValueError(f"collect: expected {episodes} seeds, got {len(seeds)}")
-    expert = resolve_expert(env, expert, "collect", noise=[0.1, 0.3, 0.0], seed=seeds[0])
+    expert = resolve_expert(env, expert, "collect", noise="demonstration", seed=seeds[0])
     call = expert_caller(expert)
     perturb = getattr(expert, "perturb", None)
     schema = schema_of(env)

@@ -77,15 +77,19 @@ def load_expert(spec: str):
 def resolve_expert(env, expert, caller: str, **forklift_options):
     """The expert for `env` as collect and improve take it: a callable as it is, a
     ``module:function`` spec loaded, or None: the forklift's scripted expert (made with
-    forklift_options) for mlr/Forklift-v0, else a ValueError naming the suggested one."""
+    forklift_options; noise="demonstration" is the task's DEMONSTRATION_NOISE) for
+    mlr/Forklift-v0, else a ValueError naming the suggested one."""
     if expert is None:
         from mlr.envs import ForkliftEnv, ForkliftExpert
+        from mlr.envs.forklift import DEMONSTRATION_NOISE
         from mlr.evaluate import env_name
 
         if not isinstance(env.unwrapped, ForkliftEnv):
             hint = f"; mlr has {SUGGESTED[env_name(env)]}" if env_name(env) in SUGGESTED else ""
             raise ValueError(f"{caller}: expected an expert for {env_name(env)} (only the forklift has one built in"
                              f"{hint})")
+        if forklift_options.get("noise") == "demonstration":
+            forklift_options = dict(forklift_options, noise=DEMONSTRATION_NOISE[env.unwrapped.task])
         return ForkliftExpert(**forklift_options)
     if isinstance(expert, str):
         return load_expert(expert)

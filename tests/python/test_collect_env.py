@@ -296,3 +296,14 @@ def test_an_expert_of_three_arguments_is_refused():
     with pytest.raises(ValueError, match=r"expected a callable of \(env\), \(env, observation\) or \(observation\), "
                                          r"got one of 3 required arguments"):
         expert_caller(lambda a, b, c: 0)
+
+
+def test_the_forklift_expert_records_with_its_tasks_noise():
+    from mlr.envs import ForkliftEnv
+    from mlr.envs.forklift import DEMONSTRATION_NOISE
+    from mlr.experts import resolve_expert
+
+    for task in ("route", "pallet"):
+        expert = resolve_expert(ForkliftEnv(task, camera=False), None, "collect", noise="demonstration", seed=0)
+        np.testing.assert_array_equal(expert.noise, DEMONSTRATION_NOISE[task])
+    assert DEMONSTRATION_NOISE["pallet"] == (0.05, 0.15, 0.0)

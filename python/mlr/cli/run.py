@@ -20,7 +20,6 @@ from mlr.experts import SUGGESTED, load_expert
 from mlr.model import Model
 
 FORKLIFT = "mlr/Forklift-v0"
-FORKLIFT_NOISE = [0.1, 0.3, 0.0]
 
 
 def _make_env(env_id: str, task: Optional[str], size: Optional[tuple], **extra):
@@ -82,7 +81,10 @@ def cmd_collect(args: argparse.Namespace) -> int:
     elif args.env == FORKLIFT:
         from mlr.envs import ForkliftExpert
 
-        expert = ForkliftExpert(noise=args.noise if args.noise is not None else FORKLIFT_NOISE, seed=args.seed)
+        from mlr.envs.forklift import DEMONSTRATION_NOISE
+
+        noise = args.noise if args.noise is not None else DEMONSTRATION_NOISE[env.unwrapped.task]
+        expert = ForkliftExpert(noise=noise, seed=args.seed)
     else:
         raise CliError(_no_expert(args.env))
     seeds = list(range(args.seed, args.seed + args.episodes))
@@ -219,7 +221,7 @@ def add_run_parsers(sub) -> None:
     c.add_argument("--label", default="demo", help="recordings are LABEL-<seed> (default demo)")
     c.add_argument("--noise", type=floats,
                    help="the forklift expert's action noise, std of velocity, angular velocity, fork "
-                        "(default 0.1,0.3,0)")
+                        "(default 0.1,0.3,0 on the route, 0.05,0.15,0 for the pallet)")
     c.add_argument("--keep-failed", action="store_true",
                    help="keep episodes that did not succeed in the memory (default: move them to ROOT/.rejected/; "
                         "environments that never report success keep every episode)")

@@ -116,6 +116,13 @@ class ForkliftEnv(gymnasium.Env):
         self._last = None
 
 
+# The action noise (std of velocity m/s, angular velocity rad/s, fork m) executed while
+# recording demonstrations, so that they show recoveries, by task: the route's, and
+# half of it for the pallet, whose pockets leave 7.5 cm (the pallet expert succeeds on
+# 49 of 50 seeds at this noise, and on none at the route's).
+DEMONSTRATION_NOISE = {"route": (0.1, 0.3, 0.0), "pallet": (0.05, 0.15, 0.0)}
+
+
 class ForkliftExpert:
     """The scripted expert: pure pursuit along the route, or the pallet sequence
     (approach, insert, lift, carry, set down).
