@@ -275,7 +275,7 @@ def test_concurrent_queries_match_one_thread(model, rng):
         (lambda r, e: r.search(np.zeros((2, 400), np.uint8), k=301), r"k in \[1, 300\], got 301"),
         (lambda r, e: r.search(np.zeros((2, 400), np.uint8), metric="cosine"), "unknown metric 'cosine'"),
         (lambda r, e: r.configure(rule="majority"), "unknown rule 'majority'"),
-        (lambda r, e: r.predict(np.zeros(400, np.uint8), weights="linear"), "'uniform' or 'softmax'"),
+        (lambda r, e: r.predict(np.zeros(400, np.uint8), weights="linear"), "'uniform', 'softmax' or 'local_linear'"),
         (lambda r, e: r.predict(np.zeros(400, np.uint8), weights="softmax", temperature=0), "temperature"),
         (lambda r, e: r.configure(safe_output=[1.0]), "safe output of 2 values, got 1"),
     ],
