@@ -614,10 +614,9 @@ void Recognizer::local_linear(const float* omega, int64_t m, int k, const int64_
     Eigen::VectorXd d2(k);
     for (int i = 0; i < k; ++i) {
       const int64_t j = indices[q * k + i];
-      const Eigen::VectorXd offset = (projections_.col(j) - query).cast<double>();
-      d2[i] = offset.squaredNorm();
-      X.row(i).head(n) = offset.transpose();
+      X.row(i).head(n) = (projections_.col(j) - query).cast<double>().transpose();
       X(i, n) = 1.0;
+      d2[i] = X.row(i).head(n).squaredNorm();
       Y.row(i) = outputs_.col(j).cast<double>().transpose();
     }
     const double widest = d2.maxCoeff() > 0 ? d2.maxCoeff() : 1.0;

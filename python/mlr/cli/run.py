@@ -16,7 +16,7 @@ from mlr.cli.args import CliError, floats, size
 from mlr.collect import REJECTED, collect
 from mlr import evaluate
 from mlr.evaluate import (SeedIgnoredWarning, mean_interval, success_count, table)
-from mlr.experts import SUGGESTED, load_expert
+from mlr.experts import SUGGESTED, load_expert, resolve_expert
 from mlr.model import Model
 
 FORKLIFT = "mlr/Forklift-v0"
@@ -79,12 +79,8 @@ def cmd_collect(args: argparse.Namespace) -> int:
             raise CliError("--noise is for the forklift's own expert, not for --expert")
         expert = _expert(args.expert)
     elif args.env == FORKLIFT:
-        from mlr.envs import ForkliftExpert
-
-        from mlr.envs.forklift import DEMONSTRATION_NOISE
-
-        noise = args.noise if args.noise is not None else DEMONSTRATION_NOISE[env.unwrapped.task]
-        expert = ForkliftExpert(noise=noise, seed=args.seed)
+        noise = args.noise if args.noise is not None else "demonstration"  # the task's
+        expert = resolve_expert(env, None, "collect", noise=noise, seed=args.seed)
     else:
         raise CliError(_no_expert(args.env))
     seeds = list(range(args.seed, args.seed + args.episodes))
