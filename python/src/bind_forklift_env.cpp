@@ -33,8 +33,10 @@ py::dict spec_dict(const sim::ArraySpec& s) {
   return d;
 }
 
-py::dict info_dict(const sim::StepInfo& i) {
+py::dict info_dict(const ForkliftEnv& env, const sim::StepInfo& i) {
   py::dict d;
+  d["variation"] = env.variation().kind;
+  if (env.variation().has_obstacle()) d["obstacle_gap"] = i.obstacle_gap;
   d["is_success"] = i.is_success;
   d["collision"] = i.collision;
   d["collided_with"] = i.collided_with;
@@ -90,7 +92,8 @@ truncated, info). Observations are dicts of fresh numpy arrays: camera (h, w, 3)
 ir (8,), pose (3,), fork (1,) float32.
 )doc")
       .def(py::init([](const std::string& task, int width, int height, double vertical_fov, double control_hz,
-                       double physics_hz, double time_limit, int pallets, bool camera, const std::string& gl_backend) {
+                       double physics_hz, double time_limit, int pallets, bool camera, const std::string& gl_backend,
+                       const std::string& variation) {
              sim::ForkliftOptions o;
              o.task = task;
              o.width = width;
@@ -102,27 +105,30 @@ ir (8,), pose (3,), fork (1,) float32.
              o.pallets = pallets;
              o.camera = camera;
              o.gl_backend = gl_backend;
+             o.variation = variation;
              return ForkliftEnv(o);
            }),
            py::arg("task") = "route", py::arg("width") = 160, py::arg("height") = 120, py::arg("vertical_fov") = 0.0,
            py::arg("control_hz") = 10.0, py::arg("physics_hz") = 50.0, py::arg("time_limit") = 120.0,
-           py::arg("pallets") = 3, py::arg("camera") = true, py::arg("gl_backend") = "auto")
+           py::arg("pallets") = 3, py::arg("camera") = true, py::arg("gl_backend") = "auto",
+           py::arg("variation") = "none")
       .def("observation_spec", [](const ForkliftEnv& env) {
         py::list out;
         for (const auto& spec : ForkliftEnv::observation_spec(env.options())) out.append(spec_dict(spec));
         return out;
       })
       .def_static("action_spec", [] { return spec_dict(ForkliftEnv::action_spec()); })
-      .def("reset", [](ForkliftEnv& env, uint64_t seed) {
+      .def("reset", [](ForkliftEnv& env, uint64_t seed, const std::string& variation) {
         ObservationArrays obs = new_observation(env);
         const sim::Observation out = obs.pointers();
         sim::StepInfo info;
         {
           py::gil_scoped_release release;
-          info = env.reset(seed, out);
+          info = env.reset(seed, out, variation);
         }
-        return py::make_tuple(obs.dict(), info_dict(info));
-      }, py::arg("seed"))
+        return py::make_tuple(obs.dict(), info_dict(env, info));
+      }, py::arg("seed"), py::arg("variation") = "",
+         "Starts an episode; variation: a scene variation's kind (empty: the environment's).")
       .def("step", [](ForkliftEnv& env, py::array_t<float, py::array::c_style | py::array::forcecast> action) {
         if (action.ndim() != 1 || action.shape(0) != 3) {
           throw std::invalid_argument("ForkliftEnv.step: expected an action of shape (3,), got a shape of " +
@@ -137,8 +143,19 @@ ir (8,), pose (3,), fork (1,) float32.
           py::gil_scoped_release release;
           r = env.step(a, out);
         }
-        return py::make_tuple(obs.dict(), r.reward, r.terminated, r.truncated, info_dict(r.info));
+        return py::make_tuple(obs.dict(), r.reward, r.terminated, r.truncated, info_dict(env, r.info));
       }, py::arg("action"))
+      .def("place", [](ForkliftEnv& env, std::tuple<double, double, double> pose, double fork) {
+        ObservationArrays obs = new_observation(env);
+        const sim::Observation out = obs.pointers();
+        {
+          py::gil_scoped_release release;
+          env.place({std::get<0>(pose), std::get<1>(pose), std::get<2>(pose)}, fork, out);
+        }
+        return obs.dict();
+      }, py::arg("pose"), py::arg("fork") = 0.0,
+         "Puts the forklift at pose (x, y, yaw) with its fork at a height and gives what it senses "
+         "there (tests and tools); ValueError if it would overlap an obstacle.")
       .def("render", [](ForkliftEnv& env) {
         const auto& o = env.options();
         py::array_t<uint8_t> image({o.height, o.width, 3});
@@ -188,7 +205,23 @@ ir (8,), pose (3,), fork (1,) float32.
         for (const auto& p : env.pallets()) out.append(py::make_tuple(p.pose.x, p.pose.y, p.pose.yaw, p.lift));
         return out;
       })
-      .def_property_readonly("carrying", &ForkliftEnv::carrying);
+      .def_property_readonly("carrying", &ForkliftEnv::carrying)
+      .def_property_readonly("variation", [](const ForkliftEnv& env) {
+        const sim::Variation& v = env.variation();
+        py::dict d;
+        d["kind"] = v.kind;
+        d["light"] = py::make_tuple(v.light.r, v.light.g, v.light.b);
+        d["left_rack_shift"] = v.left_rack_shift;
+        d["pallets_moved"] = v.pallets_moved;
+        if (v.has_obstacle()) {
+          d["obstacle"] = py::make_tuple(v.obstacle_center.x, v.obstacle_center.y);
+          d["obstacle_radius"] = v.obstacle_radius;
+        }
+        return d;
+      }, "The episode's scene variation: kind, light gains (r, g, b), left_rack_shift (m), "
+         "pallets_moved, and obstacle (x, y) with obstacle_radius where there is one.")
+      .def_property_readonly_static("variations", [](py::object) { return sim::Variation::kinds(); },
+                                    "Every scene variation's kind, 'none' first.");
 
   py::class_<sim::Expert>(s, "ForkliftExpert", R"doc(
 The scripted expert: pure pursuit along the route (at ``speed``, looking ``lookahead``

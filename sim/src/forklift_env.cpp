@@ -31,6 +31,9 @@ Pose2 compose(const Pose2& frame, const Pose2& p) {
   return {frame.x + c * p.x - s * p.y, frame.y + s * p.x + c * p.y, wrap_angle(frame.yaw + p.yaw)};
 }
 
+// How far ahead of the forklift's centre the tines' tips are.
+constexpr double kTipReach = 0.5 * Forklift::kLength + Forklift::kTineLength;
+
 // The distance from a point to the segment a-b.
 double segment_distance(double x, double y, double ax, double ay, double bx, double by) {
   const double dx = bx - ax, dy = by - ay, len2 = dx * dx + dy * dy;
@@ -83,6 +86,7 @@ void ForkliftOptions::validate() const {
   if (gl_backend != "auto" && gl_backend != "osmesa" && gl_backend != "egl") {
     fail("unknown gl_backend '" + gl_backend + "': expected 'auto', 'osmesa' or 'egl'");
   }
+  Variation::draw(variation, 0, task, Route(Warehouse().route()));  // throws for a bad kind
 }
 
 std::vector<ArraySpec> ForkliftEnv::observation_spec(const ForkliftOptions& o) {
@@ -133,12 +137,22 @@ ForkliftEnv::~ForkliftEnv() = default;
 ForkliftEnv::ForkliftEnv(ForkliftEnv&&) noexcept = default;
 ForkliftEnv& ForkliftEnv::operator=(ForkliftEnv&&) noexcept = default;
 
-StepInfo ForkliftEnv::reset(uint64_t seed, const Observation& out) {
+StepInfo ForkliftEnv::reset(uint64_t seed, const Observation& out, const std::string& variation) {
   const bool pallet_task = options_.task == "pallet";
+  variation_ = Variation::draw(variation.empty() ? options_.variation : variation, seed, options_.task, route_);
+  if (warehouse_.left_rack_shift() != variation_.left_rack_shift) {
+    warehouse_ = Warehouse(variation_.left_rack_shift);
+    if (renderer_) renderer_->set_static(warehouse_.static_boxes());
+  }
   forklift_ = Forklift{};
   forklift_.pose = pallet_task ? warehouse_.pallet_task_start_pose(seed) : warehouse_.start_pose(seed);
-  pallets_ = pallet_task ? warehouse_.place_task_pallets(seed, options_.pallets)
-                         : warehouse_.place_pallets(seed, options_.pallets);
+  if (pallet_task) {
+    pallets_ = warehouse_.place_task_pallets(seed, options_.pallets);
+    if (variation_.pallets_moved) pallets_ = Variation::task_pallets_moved(std::move(pallets_));
+  } else {
+    pallets_ = variation_.pallets_moved ? Variation::route_pallets_moved(seed, options_.pallets)
+                                        : warehouse_.place_pallets(seed, options_.pallets);
+  }
   target_ = pallet_task ? 0 : -1;
   carrying_ = false;
   // the world anew: Bullet's in-place reset is not bit-deterministic
@@ -150,6 +164,7 @@ StepInfo ForkliftEnv::reset(uint64_t seed, const Observation& out) {
   for (const Pallet& p : pallets_) {
     for (const Box& b : p.boxes()) obstacles_.push_back(b);
   }
+  for (const Box& b : variation_.obstacle) obstacles_.push_back(b);
   physics_ = std::make_unique<Physics>(obstacles_);
   start_ = {forklift_.pose.x, forklift_.pose.y};
   if (pallet_task) {
@@ -159,6 +174,7 @@ StepInfo ForkliftEnv::reset(uint64_t seed, const Observation& out) {
   route_s_ = route_.locate(forklift_.pose.x, forklift_.pose.y, 0.0, 0.0, 3.0);
   info_ = StepInfo{};
   info_.route_distance = pallet_task ? 0.0 : route_.distance(forklift_.pose.x, forklift_.pose.y);
+  info_.obstacle_gap = variation_.obstacle_gap(forklift_.pose, kTipReach);
   started_ = true;
   ended_ = false;
   observe(out);
@@ -213,6 +229,7 @@ StepResult ForkliftEnv::step(const float* action, const Observation& out) {
   }
   info_.collision = r.info.collision;
   info_.collided_with = r.info.collided_with;
+  info_.obstacle_gap = variation_.obstacle_gap(forklift_.pose, kTipReach);
   info_.steps += 1;
   info_.time = static_cast<double>(info_.steps) / options_.control_hz;
   const double x = forklift_.pose.x, y = forklift_.pose.y;
@@ -336,6 +353,7 @@ std::vector<Box> ForkliftEnv::dynamic_boxes() const {
   for (const Pallet& p : pallets_) {
     for (const Box& b : p.boxes()) out.push_back(b);
   }
+  out.insert(out.end(), variation_.obstacle.begin(), variation_.obstacle.end());
   return out;
 }
 
@@ -345,6 +363,7 @@ void ForkliftEnv::render(uint8_t* rgb) {
     return;
   }
   renderer_->render(forklift_.camera(options_.camera_vertical_fov()), dynamic_boxes(), rgb);
+  variation_.light_image(rgb, static_cast<int64_t>(options_.width) * options_.height);
 }
 
 void ForkliftEnv::render_map(int width, int height, uint8_t* rgb) {

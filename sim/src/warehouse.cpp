@@ -105,7 +105,7 @@ std::vector<Box> Pallet::boxes() const {
   return out;
 }
 
-Warehouse::Warehouse() {
+Warehouse::Warehouse(double left_rack_shift) : left_rack_shift_(left_rack_shift) {
   // the layout's own pattern: fixed, whatever the episode's seed
   Random pattern(20261213);
   const double t = kWallThickness, n = kSize;
@@ -115,7 +115,7 @@ Warehouse::Warehouse() {
   static_.push_back(Box::between(0, n - t, 0, n, n, kWallHeight, north));
   static_.push_back(Box::between(0, 0, 0, t, n, kWallHeight, west));
   std::vector<Box> loads;
-  add_rack(static_, loads, 6.0, 7.2, 4.0, 16.0, pattern);
+  add_rack(static_, loads, 6.0 + left_rack_shift, 7.2 + left_rack_shift, 4.0, 16.0, pattern);
   add_rack(static_, loads, 12.8, 14.0, 4.0, 16.0, pattern);
   static_.insert(static_.end(), loads.begin(), loads.end());
 

@@ -266,3 +266,74 @@ def test_render_map_shows_the_hall():
     image = env.render_map(200, 200)
     assert image.shape == (200, 200, 3) and image.dtype == np.uint8
     assert len(np.unique(image.reshape(-1, 3), axis=0)) > 10
+
+
+# -- scene variations ---------------------------------------------------------------
+
+
+@pytest.mark.filterwarnings("ignore:.*symmetric and normalized space")
+@pytest.mark.parametrize("task,variation", [("route", "box"), ("route", "dim"), ("pallet", "pallets_moved")])
+def test_a_varied_scene_passes_the_gymnasium_checker(task, variation):
+    env = gym.make("mlr/Forklift-v0", task=task, width=64, height=48, render_mode="rgb_array", variation=variation)
+    check_env(env.unwrapped, skip_render_check=False)
+    env.close()
+
+
+@pytest.mark.parametrize("variation", [v for v in mlr.envs.forklift.VARIATIONS if v != "none"])
+def test_a_variation_is_the_same_for_a_seed_and_changes_the_view(variation):
+    env = small()
+    first, info = env.reset(seed=5, options={"variation": variation})
+    assert info["variation"] == variation
+    described = env.sim.variation
+    again, _ = env.reset(seed=5, options={"variation": variation})
+    np.testing.assert_array_equal(first["camera"], again["camera"])
+    assert env.sim.variation == described
+    plain, info = env.reset(seed=5)
+    assert info["variation"] == "none" and "obstacle_gap" not in info
+    np.testing.assert_array_equal(plain["pose"], first["pose"])  # the start stays the seed's
+
+
+def test_the_light_scales_the_image_and_an_obstacle_is_seen_and_measured():
+    env = small()
+    plain, _ = env.reset(seed=2)
+    dim, _ = env.reset(seed=2, options={"variation": "dim"})
+    gain = env.sim.variation["light"][0]
+    assert 0.45 <= gain <= 0.7
+    np.testing.assert_allclose(dim["camera"], np.minimum(255, plain["camera"] * gain + 0.5).astype(np.uint8), atol=1)
+    obs, info = env.reset(seed=2, options={"variation": "person"})
+    x, y = env.sim.variation["obstacle"]
+    assert info["obstacle_gap"] > 1.0
+    # 3 m before it on the route, facing it: it fills part of the view that the plain hall does not
+    route = np.array(env.sim.route)
+
+    def off(a, b):  # the obstacle's distance from the segment a-b
+        t = np.clip(np.dot((x, y) - a, b - a) / np.dot(b - a, b - a), 0, 1)
+        return np.linalg.norm(a + t * (b - a) - (x, y))
+
+    seg = int(np.argmin([off(a, b) for a, b in zip(route[:-1], route[1:])]))
+    d = (route[seg + 1] - route[seg]) / np.linalg.norm(route[seg + 1] - route[seg])
+    pose = (x - 3.0 * d[0], y - 3.0 * d[1], float(np.arctan2(d[1], d[0])))
+    seen = env.sim.place(pose)
+    assert np.all(np.isfinite(seen["ir"]))
+    env.reset(seed=2)
+    unseen = env.sim.place(pose)
+    changed = np.abs(seen["camera"].astype(int) - unseen["camera"].astype(int)).max(axis=2) > 10
+    assert changed.mean() > 0.01
+    assert seen["ir"][0] < unseen["ir"][0]  # the front ranger sees it
+
+
+def test_bad_variations_are_refused_and_name_what_is_expected():
+    with pytest.raises(ValueError, match="unknown variation 'fog': expected one of none, dim"):
+        small(variation="fog")
+    env = small()
+    env.reset(seed=1, options={"variation": "box"})
+    with pytest.raises(ValueError, match="unknown variation"):
+        env.reset(seed=1, options={"variation": "boxes"})
+    with pytest.raises(ValueError, match="expected a variation name"):
+        env.reset(seed=1, options={"variation": 3})
+    with pytest.raises(ValueError, match="unknown options \\['light'\\]"):
+        env.reset(seed=1, options={"light": 0.5})
+    with pytest.raises(ValueError, match="the 'pallet' task has none"):
+        small(task="pallet").reset(seed=0, options={"variation": "box"})
+    with pytest.raises(ValueError, match="would overlap"):
+        env.sim.place(tuple(np.array(env.sim.variation.get("obstacle", (6.5, 10.0))).tolist()) + (0.0,))

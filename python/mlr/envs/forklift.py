@@ -12,6 +12,7 @@ from gymnasium import spaces
 from mlr import _core
 
 PRESETS = {"paper": (700, 900)}  # (height, width): the paper's camera
+VARIATIONS = tuple(_core.sim.ForkliftEnv.variations)  # the scene variations, "none" first
 
 
 def _box(spec: dict) -> spaces.Box:
@@ -34,6 +35,14 @@ class ForkliftEnv(gymnasium.Env):
     collision, route_distance, progress, steps, time and stage. ``vertical_fov``: the
     camera's vertical field of view in rad; None takes the task's (1.0 on the route, 1.6
     for the pallet, whose top would leave a 1.0 rad view before the tines enter).
+
+    variation: a change to the hall drawn from each episode's seed (``VARIATIONS``; see
+    docs/simulation.md): "none" (default), the light ("dim", "bright", "warm"),
+    "pallets_moved", "rack_shifted", or an unseen obstacle standing on the route ("box",
+    "person"; route task). ``reset(options={"variation": kind})`` picks one for that
+    episode. ``info["variation"]`` names it; with an obstacle, ``info["obstacle_gap"]``
+    is the distance in m from the tines' tips to it, and ``sim.variation`` says where it
+    stands.
     """
 
     metadata = {"render_modes": ["rgb_array"], "render_fps": 10}
@@ -52,6 +61,7 @@ class ForkliftEnv(gymnasium.Env):
         camera: bool = True,
         vertical_fov: Optional[float] = None,
         gl_backend: str = "auto",
+        variation: str = "none",
     ) -> None:
         if preset is not None:
             if preset not in PRESETS:
@@ -63,7 +73,7 @@ class ForkliftEnv(gymnasium.Env):
         fov = 0.0 if vertical_fov is None else float(vertical_fov)  # 0: the task's
         self._sim = _core.sim.ForkliftEnv(task, int(width), int(height), fov, float(control_hz),
                                          5.0 * float(control_hz), float(time_limit), int(pallets), bool(camera),
-                                         gl_backend)
+                                         gl_backend, str(variation))
         self.observation_space = spaces.Dict({s["name"]: _box(s) for s in self._sim.observation_spec()})
         self.action_space = _box(_core.sim.ForkliftEnv.action_spec())
         self.metadata = dict(self.metadata, render_fps=int(control_hz))
@@ -84,7 +94,13 @@ class ForkliftEnv(gymnasium.Env):
         episode = int(seed) if seed is not None else int(self.np_random.integers(0, 2**63 - 1))
         if episode < 0:
             raise ValueError(f"ForkliftEnv.reset: expected a seed >= 0, got {seed}")
-        obs, info = self._sim.reset(episode)
+        unknown = sorted(set(options or {}) - {"variation"})
+        if unknown:
+            raise ValueError(f"ForkliftEnv.reset: unknown options {unknown}: expected only 'variation'")
+        variation = (options or {}).get("variation", "")
+        if not isinstance(variation, str):
+            raise ValueError(f"ForkliftEnv.reset: expected a variation name (str), got {type(variation).__name__}")
+        obs, info = self._sim.reset(episode, variation)
         info["seed"] = episode
         self._last = obs
         return obs, info

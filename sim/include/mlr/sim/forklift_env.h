@@ -12,6 +12,7 @@
 
 #include "mlr/sim/forklift.h"
 #include "mlr/sim/route.h"
+#include "mlr/sim/variation.h"
 #include "mlr/sim/warehouse.h"
 
 namespace mlr::sim {
@@ -39,6 +40,8 @@ struct ForkliftOptions {
   int pallets = 3;                ///< pallets placed in the right aisle
   bool camera = true;             ///< false: no rendering, the image is black (physics-only runs)
   std::string gl_backend = "auto";  ///< "auto" (OSMesa, then EGL), "osmesa" or "egl"
+  /// The scene variation of every episode unless reset() names another (variation.h).
+  std::string variation = "none";
 
   /// The paper's camera: 900 x 700.
   static ForkliftOptions paper();
@@ -67,6 +70,9 @@ struct StepInfo {
   int64_t steps = 0;
   double time = 0;            ///< simulated seconds since reset
   int stage = 0;              ///< pallet task: 0 approach, 1 lift, 2 carry, 3 set down, 4 done
+  /// m from the tines' tips to the variation's obstacle (Variation::obstacle_gap); +inf
+  /// without one.
+  double obstacle_gap = 0;
 };
 
 struct StepResult {
@@ -94,8 +100,10 @@ class ForkliftEnv {
   static ArraySpec action_spec();
 
   /// Starts an episode: the world is built anew, the start pose and the pallets come
-  /// from the seed. Writes the first observation.
-  StepInfo reset(uint64_t seed, const Observation& out);
+  /// from the seed, and so does the scene variation (`variation`, or where empty the
+  /// options'; Variation::draw throws std::invalid_argument for a bad one, and the
+  /// environment is left as it was). Writes the first observation.
+  StepInfo reset(uint64_t seed, const Observation& out, const std::string& variation = "");
   /// One control step (1 / control_hz simulated seconds) under the action (3 values,
   /// clipped into the action spec). Throws std::invalid_argument for a value that is
   /// not finite, std::logic_error before reset() or after the episode ended.
@@ -124,9 +132,12 @@ class ForkliftEnv {
   bool carrying() const noexcept { return carrying_; }
   /// Arc length along the route reached so far (route task).
   double route_position() const noexcept { return route_s_; }
-  /// Every colliding box of the current episode (the static ones, then the pallets').
+  /// Every colliding box of the current episode (the static ones, the pallets', then the
+  /// variation's obstacle).
   const std::vector<Box>& obstacles() const noexcept { return obstacles_; }
   const StepInfo& info() const noexcept { return info_; }
+  /// The episode's scene variation.
+  const Variation& variation() const noexcept { return variation_; }
 
  private:
   void observe(const Observation& out);
@@ -137,6 +148,7 @@ class ForkliftEnv {
   ForkliftLimits limits_;
   Warehouse warehouse_;
   Route route_;
+  Variation variation_;
   Forklift forklift_;
   std::vector<Pallet> pallets_;
   std::vector<Box> obstacles_;

@@ -51,8 +51,11 @@ class Warehouse {
  public:
   static constexpr double kSize = 20.0;  ///< the hall is [0, 20] x [0, 20] m
 
-  /// The hall (the same every time).
-  Warehouse();
+  /// The hall (the same every time). left_rack_shift moves the left rack (R1) and its
+  /// loads that far along x (m; a scene variation, see variation.h): its floor lines stay.
+  explicit Warehouse(double left_rack_shift = 0.0);
+  /// How far the left rack is moved from its place, m.
+  double left_rack_shift() const noexcept { return left_rack_shift_; }
 
   /// Everything that does not move: floor, walls, panels, racks and their loads,
   /// markings. Colliding boxes first.
@@ -84,6 +87,7 @@ class Warehouse {
  private:
   std::vector<Box> static_;
   std::vector<Point2> route_;
+  double left_rack_shift_ = 0;
   Zone start_, goal_, drop_, pallet_zone_;
 };
 
