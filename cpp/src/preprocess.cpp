@@ -2,6 +2,7 @@
 // of channels, and the JSON form saved in models.
 #include "mlr/preprocess.h"
 
+#include <algorithm>
 #include <cmath>
 #include <cstdio>
 #include <cstring>
@@ -81,6 +82,27 @@ void transform_image(const PreprocessPart& p, const uint8_t* image, uint8_t* out
     cv::resize(converted, result, result.size(), 0, 0, cv::INTER_AREA);
   }
   if (result.data != out) fail("internal error: the transform did not write in place");
+}
+
+// out = ((v - mean_c) / sd_c - offset) * factor for each value v of channel c (pixels
+// interleaved), with the channel's mean and standard deviation over this image; a flat
+// channel gives (0 - offset) * factor
+void normalized_image(const PreprocessPart& p, const uint8_t* pixels, double offset, double factor, float* out) {
+  const int channels = p.output_channels();
+  const int64_t count = int64_t{p.height} * p.width;
+  for (int c = 0; c < channels; ++c) {
+    double sum = 0, sum2 = 0;
+    for (int64_t i = 0; i < count; ++i) {
+      const double v = pixels[i * channels + c];
+      sum += v;
+      sum2 += v * v;
+    }
+    const double mean = sum / count, var = std::max(0.0, sum2 / count - mean * mean);
+    const double inv = var > 1e-12 ? 1.0 / std::sqrt(var) : 0.0;
+    for (int64_t i = 0; i < count; ++i) {
+      out[i * channels + c] = static_cast<float>(((pixels[i * channels + c] - mean) * inv - offset) * factor);
+    }
+  }
 }
 
 void check_weights(const PreprocessPart& p) {
@@ -169,7 +191,7 @@ Preprocess Preprocess::vector(int64_t n_features, std::string channel) {
 
 PreprocessPart Preprocess::image_part(std::string channel, int source_height, int source_width, int source_channels,
                                       ImageColor color, int height, int width, double scale, double weight,
-                                      double offset, ImageCrop crop) {
+                                      double offset, ImageCrop crop, bool normalize) {
   check_image(source_height, source_width, source_channels, color, height, width, crop);
   PreprocessPart part;
   part.channel = std::move(channel);
@@ -184,6 +206,7 @@ PreprocessPart Preprocess::image_part(std::string channel, int source_height, in
   part.scale = {scale};
   part.weight = weight;
   part.offset = {offset};
+  part.normalize = normalize;
   check_weights(part);
   return part;
 }
@@ -317,7 +340,11 @@ void Preprocess::apply(const Sample& sample, float* out) const {
       pixels.resize(n);
       transform_image(p, static_cast<const uint8_t*>(c.data), pixels.data());
       const double factor = weighted ? p.scale[0] * p.weight : 1, offset = weighted ? p.offset[0] : 0;
-      for (int64_t k = 0; k < n; ++k) out[k] = static_cast<float>((pixels[k] - offset) * factor);
+      if (p.normalize) {
+        normalized_image(p, pixels.data(), offset, factor, out);
+      } else {
+        for (int64_t k = 0; k < n; ++k) out[k] = static_cast<float>((pixels[k] - offset) * factor);
+      }
     } else if (weighted) {
       for (int64_t k = 0; k < n; ++k) out[k] = static_cast<float>((c.value(k) - p.offset_at(k)) * p.scale_at(k) * p.weight);
     } else {
@@ -340,6 +367,7 @@ nlohmann::json part_json(const PreprocessPart& p, bool with_weights) {
     if (p.color.kind == ImageColor::Kind::kRedExcess || p.color.kind == ImageColor::Kind::kKey) {
       j["color"] = p.color.name();
     }
+    if (p.normalize) j["normalize"] = true;
   } else {
     j = {{"kind", "vector"}, {"features", p.size}};
   }
@@ -409,9 +437,14 @@ PreprocessPart part_from(const nlohmann::json& j) {
         fail("'color' names red_excess or a key (with gray false), got " + j.at("color").dump());
       }
     }
+    bool normalize = false;
+    if (j.contains("normalize")) {
+      if (!j.at("normalize").is_boolean()) fail("expected true or false for 'normalize', got " + j.at("normalize").dump());
+      normalize = j.at("normalize").get<bool>();
+    }
     return Preprocess::image_part(channel, small(s[0]), small(s[1]), small(s[2]), color,
                                   small(size[0]), small(size[1]), number(j, "scale", 1), number(j, "weight", 1),
-                                  number(j, "offset", 0), crop);
+                                  number(j, "offset", 0), crop, normalize);
   }
   fail("unknown kind '" + kind + "' (expected vector, image or fused)");
 }
@@ -440,6 +473,7 @@ Preprocess Preprocess::from_json(const std::string& text) {
       return fused(std::move(parts));
     }
     const PreprocessPart part = part_from(j);
+    if (part.normalize) fail("'normalize' needs a fused transform (its values are not bytes)");
     if (part.image) {
       return image(part.source_height, part.source_width, part.source_channels, part.color, part.height, part.width,
                    part.channel, part.crop);

@@ -60,7 +60,7 @@ def learn_options_of(model: Model) -> dict:
         if part.kind != "image":
             return (part.channel, float(part.weight))
         return View(part.channel, None if alone else float(part.weight), color=part.color, crop=part.crop,
-                    resize=tuple(part.output_shape[:2]))
+                    resize=tuple(part.output_shape[:2]), normalize=bool(part.normalize))
 
     options["inputs"] = [view(p) for p in pre.parts]
     return options

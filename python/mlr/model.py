@@ -109,11 +109,13 @@ def _crops(crop, inputs) -> Dict[str, Tuple[int, int, int, int]]:
 
 
 def _standardised(memory: Memory, schema, inputs: List[View], outputs: List[str], color: str,
-                  resize: Optional[Tuple[int, int]], max_pixels: Optional[int], crop=None) -> _core.Preprocess:
+                  resize: Optional[Tuple[int, int]], max_pixels: Optional[int], crop=None,
+                  normalize: bool = False) -> _core.Preprocess:
     """The transform of the inputs: one image alone stays bytes (cropped, its colour
-    converted, resized); any other mix is fused, each view scaled by the recorded data
-    to a total variance of 1 (numeric channels column by column), then multiplied by
-    its weight. A view's own colour, crop and size come before Model.learn's."""
+    converted, resized) unless it is normalised; any other mix is fused, each view
+    scaled by the recorded data to a total variance of 1 (numeric channels column by
+    column), then multiplied by its weight. A view's own colour, crop, size and
+    normalisation come before Model.learn's."""
     crops = _crops(crop, [(v.channel, v.weight) for v in inputs])
 
     def image(channel, view: View, **weights):
@@ -140,16 +142,21 @@ def _standardised(memory: Memory, schema, inputs: List[View], outputs: List[str]
     unknown = [name for name in crops if name not in {c.name for c, _ in channels if c.kind == "image"}]
     if unknown and isinstance(crop, Mapping):
         raise ValueError(f"Model.learn: crop names {', '.join(unknown)}, which is not an image input")
-    if len(channels) == 1 and channels[0][0].kind == "image" and channels[0][1].weight is None:
+    def normalized(view: View) -> bool:
+        return normalize if view.normalize is None else view.normalize
+
+    if (len(channels) == 1 and channels[0][0].kind == "image" and channels[0][1].weight is None
+            and not normalized(channels[0][1])):
         return _core.Preprocess.image(**image(*channels[0]))
     parts = []
     for channel, view in channels:
         weight = 1.0 if view.weight is None else view.weight
         if channel.kind == "image":
-            pixels = memory.inputs(_core.Preprocess.image(**image(channel, view)))
+            seen = dict(image(channel, view), normalize=normalized(view))
+            pixels = memory.inputs(_core.Preprocess.fused([_core.Preprocess.image_part(**seen, scale=1.0)]))
             spread = np.sqrt(_column_variance_sum(pixels))
-            parts.append(_core.Preprocess.image_part(**image(channel, view),
-                                                     scale=1.0 / spread if spread > 0 else 1 / 255, weight=weight))
+            parts.append(_core.Preprocess.image_part(**seen, scale=1.0 / spread if spread > 0 else 1 / 255,
+                                                     weight=weight))
         else:
             values = memory.outputs(channel.name).astype(np.float64)
             mean, sd = values.mean(axis=0), values.std(axis=0, ddof=1) if len(values) > 1 else np.zeros(values.shape[1])
@@ -165,6 +172,8 @@ def _card_input(part) -> dict:
     out = {"channel": part.channel, "kind": part.kind, "weight": part.weight}
     if part.kind == "image":
         out.update(color=part.color, size=list(part.output_shape[:2]), crop=part.crop and list(part.crop))
+        if part.normalize:
+            out["normalize"] = True
     return out
 
 
@@ -205,6 +214,7 @@ class Model:
         crop=None,
         gray: bool = True,
         color: Optional[str] = None,
+        normalize: bool = False,
         rule: str = "vote",
         novelty_threshold: Optional[float] = 3.0,
         method: str = "auto",
@@ -223,6 +233,10 @@ class Model:
         (one for every image input, or {channel: rectangle}; None: the whole image).
         color: the colour conversion of images ("none", "gray", "red_excess",
         "key:R,G,B,TOLERANCE"; see mlr.Preprocess.image); None: gray where ``gray``.
+        normalize: standardise each image's channels per sample (mean 0, standard
+        deviation 1), so that a change of the light's level or colour (a gain per
+        channel) does not move the image in the eigenspace; an image alone is then
+        fused (float values), not bytes.
         An mlr.View among the inputs sees its image its own way (colour, crop, size),
         and one image may be seen several ways: [View("camera", 1, color="key:..."),
         View("camera", 1, color="red_excess", crop=(70, 40, 50, 80), resize=(50, 80))].
@@ -266,7 +280,8 @@ class Model:
                 raise ValueError(f"Model.learn: no input channels besides the outputs in {', '.join(names)}")
         if color is None:
             color = "gray" if gray else "none"
-        preprocess = _standardised(memory, schema, chosen, output_names, color, resize, max_pixels, crop)
+        preprocess = _standardised(memory, schema, chosen, output_names, color, resize, max_pixels, crop,
+                                   bool(normalize))
         if callable(progress):
             report = progress
             load_progress, learn_progress = (lambda f: report("loading", f)), (lambda f: report("learning", f))

@@ -25,8 +25,11 @@ class View:
     unweighted, which for one image alone means it is learned as bytes). For image
     channels: color, the conversion ("none", "gray", "red_excess" or
     "key:R,G,B,TOLERANCE"; see mlr.Preprocess.image), crop, the rectangle (top, left,
-    height, width) read, resize, the (height, width) it is resized to; None takes
-    Model.learn's own gray, crop and resize (or max_pixels) options.
+    height, width) read, resize, the (height, width) it is resized to, normalize,
+    whether each of its channels is standardised per image (mean 0, standard deviation
+    1: a light's level and colour, gains per channel, cancel; see
+    mlr.Preprocess.image_part); None takes Model.learn's own gray, crop, resize (or
+    max_pixels) and normalize options.
     """
 
     channel: str
@@ -34,6 +37,7 @@ class View:
     color: Optional[str] = None
     crop: Optional[Tuple[int, int, int, int]] = None
     resize: Optional[Tuple[int, int]] = None
+    normalize: Optional[bool] = None
 
     def __post_init__(self) -> None:
         if not isinstance(self.channel, str) or not self.channel:
@@ -46,6 +50,10 @@ class View:
             if not (np.isfinite(weight) and weight >= 0):
                 raise ValueError(f"View {self.channel!r}: expected a weight >= 0, got {self.weight!r}")
             object.__setattr__(self, "weight", weight)
+        if self.normalize is not None and not isinstance(self.normalize, (bool, np.bool_)):
+            raise ValueError(f"View {self.channel!r}: expected normalize True or False, got {self.normalize!r}")
+        if self.normalize is not None:
+            object.__setattr__(self, "normalize", bool(self.normalize))
         if self.color is not None:
             try:  # the one parser of conversion names is the C++ one
                 _core.Preprocess.image(1, 1, 3, color=self.color)
@@ -65,5 +73,6 @@ class View:
 
     @property
     def shapes_image(self) -> bool:
-        """Whether it says how to see an image (colour, crop or size)."""
-        return self.color is not None or self.crop is not None or self.resize is not None
+        """Whether it says how to see an image (colour, crop, size or normalisation)."""
+        return (self.color is not None or self.crop is not None or self.resize is not None
+                or self.normalize is not None)

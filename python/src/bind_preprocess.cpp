@@ -69,6 +69,8 @@ void BindPreprocess(py::module_& m) {
         if (!p.image) return py::none();
         return py::str(p.color.name());
       }, "An image part's colour conversion: none, gray, red_excess or key:R,G,B,TOLERANCE (None for numbers).")
+      .def_readonly("normalize", &PreprocessPart::normalize,
+                    "Whether an image part standardises each of its channels per image (image_part).")
       .def_property_readonly("offset", [](const PreprocessPart& p) { return numbers_of(p.offset); },
                              "One offset for the part (a float), or one per value (an array).")
       .def_property_readonly("scale", [](const PreprocessPart& p) { return numbers_of(p.scale); },
@@ -129,15 +131,19 @@ is within TOLERANCE of R, G, B, else 0); otherwise gray when ``gray`` is true.
                   "A fused transform of parts from image_part() and vector_part().")
       .def_static("image_part", [](std::string channel, int source_height, int source_width, int source_channels,
                                    bool gray, int height, int width, double scale, double weight, double offset,
-                                   const py::object& crop, const py::object& color) {
+                                   const py::object& crop, const py::object& color, bool normalize) {
         return Preprocess::image_part(std::move(channel), source_height, source_width, source_channels,
-                                      color_of(gray, color), height, width, scale, weight, offset, crop_of(crop));
+                                      color_of(gray, color), height, width, scale, weight, offset, crop_of(crop),
+                                      normalize);
       }, py::arg("channel"), py::arg("source_height"), py::arg("source_width"), py::arg("source_channels") = 3,
          py::arg("gray") = true, py::arg("height") = 0, py::arg("width") = 0, py::arg("scale") = 1.0 / 255.0,
          py::arg("weight") = 1.0, py::arg("offset") = 0.0, py::arg("crop") = py::none(), py::arg("color") = py::none(),
+         py::arg("normalize") = false,
          "An image channel's part of a fused transform: the crop (top, left, height, width) of the source, if "
          "given, its colour converted (color, as in image(), else gray when gray is true) and resized; pixels "
-         "become (p - offset) * scale * weight (by default p / 255, in [0, 1]). A channel may have several parts.")
+         "become (p - offset) * scale * weight (by default p / 255, in [0, 1]). normalize: each output channel "
+         "is first standardised over its pixels, per image (mean 0, standard deviation 1; a flat one gives 0), "
+         "which takes out a light's level and colour. A channel may have several parts.")
       .def_static("vector_part", [](std::string channel, int64_t size, const py::object& scale, double weight,
                                     const py::object& offset) {
         return Preprocess::vector_part(std::move(channel), size, as_numbers(scale, "scale"), weight,

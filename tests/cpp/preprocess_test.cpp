@@ -314,3 +314,87 @@ TEST(Preprocess, BadJsonIsInvalidArgument) {
 
 }  // namespace
 }  // namespace mlr
+
+namespace mlr {
+namespace {
+
+std::vector<float> run_fused(const Preprocess& p, const std::vector<uint8_t>& image, int h, int w, int c) {
+  Sample s;
+  s.add_image("camera", h, w, c, image.data());
+  std::vector<float> out(static_cast<size_t>(p.output_size()));
+  p.apply(s, out.data());
+  return out;
+}
+
+// normalisation: each output channel per image to mean 0 and standard deviation 1,
+// before offset, scale and weight; a gain per channel (a light's level and colour)
+// cancels to within the rounding of the gained bytes; a flat channel gives 0
+TEST(Preprocess, NormalizeStandardisesEachChannelPerImage) {
+  const int h = 12, w = 16;
+  const std::vector<uint8_t> rgb = random_image(h, w, 3, 5);
+  const auto part = [&](ImageColor color, bool normalize, double scale = 1.0, double weight = 1.0) {
+    return Preprocess::fused({Preprocess::image_part("camera", h, w, 3, color, 6, 8, scale, weight, 0.0, {},
+                                                     normalize)});
+  };
+  const std::vector<float> x = run_fused(part(ImageColor(false), true), rgb, h, w, 3);
+  ASSERT_EQ(x.size(), 6u * 8 * 3);
+  for (int c = 0; c < 3; ++c) {
+    double sum = 0, sum2 = 0;
+    for (int i = 0; i < 48; ++i) sum += x[i * 3 + c], sum2 += double(x[i * 3 + c]) * x[i * 3 + c];
+    EXPECT_NEAR(sum / 48, 0.0, 1e-5);
+    EXPECT_NEAR(sum2 / 48, 1.0, 1e-4);
+  }
+  // against the formula, after the same resize
+  const std::vector<float> raw = run_fused(part(ImageColor(false), false, 1.0), rgb, h, w, 3);
+  for (int c = 0; c < 3; ++c) {
+    double mean = 0, var = 0;
+    for (int i = 0; i < 48; ++i) mean += raw[i * 3 + c] / 48;
+    for (int i = 0; i < 48; ++i) var += (raw[i * 3 + c] - mean) * (raw[i * 3 + c] - mean) / 48;
+    for (int i = 0; i < 48; ++i) EXPECT_NEAR(x[i * 3 + c], (raw[i * 3 + c] - mean) / std::sqrt(var), 1e-4);
+  }
+  // scale and weight apply after it
+  const std::vector<float> scaled = run_fused(part(ImageColor(false), true, 0.5, 3.0), rgb, h, w, 3);
+  for (size_t i = 0; i < x.size(); ++i) EXPECT_NEAR(scaled[i], 1.5f * x[i], 1e-5);
+  // a gain per channel, with the bytes rounded: the features barely move
+  std::vector<uint8_t> warm = rgb;
+  for (size_t i = 0; i < warm.size(); ++i) {
+    const double gain = i % 3 == 0 ? 0.9 : i % 3 == 1 ? 0.75 : 0.55;
+    warm[i] = static_cast<uint8_t>(std::lround(rgb[i] * gain));
+  }
+  const std::vector<float> y = run_fused(part(ImageColor(false), true), warm, h, w, 3);
+  double diff = 0;
+  for (size_t i = 0; i < x.size(); ++i) diff = std::max(diff, double(std::abs(x[i] - y[i])));
+  EXPECT_LT(diff, 0.05);
+  const std::vector<float> unnormalized = run_fused(part(ImageColor(false), false), warm, h, w, 3);
+  double moved = 0;
+  for (size_t i = 0; i < raw.size(); ++i) moved = std::max(moved, double(std::abs(raw[i] - unnormalized[i])));
+  EXPECT_GT(moved, 50.0);
+  // a flat image: zeros, not NaN
+  const std::vector<float> flat = run_fused(part(ImageColor(true), true), std::vector<uint8_t>(h * w * 3, 77), h, w, 3);
+  for (float v : flat) EXPECT_EQ(v, 0.0f);
+}
+
+TEST(Preprocess, NormalizeIsSavedAndNeedsAFusedTransform) {
+  const Preprocess p = Preprocess::fused(
+      {Preprocess::image_part("camera", 12, 16, 3, ImageColor(true), 6, 8, 1.0, 1.0, 0.0, {}, true),
+       Preprocess::image_part("camera", 12, 16, 3, ImageColor(true), 6, 8, 1.0, 1.0, 0.0, {}, false)});
+  EXPECT_NE(p.to_json().find(R"("normalize":true)"), std::string::npos) << p.to_json();
+  const Preprocess back = Preprocess::from_json(p.to_json());
+  EXPECT_EQ(back, p);
+  EXPECT_TRUE(back.parts()[0].normalize);
+  EXPECT_FALSE(back.parts()[1].normalize);  // the two differ by it alone: both allowed
+  EXPECT_TRUE(throws_with<std::invalid_argument>(
+      [] {
+        Preprocess::from_json(R"({"kind":"image","source":[4,4,3],"gray":true,"size":[2,2],"normalize":true})");
+      },
+      "'normalize' needs a fused transform"));
+  EXPECT_TRUE(throws_with<std::invalid_argument>(
+      [] {
+        Preprocess::from_json(
+            R"({"kind":"fused","parts":[{"kind":"image","channel":"c","source":[4,4,3],"gray":true,"size":[2,2],"normalize":1}]})");
+      },
+      "expected true or false for 'normalize'"));
+}
+
+}  // namespace
+}  // namespace mlr

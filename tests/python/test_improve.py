@@ -150,11 +150,11 @@ def test_relearning_an_image_model_keeps_its_views(tmp_path):
     mlr.collect(Picture(), lambda obs: np.zeros(1, np.float32), 3, tmp_path / "m", progress=False)
     model = mlr.Model.learn(tmp_path / "m", resize=(4, 6), n_components=5)
     options = learn_options_of(model)
-    assert options["inputs"] == [mlr.View("observation", color="gray", resize=(4, 6))]
+    assert options["inputs"] == [mlr.View("observation", color="gray", resize=(4, 6), normalize=False)]
     assert mlr.Model.learn(tmp_path / "m", **options).preprocess == model.preprocess
     fused = mlr.Model.learn(tmp_path / "m", inputs="observation:2", resize=(8, 12), gray=False, n_components=5)
     options = learn_options_of(fused)
-    assert options["inputs"] == [mlr.View("observation", 2.0, color="none", resize=(8, 12))]
+    assert options["inputs"] == [mlr.View("observation", 2.0, color="none", resize=(8, 12), normalize=False)]
     assert mlr.Model.learn(tmp_path / "m", **options).preprocess == fused.preprocess
     # one image seen two ways, at two sizes
     views = [mlr.View("observation", 1, color="key:200,10,10,60", resize=(4, 6)),
@@ -162,7 +162,8 @@ def test_relearning_an_image_model_keeps_its_views(tmp_path):
     two = mlr.Model.learn(tmp_path / "m", inputs=views, n_components=5)
     assert [p.color for p in two.preprocess.parts] == ["key:200,10,10,60", "red_excess"]
     options = learn_options_of(two)
-    assert options["inputs"][1] == mlr.View("observation", 0.5, color="red_excess", crop=(8, 0, 8, 24), resize=(8, 24))
+    assert options["inputs"][1] == mlr.View("observation", 0.5, color="red_excess", crop=(8, 0, 8, 24), resize=(8, 24),
+                                            normalize=False)
     assert mlr.Model.learn(tmp_path / "m", **options).preprocess == two.preprocess
 
 

@@ -197,10 +197,42 @@ def test_views_see_one_image_several_ways(memory, tmp_path):
     ({"channel": "c", "color": "key:300,2,3,4"}, "in \\[0, 255\\]"),
     ({"channel": "c", "crop": (1, 2, 3)}, "expected crop \\(top, left, height, width\\)"),
     ({"channel": "c", "resize": (0, 4)}, "expected resize \\(height, width\\) of at least 1"),
+    ({"channel": "c", "normalize": "yes"}, "expected normalize True or False"),
 ])
 def test_bad_views_say_what_was_expected(kwargs, message):
     with pytest.raises(ValueError, match=message):
         mlr.View(**kwargs)
+
+
+def test_normalised_images_ignore_a_gain_per_channel(memory, tmp_path, mlr_cli):
+    model = mlr.Model.learn(memory, inputs=[mlr.View("camera", color="none", resize=(6, 8))], normalize=True,
+                            n_components=4)
+    part = model.preprocess.parts[0]
+    assert model.preprocess.kind == "fused" and part.normalize and part.weight == 1.0
+    assert model.card["inputs"][0]["normalize"] is True
+    frame = mlr.Memory.open(memory).recordings[0].image("camera", 1)
+    observation = {"camera": frame, "ir": np.zeros(4), "pose": np.zeros(3)}
+    x = model.features(observation)
+    # the oracle: numpy standardising each channel of the resized image, then the learned scale
+    small = mlr.Preprocess.image(12, 16, 3, color="none", height=6, width=8).apply(frame).reshape(48, 3)
+    expected = ((small - small.mean(0)) / small.std(0)).reshape(-1) * part.scale
+    np.testing.assert_allclose(x, expected, rtol=1e-4, atol=1e-6)
+    warm = np.round(frame * np.array([1.0, 0.85, 0.6])).astype(np.uint8)
+    moved = np.abs(model.features(dict(observation, camera=warm)) - x).max()
+    plain = mlr.Model.learn(memory, inputs=[mlr.View("camera", color="none", resize=(6, 8))], n_components=4)
+    assert moved < 0.05 * np.abs(x).max()
+    assert not np.allclose(plain.features(dict(observation, camera=warm)), plain.features(observation))
+    # a view says so for itself; the others follow Model.learn's option
+    mixed = mlr.Model.learn(memory, inputs=[mlr.View("camera", 1, color="gray", normalize=False), ("ir", 0.5)],
+                            normalize=True, n_components=3)
+    assert not mixed.preprocess.parts[0].normalize
+    # saved, re-learned as it was, and from the command line
+    model.save(tmp_path / "n.mlr")
+    assert mlr.Model.load(tmp_path / "n.mlr").preprocess == model.preprocess
+    from mlr.improve import learn_options_of
+    assert learn_options_of(model)["inputs"][0].normalize is True
+    mlr_cli("learn", memory, "--normalize", "-n", "3", "-o", tmp_path / "cli.mlr", "-q")
+    assert mlr.Model.load(tmp_path / "cli.mlr").preprocess.parts[0].normalize
 
 
 def test_the_policy_fits_the_neighbours_commands_locally(memory):

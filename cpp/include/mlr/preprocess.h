@@ -64,6 +64,11 @@ struct PreprocessPart {
   // parts standardised column by column)
   std::vector<double> offset = {0}, scale = {1};
   double weight = 1;
+  /// Image parts of fused transforms: each of the output's channels shifted to a mean
+  /// of 0 and scaled to a standard deviation of 1 over its pixels, per sample, before
+  /// offset, scale and weight (a flat channel gives zeros). A light's level and colour
+  /// multiply each channel by a gain; this takes the gains out.
+  bool normalize = false;
 
   /// Values this part contributes.
   int64_t output_size() const noexcept;
@@ -103,11 +108,12 @@ class Preprocess {
   /// Throws std::invalid_argument.
   static Preprocess fused(std::vector<PreprocessPart> parts);
 
-  /// An image part for fused(): the same checks as image(); pixels scale to [0, 1] by default.
+  /// An image part for fused(): the same checks as image(); pixels scale to [0, 1] by
+  /// default. normalize: standardise each output channel per sample (PreprocessPart).
   static PreprocessPart image_part(std::string channel, int source_height, int source_width, int source_channels,
                                    ImageColor color, int height = 0, int width = 0, double scale = 1.0 / 255.0,
                                    double weight = 1,
-                                   double offset = 0, ImageCrop crop = {});
+                                   double offset = 0, ImageCrop crop = {}, bool normalize = false);
   /// A numeric part for fused(): offset and scale hold one value, or one per value
   /// (size), all finite, scales non-zero.
   static PreprocessPart vector_part(std::string channel, int64_t size, std::vector<double> scale = {1},

@@ -129,7 +129,7 @@ def _learn_memory(args: argparse.Namespace) -> int:
                 max_components=args.max_components)  # none given: Model.learn's defaults
     t0 = time.perf_counter()
     model = Model.learn(root, inputs, args.outputs, resize=args.resize, gray=not args.color, crop=args.crop,
-                        rule=args.rule, novelty_threshold=None if args.novelty_threshold < 0 else args.novelty_threshold,
+                        normalize=args.normalize, rule=args.rule, novelty_threshold=None if args.novelty_threshold < 0 else args.novelty_threshold,
                         method=args.method, seed=args.seed, progress=not args.quiet, **rule)
     card = model.card
     print(f"learned from {card['samples']} samples of {card['recordings']} recording(s) in {root} in "
@@ -158,8 +158,9 @@ def cmd_learn(args: argparse.Namespace) -> int:
         mlr.set_num_threads(args.threads)
     if source.is_dir() and _is_memory(source):
         return _learn_memory(args)
-    if args.inputs or args.fuse or args.channel or args.outputs or args.crop:
-        raise CliError("--inputs, --fuse, --channel, --outputs and --crop are for memory roots (folders of recordings)")
+    if args.inputs or args.fuse or args.channel or args.outputs or args.crop or args.normalize:
+        raise CliError("--inputs, --fuse, --channel, --outputs, --crop and --normalize are for memory roots "
+                       "(folders of recordings)")
     t0 = time.perf_counter()
     if source.is_dir():
         X, pre, what = _load_folder(source, gray=not args.color, resize=args.resize, quiet=args.quiet)
@@ -331,6 +332,9 @@ def add_learn_parsers(sub) -> None:
                             "300 pixels with their aspect, 120x160 -> 15x20)")
     learn.add_argument("--crop", type=crop, metavar="TOP,LEFT,HEIGHT,WIDTH",
                        help="memory roots: read only this rectangle of each image (before gray and resize)")
+    learn.add_argument("--normalize", action="store_true",
+                       help="memory roots: standardise each image's channels per sample (light level and colour "
+                            "cancel; see docs/experiments.md)")
     learn.add_argument("--color", action="store_true", help="keep colour (folders are made gray by default)")
     learn.add_argument("--gray", action="store_true", help="convert .npy colour images to gray")
     learn.add_argument("--seed", type=int, default=0)
