@@ -41,6 +41,7 @@ add_library(mlr_core
   src/schema.cpp
   src/seed_layout.cpp
   src/symmetric_eigen.cpp
+  src/watch.cpp
 )
 add_library(mlr::core ALIAS mlr_core)
 set_target_properties(mlr_core PROPERTIES OUTPUT_NAME mlr EXPORT_NAME core

@@ -43,7 +43,13 @@ Model from_reader(const detail::ArchiveReader& r) {
     r.fail(error.what());  // inside one file, an index of another eigenspace is corruption
   }
   try {
-    return Model(std::move(recognizer), r.text("card"));
+    Model model(std::move(recognizer), r.text("card"));
+    if (r.has("watch")) {
+      const auto& w = r.get("watch", detail::DType::kU8, 1);
+      model.set_watch(std::make_shared<const Watch>(Watch::deserialize(
+          std::string(reinterpret_cast<const char*>(w.data), w.nbytes), r.name() + " (its watch)")));
+    }
+    return model;
   } catch (const std::invalid_argument& error) {
     r.fail(error.what());
   }
@@ -112,13 +118,23 @@ std::string Model::card_string(const std::string& key) const {
   return it != j.end() && it->is_string() ? it->get<std::string>() : std::string();
 }
 
+void Model::set_watch(std::shared_ptr<const Watch> watch) {
+  if (watch && watch->size() != recognizer_->size()) {
+    throw std::invalid_argument("Model: the watch holds " + std::to_string(watch->size()) +
+                                " stored samples, the memory index " + std::to_string(recognizer_->size()));
+  }
+  watch_ = std::move(watch);
+}
+
 std::string Model::serialize() const {
   const std::string eigenspace = recognizer_->eigenspace().serialize();
   const std::string index = recognizer_->serialize();
+  const std::string watch = watch_ ? watch_->serialize() : std::string();
   detail::ArchiveWriter w(kKind);
   w.add_text("card", card_);
   w.add("eigenspace", detail::DType::kU8, {eigenspace.size()}, eigenspace.data());
   w.add("index", detail::DType::kU8, {index.size()}, index.data());
+  if (watch_) w.add("watch", detail::DType::kU8, {watch.size()}, watch.data());
   return w.bytes();
 }
 

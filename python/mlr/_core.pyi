@@ -6,7 +6,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Channel', 'Eigenspace', 'FormatError', 'Memory', 'Model', 'Preprocess', 'PreprocessPart', 'Provenance', 'Reason', 'Recognition', 'Recognizer', 'RecordingIssue', 'RecordingReader', 'RecordingWriter', 'Schema', 'active_isa', 'detected_isa', 'encode_image', 'export_seed', 'import_seed', 'is_seed_recording', 'learn', 'load_images', 'num_threads', 'read_image', 'repair_recording', 'seed_keys', 'set_max_isa', 'set_num_threads', 'sim', 'summarize_episodes', 'supported_isas', 't_quantile_975', 'wilson_interval', 'write_image']
+__all__: list[str] = ['Channel', 'Eigenspace', 'FormatError', 'Memory', 'Model', 'Preprocess', 'PreprocessPart', 'Provenance', 'Reason', 'Recognition', 'Recognizer', 'RecordingIssue', 'RecordingReader', 'RecordingWriter', 'Schema', 'Watch', 'active_isa', 'detected_isa', 'encode_image', 'export_seed', 'import_seed', 'is_seed_recording', 'learn', 'load_images', 'num_threads', 'read_image', 'repair_recording', 'seed_keys', 'set_max_isa', 'set_num_threads', 'sim', 'summarize_episodes', 'supported_isas', 't_quantile_975', 'wilson_interval', 'write_image']
 class FormatError(ValueError):
     """
     A file that is not a valid mlr (or OpenCV) file: truncated, corrupted, foreign or of an unsupported version. The message names the file and the problem.
@@ -39,6 +39,11 @@ class PreprocessPart:
     @property
     def n_features(self) -> int:
         ...
+    @property
+    def normalize(self) -> bool:
+        """
+        Whether an image part standardises each of its channels per image (image_part).
+        """
     @property
     def offset(self) -> typing.Any:
         """
@@ -99,9 +104,9 @@ class Preprocess:
         is within TOLERANCE of R, G, B, else 0); otherwise gray when ``gray`` is true.
         """
     @staticmethod
-    def image_part(channel: str, source_height: typing.SupportsInt | typing.SupportsIndex, source_width: typing.SupportsInt | typing.SupportsIndex, source_channels: typing.SupportsInt | typing.SupportsIndex = 3, gray: bool = True, height: typing.SupportsInt | typing.SupportsIndex = 0, width: typing.SupportsInt | typing.SupportsIndex = 0, scale: typing.SupportsFloat | typing.SupportsIndex = 0.00392156862745098, weight: typing.SupportsFloat | typing.SupportsIndex = 1.0, offset: typing.SupportsFloat | typing.SupportsIndex = 0.0, crop: typing.Any = None, color: typing.Any = None) -> PreprocessPart:
+    def image_part(channel: str, source_height: typing.SupportsInt | typing.SupportsIndex, source_width: typing.SupportsInt | typing.SupportsIndex, source_channels: typing.SupportsInt | typing.SupportsIndex = 3, gray: bool = True, height: typing.SupportsInt | typing.SupportsIndex = 0, width: typing.SupportsInt | typing.SupportsIndex = 0, scale: typing.SupportsFloat | typing.SupportsIndex = 0.00392156862745098, weight: typing.SupportsFloat | typing.SupportsIndex = 1.0, offset: typing.SupportsFloat | typing.SupportsIndex = 0.0, crop: typing.Any = None, color: typing.Any = None, normalize: bool = False) -> PreprocessPart:
         """
-        An image channel's part of a fused transform: the crop (top, left, height, width) of the source, if given, its colour converted (color, as in image(), else gray when gray is true) and resized; pixels become (p - offset) * scale * weight (by default p / 255, in [0, 1]). A channel may have several parts.
+        An image channel's part of a fused transform: the crop (top, left, height, width) of the source, if given, its colour converted (color, as in image(), else gray when gray is true) and resized; pixels become (p - offset) * scale * weight (by default p / 255, in [0, 1]). normalize: each output channel is first standardised over its pixels, per image (mean 0, standard deviation 1; a flat one gives 0), which takes out a light's level and colour. A channel may have several parts.
         """
     @staticmethod
     def vector(n_features: typing.SupportsInt | typing.SupportsIndex, channel: str = '') -> Preprocess:
@@ -715,8 +720,53 @@ class Recognizer:
     def rule(self) -> str:
         ...
     @property
+    def safe_output(self) -> numpy.typing.NDArray[numpy.float32]:
+        """
+        The command given when no match is accepted (zeros unless configured).
+        """
+    @property
     def size(self) -> int:
         ...
+class Watch:
+    """
+    What the recognised memory says other channels should read (mlr.Model.learn's
+    watch=). Each stored sample keeps its values of the watched channels; judge(observation,
+    match) compares the observation's with stored sample `match`'s: the largest
+    |value - stored| / reference, with the reference per value the 99th percentile of the
+    same discrepancy between stored samples and their matches in other recordings. Above
+    the threshold for ``steps`` queries in a row, the situation is not the one recognised.
+    """
+    def __init__(self, channels: collections.abc.Sequence[tuple[str, typing.SupportsInt | typing.SupportsIndex]], values: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], reference: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], threshold: typing.SupportsFloat | typing.SupportsIndex, steps: typing.SupportsInt | typing.SupportsIndex = 1) -> None:
+        ...
+    def __len__(self) -> int:
+        ...
+    def judge(self, observation: typing.Any, match: typing.SupportsInt | typing.SupportsIndex) -> tuple[float, str]:
+        """
+        (discrepancy, the value furthest off, e.g. 'ir[0]') of an observation's watched channels against stored sample `match`.
+        """
+    @property
+    def channels(self) -> list[tuple[str, int]]:
+        """
+        The watched channels: (name, number of values).
+        """
+    @property
+    def reference(self) -> numpy.typing.NDArray[numpy.float32]:
+        """
+        Per value, the discrepancy the memory itself reaches (its 99th percentile), (K,).
+        """
+    @property
+    def steps(self) -> int:
+        """
+        How many queries in a row above the threshold make a policy stop.
+        """
+    @property
+    def threshold(self) -> float:
+        ...
+    @property
+    def values(self) -> numpy.typing.NDArray[numpy.float32]:
+        """
+        The stored samples' watched values, (N, K).
+        """
 class Model:
     """
     The compiled half of mlr.Model: a recognizer (which holds its eigenspace) and the
@@ -743,6 +793,10 @@ class Model:
         """
         Writes the model file (checksummed, written atomically).
         """
+    def set_watch(self, watch: Watch) -> None:
+        """
+        Sets the watch (one value column per stored sample), or removes it (None).
+        """
     @property
     def card(self) -> str:
         """
@@ -754,6 +808,11 @@ class Model:
     @property
     def recognizer(self) -> Recognizer:
         ...
+    @property
+    def watch(self) -> Watch:
+        """
+        The watch over other channels (mlr._core.Watch), or None.
+        """
 def active_isa() -> str:
     """
     The kernel level in use now (detected, capped by set_max_isa).

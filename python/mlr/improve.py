@@ -44,8 +44,8 @@ def learn_options_of(model: Model) -> dict:
     """The Model.learn options that learn `model` again the way it was learned: its
     inputs with their weights (each image as an mlr.View with its colour conversion,
     crop and size), outputs, number of components (the count it kept, not the rule
-    that chose it: the card records the count), method, consensus rule and novelty
-    gate."""
+    that chose it: the card records the count), method, consensus rule, novelty
+    gate and watch."""
     card = model.card
     pre = model.preprocess
     options: dict = {"outputs": card.get("outputs") or None,
@@ -63,6 +63,10 @@ def learn_options_of(model: Model) -> dict:
                     resize=tuple(part.output_shape[:2]), normalize=bool(part.normalize))
 
     options["inputs"] = [view(p) for p in pre.parts]
+    if model.watch is not None:
+        options["watch"] = [name for name, _ in model.watch.channels]
+        options["watch_threshold"] = float(model.watch.threshold)
+        options["watch_steps"] = int(model.watch.steps)
     return options
 
 

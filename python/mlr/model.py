@@ -15,6 +15,9 @@ from mlr import _core
 from mlr._learn import learn
 from mlr.memory import Memory
 from mlr.view import View
+from mlr.watch import DEFAULT_STEPS as DEFAULT_WATCH_STEPS
+from mlr.watch import DEFAULT_THRESHOLD as DEFAULT_WATCH_THRESHOLD
+from mlr.watch import build_watch, watched_channels
 
 _PathLike = Union[str, "os.PathLike[str]"]
 InputSpec = Union[str, Sequence[Union[str, Tuple[str, float], View]], Mapping[str, float]]
@@ -217,6 +220,9 @@ class Model:
         normalize: bool = False,
         rule: str = "vote",
         novelty_threshold: Optional[float] = 3.0,
+        watch=None,
+        watch_threshold: float = DEFAULT_WATCH_THRESHOLD,
+        watch_steps: int = DEFAULT_WATCH_STEPS,
         method: str = "auto",
         seed: int = 0,
         progress: Union[bool, Callable[[str, float], None]] = False,
@@ -251,7 +257,12 @@ class Model:
         whichever limit comes first). With none of the three: 95 % in at most 20
         components where an image is among the inputs, every component up to 20 for
         numeric inputs alone (their few standardised values all count). rule, novelty_threshold: the memory index's
-        consensus rule and novelty gate (None: no gate). progress: True draws bars on
+        consensus rule and novelty gate (None: no gate). watch: numeric channels (a name,
+        "ir,pose" or a list) whose recorded values the model keeps, to compare with what
+        they read when a sample is recognised (mlr.watch): the policy stops where one is
+        more than ``watch_threshold`` times further off than the memory's own matches are
+        (its 99th percentile) for ``watch_steps`` queries in a row; they need not be inputs. A camera model watching "ir"
+        stops before an obstacle the camera's eigenspace does not tell from the hall. progress: True draws bars on
         stderr; a callable receives (stage, fraction) with stage "loading" or "learning".
         """
         started = time.perf_counter()
@@ -297,6 +308,11 @@ class Model:
         threshold = float("inf") if novelty_threshold is None else float(novelty_threshold)
         recognizer = _core.Recognizer(eigenspace, inputs=X, outputs=Y, provenance=memory.provenance, rule=rule,
                                       novelty_threshold=threshold)
+        watcher = None
+        if watch is not None:
+            channels = watched_channels(watch, schema, output_names)
+            watcher = build_watch(memory.outputs([name for name, _ in channels]), channels, recognizer.projections,
+                                  memory.provenance, watch_threshold, watch_steps, seed)
         source: dict = {}
         try:
             source = json.loads(memory.recordings[0].info["source"])
@@ -317,7 +333,13 @@ class Model:
                         "method": method, "seconds": round(time.perf_counter() - started, 3)},
             "mlr_version": _core.__version__,
         }
-        return cls.from_recognizer(recognizer, card)
+        if watcher is not None:
+            card["watch"] = {"channels": [name for name, _ in watcher.channels], "threshold": watcher.threshold,
+                             "steps": watcher.steps}
+        model = cls.from_recognizer(recognizer, card)
+        if watcher is not None:
+            model._core.set_watch(watcher)
+        return model
 
     @classmethod
     def load(cls, path: _PathLike) -> "Model":
@@ -366,6 +388,11 @@ class Model:
         """Recognises one observation: each metric's match, the consensus, the novelty,
         the output to give and its provenance."""
         return self.recognizer.recognize(self.features(observation))
+
+    @property
+    def watch(self) -> Optional[_core.Watch]:
+        """The watch over other channels (Model.learn's watch=), or None."""
+        return self._core.watch
 
     def policy(self, **options):
         """An MLRPolicy driving by this model (options: rule, k, metric, weights,

@@ -35,10 +35,16 @@ class MLRPolicy:
     the nearest command copies its error too (measured on the pallet task:
     docs/pallet-task.md); for discrete actions, a vote among them. novelty_threshold: the gate (None: the index's;
     float("inf"): off). safe_action: what the gate gives (default: the index's safe
-    output, zeros: stop). discrete: actions are integers (a Discrete action space).
+    output, zeros: stop). watch_threshold: where the model watches other channels
+    (Model.learn's watch=), the discrepancy above which the policy stops too, once it
+    has been above it for ``watch_steps`` calls in a row (None: the watch's own;
+    float("inf"): off); ``reset()`` starts the count again (mlr.evaluate calls it at
+    each episode's start). discrete: actions are integers (a Discrete action space).
 
-    After each call, ``last`` holds the Recognition, ``gated`` whether the gate fired,
-    and ``stats`` counts steps, gate fires and recognition time.
+    After each call, ``last`` holds the Recognition, ``gated`` whether the gate fired
+    (the novelty gate, no agreement, or the watch), ``discrepancy`` the watch's
+    (discrepancy, value) for the match (None without a watch or a match), and ``stats``
+    counts steps, gate fires, watch alarms and recognition time.
     """
 
     def __init__(
@@ -53,6 +59,8 @@ class MLRPolicy:
         temperature: float = 1.0,
         ridge: float = 0.01,
         novelty_threshold: Optional[float] = None,
+        watch_threshold: Optional[float] = None,
+        watch_steps: Optional[int] = None,
         safe_action=None,
         discrete: bool = False,
     ) -> None:
@@ -90,8 +98,18 @@ class MLRPolicy:
             index.configure(rule if rule is not None else index.rule,
                             float("inf") if threshold is None else float(threshold),
                             None if safe_action is None else np.asarray(safe_action, np.float32))
+        self.watch = model.watch
+        if watch_threshold is not None and not (float(watch_threshold) > 0):
+            raise ValueError(f"MLRPolicy: expected a watch_threshold > 0 (inf: off), got {watch_threshold!r}")
+        self.watch_threshold = (None if self.watch is None else
+                                float(self.watch.threshold if watch_threshold is None else watch_threshold))
+        if watch_steps is not None and not (isinstance(watch_steps, (int, np.integer)) and watch_steps >= 1):
+            raise ValueError(f"MLRPolicy: expected watch_steps >= 1, got {watch_steps!r}")
+        self.watch_steps = None if self.watch is None else int(self.watch.steps if watch_steps is None else watch_steps)
+        self._off = 0  # calls in a row with the watch above its threshold
         self.last = None
         self.gated = False
+        self.discrepancy = None
         self.reset_stats()
 
     @classmethod
@@ -99,8 +117,12 @@ class MLRPolicy:
         """The policy of a model file."""
         return cls(model_path, **options)
 
+    def reset(self, observation=None) -> None:
+        """A new episode: the watch's count of calls in a row above its threshold starts again."""
+        self._off = 0
+
     def reset_stats(self) -> None:
-        self.stats = {"steps": 0, "gated": 0, "seconds": 0.0, "latencies": []}
+        self.stats = {"steps": 0, "gated": 0, "watch_alarms": 0, "seconds": 0.0, "latencies": []}
 
     def features(self, observation) -> np.ndarray:
         """The model's input vector for an observation."""
@@ -111,7 +133,16 @@ class MLRPolicy:
         x = self.features(observation)
         recognition = self.recognizer.recognize(x)
         self.gated = not recognition.matched  # novel, or no agreement under an "agree" rule
-        if self.gated or self.k == 1:
+        self.discrepancy = None
+        alarm = False
+        if self.watch is not None and recognition.matched:
+            self.discrepancy = self.watch.judge(observation, int(recognition.consensus))
+            self._off = self._off + 1 if self.discrepancy[0] > self.watch_threshold else 0
+            alarm = self._off >= self.watch_steps
+            self.gated = alarm
+        if alarm:
+            action = np.asarray(self.recognizer.safe_output, np.float32)
+        elif self.gated or self.k == 1:
             action = np.asarray(recognition.output, np.float32)
         elif self.discrete:
             indices, _ = self.recognizer.search(x, self.k, self.metric)
@@ -125,6 +156,7 @@ class MLRPolicy:
         self.last = recognition
         self.stats["steps"] += 1
         self.stats["gated"] += int(self.gated)
+        self.stats["watch_alarms"] += int(alarm)
         self.stats["seconds"] += elapsed
         self.stats["latencies"].append(elapsed)
         if self.discrete:

@@ -1,17 +1,71 @@
 // mlr._core.Model: a recognizer (with its eigenspace) and its card, in one file.
+#include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 #include <pybind11/stl.h>
 
+#include <cstring>
 #include <memory>
 
+#include "arrays.h"
 #include "bindings.h"
 #include "mlr/model.h"
+#include "mlr/watch.h"
 
 namespace py = pybind11;
 
 namespace mlr::python {
 
 void BindModel(py::module_& m) {
+  py::class_<Watch, std::shared_ptr<Watch>>(m, "Watch", R"doc(
+What the recognised memory says other channels should read (mlr.Model.learn's
+watch=). Each stored sample keeps its values of the watched channels; judge(observation,
+match) compares the observation's with stored sample `match`'s: the largest
+|value - stored| / reference, with the reference per value the 99th percentile of the
+same discrepancy between stored samples and their matches in other recordings. Above
+the threshold for ``steps`` queries in a row, the situation is not the one recognised.
+)doc")
+      .def(py::init([](const std::vector<std::pair<std::string, int64_t>>& channels,
+                       py::array_t<float, py::array::c_style | py::array::forcecast> values,
+                       py::array_t<float, py::array::c_style | py::array::forcecast> reference, double threshold,
+                       int steps) {
+             if (values.ndim() != 2) throw std::invalid_argument("Watch: expected values (N, K), got " +
+                                                                 std::to_string(values.ndim()) + "-D");
+             if (reference.ndim() != 1) throw std::invalid_argument("Watch: expected a reference (K,)");
+             std::vector<Watch::Channel> named;
+             for (const auto& [name, size] : channels) named.push_back({name, size});
+             const Eigen::Map<const Eigen::MatrixXf> v(values.data(), values.shape(1), values.shape(0));
+             const Eigen::Map<const Eigen::VectorXf> r(reference.data(), reference.shape(0));
+             return std::make_shared<Watch>(std::move(named), v, r, threshold, steps);
+           }),
+           py::arg("channels"), py::arg("values"), py::arg("reference"), py::arg("threshold"), py::arg("steps") = 1)
+      .def_property_readonly("channels", [](const Watch& w) {
+        std::vector<std::pair<std::string, int64_t>> out;
+        for (const auto& c : w.channels()) out.emplace_back(c.name, c.size);
+        return out;
+      }, "The watched channels: (name, number of values).")
+      .def_property_readonly("values", [](const Watch& w) {
+        py::array_t<float> out({w.size(), w.values_per_sample()});
+        std::memcpy(out.mutable_data(), w.values().data(), sizeof(float) * w.values().size());
+        return out;
+      }, "The stored samples' watched values, (N, K).")
+      .def_property_readonly("reference", [](const Watch& w) {
+        py::array_t<float> out(w.reference().size());
+        std::memcpy(out.mutable_data(), w.reference().data(), sizeof(float) * w.reference().size());
+        return out;
+      }, "Per value, the discrepancy the memory itself reaches (its 99th percentile), (K,).")
+      .def_property_readonly("threshold", &Watch::threshold)
+      .def_property_readonly("steps", &Watch::steps,
+                             "How many queries in a row above the threshold make a policy stop.")
+      .def("__len__", &Watch::size)
+      .def("judge", [](const Watch& w, const py::handle& observation, int64_t match) {
+        const SampleArrays in = as_sample(observation, "Watch.judge");
+        const Watch::Verdict v = w.judge(in.sample, match);
+        return py::make_tuple(v.discrepancy, w.value_name(v.value));
+      }, py::arg("observation"), py::arg("match"),
+         "(discrepancy, the value furthest off, e.g. 'ir[0]') of an observation's watched channels against "
+         "stored sample `match`.");
+
+
   py::class_<Model, std::shared_ptr<Model>>(m, "Model", R"doc(
 The compiled half of mlr.Model: a recognizer (which holds its eigenspace) and the
 card, a JSON object saying where the model came from. Use mlr.Model.
@@ -24,6 +78,10 @@ card, a JSON object saying where the model came from. Use mlr.Model.
       .def_property_readonly("eigenspace",
                              [](const Model& model) { return std::const_pointer_cast<Eigenspace>(model.eigenspace_ptr()); })
       .def_property_readonly("card", &Model::card, "The card: a JSON object, as text.")
+      .def_property_readonly("watch", [](const Model& model) { return std::const_pointer_cast<Watch>(model.watch()); },
+                             "The watch over other channels (mlr._core.Watch), or None.")
+      .def("set_watch", [](Model& model, std::shared_ptr<Watch> watch) { model.set_watch(std::move(watch)); },
+           py::arg("watch").none(true), "Sets the watch (one value column per stored sample), or removes it (None).")
       .def("save", [](const Model& model, const py::object& path) {
         const std::string p = py::str(path);
         py::gil_scoped_release release;

@@ -243,6 +243,12 @@ Eigenspace.project to about 1e-6 relative). Returns (omega, residuals).
         if (std::isinf(r.options().novelty_threshold)) return py::none();
         return py::float_(r.options().novelty_threshold);
       })
+      .def_property_readonly("safe_output", [](const Recognizer& r) {
+        const auto& safe = r.options().safe_output;
+        py::array_t<float> out(r.output_size());
+        for (int64_t k = 0; k < r.output_size(); ++k) out.mutable_data()[k] = safe.empty() ? 0.0f : safe[k];
+        return out;
+      }, "The command given when no match is accepted (zeros unless configured).")
       .def("configure", [](Recognizer& r, const std::string& rule, const py::object& threshold, const py::object& safe) {
         r.set_options(make_options(rule, threshold, safe));
       }, py::arg("rule") = "vote", py::arg("novelty_threshold") = 3.0, py::arg("safe_output") = py::none(),

@@ -68,3 +68,18 @@ def test_quick_teaching_page_benchmark_runs(tmp_path):
     assert "| 320x240 |" in result.stdout
     row = json.loads((tmp_path / "t.json").read_text())["rows"][0]
     assert row["latency_samples"] > 0 and row["frames_per_s"] > 0 and row["recorded"] > 0
+
+
+def test_quick_variations_benchmark_runs_and_the_watch_stops_before_obstacles(tmp_path):
+    command = [sys.executable, str(ROOT / "bench" / "variations_bench.py"), "--quick", "--json", str(tmp_path / "v.json")]
+    subprocess.run(command, check=True, capture_output=True, text=True, timeout=600)
+    report = json.loads((tmp_path / "v.json").read_text())
+    assert report["designs"] == ["gray", "gray-normalized", "watch"] and report["variations"][0] == "none"
+    for design in report["designs"]:
+        assert all(e["success"] for e in report["results"][design]["none"])
+    for variation in ("box", "person"):
+        # the camera's gates do not see them; the watch over the rangers stops before each
+        assert all(e["collision"] for e in report["results"]["gray"][variation])
+        watched = report["results"]["watch"][variation]
+        assert all(e["stopped"] and not e["collision"] and e["stopped"]["why"] == "watch" for e in watched)
+    assert "| box | watch |" in report["table"]

@@ -7,6 +7,7 @@
 
 #include "mlr/eigenspace.h"
 #include "mlr/recognizer.h"
+#include "mlr/watch.h"
 
 namespace mlr {
 
@@ -25,9 +26,14 @@ class Model {
   const std::string& card() const noexcept { return card_; }
   /// A string field of the card ("" when absent or not a string).
   std::string card_string(const std::string& key) const;
+  /// The watch over other channels (watch.h), or null. set_watch throws
+  /// std::invalid_argument unless it holds one column per stored sample; null removes it.
+  const std::shared_ptr<const Watch>& watch() const noexcept { return watch_; }
+  void set_watch(std::shared_ptr<const Watch> watch);
 
   /// Writes the model file (an "MLRMODEL" container, docs/file-format.md): the card,
-  /// the eigenspace and the memory index, written to a temporary file and renamed.
+  /// the eigenspace, the memory index and the watch if there is one, written to a
+  /// temporary file and renamed.
   /// Throws IoError.
   void save(const std::string& path) const;
   std::string serialize() const;
@@ -46,6 +52,7 @@ class Model {
  private:
   std::shared_ptr<Recognizer> recognizer_;
   std::string card_;
+  std::shared_ptr<const Watch> watch_;
 };
 
 }  // namespace mlr

@@ -14,6 +14,8 @@ import numpy as np
 import mlr
 from mlr import _core
 from mlr._progress import ProgressBar
+from mlr.watch import DEFAULT_STEPS as WATCH_STEPS
+from mlr.watch import DEFAULT_THRESHOLD as WATCH_THRESHOLD
 from mlr.cli.args import CliError, crop, fusion, inputs, size
 from mlr.model import Model
 
@@ -129,7 +131,9 @@ def _learn_memory(args: argparse.Namespace) -> int:
                 max_components=args.max_components)  # none given: Model.learn's defaults
     t0 = time.perf_counter()
     model = Model.learn(root, inputs, args.outputs, resize=args.resize, gray=not args.color, crop=args.crop,
-                        normalize=args.normalize, rule=args.rule, novelty_threshold=None if args.novelty_threshold < 0 else args.novelty_threshold,
+                        normalize=args.normalize, watch=args.watch, watch_threshold=args.watch_threshold,
+                        watch_steps=args.watch_steps,
+                        rule=args.rule, novelty_threshold=None if args.novelty_threshold < 0 else args.novelty_threshold,
                         method=args.method, seed=args.seed, progress=not args.quiet, **rule)
     card = model.card
     print(f"learned from {card['samples']} samples of {card['recordings']} recording(s) in {root} in "
@@ -158,9 +162,9 @@ def cmd_learn(args: argparse.Namespace) -> int:
         mlr.set_num_threads(args.threads)
     if source.is_dir() and _is_memory(source):
         return _learn_memory(args)
-    if args.inputs or args.fuse or args.channel or args.outputs or args.crop or args.normalize:
-        raise CliError("--inputs, --fuse, --channel, --outputs, --crop and --normalize are for memory roots "
-                       "(folders of recordings)")
+    if args.inputs or args.fuse or args.channel or args.outputs or args.crop or args.normalize or args.watch:
+        raise CliError("--inputs, --fuse, --channel, --outputs, --crop, --normalize and --watch are for memory "
+                       "roots (folders of recordings)")
     t0 = time.perf_counter()
     if source.is_dir():
         X, pre, what = _load_folder(source, gray=not args.color, resize=args.resize, quiet=args.quiet)
@@ -335,6 +339,13 @@ def add_learn_parsers(sub) -> None:
     learn.add_argument("--normalize", action="store_true",
                        help="memory roots: standardise each image's channels per sample (light level and colour "
                             "cancel; see docs/experiments.md)")
+    learn.add_argument("--watch", metavar="CHANNELS",
+                       help="memory roots: numeric channels to watch, e.g. ir: the policy stops where they read "
+                            "far from what the recognised memory holds (mlr.watch)")
+    learn.add_argument("--watch-threshold", type=float, default=WATCH_THRESHOLD, metavar="T",
+                       help=f"the watch's alarm, in its references (default {WATCH_THRESHOLD:g})")
+    learn.add_argument("--watch-steps", type=int, default=WATCH_STEPS, metavar="N",
+                       help=f"steps in a row above the alarm before the policy stops (default {WATCH_STEPS})")
     learn.add_argument("--color", action="store_true", help="keep colour (folders are made gray by default)")
     learn.add_argument("--gray", action="store_true", help="convert .npy colour images to gray")
     learn.add_argument("--seed", type=int, default=0)
