@@ -86,6 +86,7 @@ def collect(
     label: str = "demo",
     durability: Union[str, int] = 10,
     max_steps: Optional[int] = None,
+    rate_hz: Optional[float] = None,
     keep: str = "successful",
     progress: bool = True,
 ) -> List[dict]:
@@ -105,6 +106,13 @@ def collect(
     started from the same observation as an earlier seed's names that seed under
     ``same_first_observation_as``; when all of them did (an environment that ignores the
     seed), a SeedIgnoredWarning is issued, once.
+
+    rate_hz: record at this rate while the environment steps at its own
+    (``metadata["render_fps"]``, the control rate: 10 Hz for the forklift): a step is
+    recorded when the recording's clock comes due, so 1 records every tenth step of the
+    forklift, as the paper recorded at 1 Hz. Time stamps are the steps' own times
+    (step / control rate). Default: every step. max_steps: end each episode after that
+    many steps (an end the summary calls "truncated").
 
     keep: "successful" (default): once every episode is recorded, those that did not
     succeed are moved to ROOT/.rejected/<name>/ (replacing an earlier rejected one of
@@ -131,6 +139,16 @@ def collect(
     schema = schema_of(env)
     discrete = isinstance(env.action_space, gymnasium.spaces.Discrete)
     rate = float(env.metadata.get("render_fps") or 0)
+    if rate_hz is not None:
+        rate_hz = float(rate_hz)
+        if not (np.isfinite(rate_hz) and rate_hz > 0):
+            raise ValueError(f"collect: expected rate_hz > 0, got {rate_hz}")
+        if rate <= 0:
+            raise ValueError("collect: rate_hz needs the environment's control rate (metadata['render_fps']), "
+                             f"which {env_name(env)} does not give")
+        if rate_hz > rate + 1e-9:
+            raise ValueError(f"collect: cannot record at {rate_hz:g} Hz, faster than the environment steps "
+                             f"({rate:g} Hz)")
     env_id = env_name(env)
     env_kwargs = {k: v for k, v in (env.spec.kwargs if env.spec is not None else {}).items()
                   if isinstance(v, (str, int, float, bool))}
@@ -148,15 +166,20 @@ def collect(
             observation, info = env.reset(seed=seed)
             earlier = starts.add(seed, observation)
             outcome = EpisodeOutcome()
-            total, steps, end = 0.0, 0, "running"
-            with Recording.create(root, schema, label=name, rate_hz=rate, source=source,
-                                  durability=durability) as recording:
+            total, steps, samples, end = 0.0, 0, 0, "running"
+            due = 0.0  # the recording's clock: the time its next sample is due
+            with Recording.create(root, schema, label=name, rate_hz=rate if rate_hz is None else rate_hz,
+                                  source=source, durability=durability) as recording:
                 while True:
                     action = call(env, observation)
                     clean = action_label(action, discrete)
                     executed = perturb(action) if perturb is not None else action
                     time_stamp = steps / rate if rate > 0 else float(steps)
-                    recording.append(time_stamp=time_stamp, action=clean, **_values(observation, schema))
+                    if rate_hz is None or time_stamp >= due - 1e-9:
+                        recording.append(time_stamp=time_stamp, action=clean, **_values(observation, schema))
+                        samples += 1
+                        if rate_hz is not None:
+                            due = samples / rate_hz
                     observation, reward, terminated, truncated, info = env.step(
                         int(clean[0]) if discrete and perturb is None else executed)
                     total += float(reward)
@@ -165,7 +188,8 @@ def collect(
                     if terminated or truncated or (max_steps is not None and steps >= max_steps):
                         end = "terminated" if terminated else "truncated"
                         break
-            summary = {"recording": str(recording.path), "seed": seed, "steps": steps, "return": total,
+            summary = {"recording": str(recording.path), "seed": seed, "steps": steps, "samples": samples,
+                       "return": total,
                        "success": outcome.success, "success_step": outcome.success_step,
                        "collision": outcome.collision, "end": end}
             if earlier is not None:

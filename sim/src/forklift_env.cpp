@@ -31,6 +31,9 @@ Pose2 compose(const Pose2& frame, const Pose2& p) {
   return {frame.x + c * p.x - s * p.y, frame.y + s * p.x + c * p.y, wrap_angle(frame.yaw + p.yaw)};
 }
 
+// A lap of the tour's loop, m (its legs at their middle lines).
+constexpr double kTourLap = 2 * (15.3 + 7.0);
+
 // How far ahead of the forklift's centre the tines' tips are.
 constexpr double kTipReach = 0.5 * Forklift::kLength + Forklift::kTineLength;
 
@@ -63,7 +66,9 @@ double ForkliftOptions::camera_vertical_fov() const noexcept {
 
 void ForkliftOptions::validate() const {
   auto fail = [](const std::string& what) { throw std::invalid_argument("ForkliftEnv: " + what); };
-  if (task != "route" && task != "pallet") fail("unknown task '" + task + "': expected 'route' or 'pallet'");
+  if (task != "route" && task != "pallet" && task != "tour") {
+    fail("unknown task '" + task + "': expected 'route', 'pallet' or 'tour'");
+  }
   if (width < 16 || width > 4096 || height < 16 || height > 4096) {
     fail("expected a camera of 16 to 4096 pixels a side, got " + std::to_string(width) + " x " +
          std::to_string(height));
@@ -139,13 +144,20 @@ ForkliftEnv& ForkliftEnv::operator=(ForkliftEnv&&) noexcept = default;
 
 StepInfo ForkliftEnv::reset(uint64_t seed, const Observation& out, const std::string& variation) {
   const bool pallet_task = options_.task == "pallet";
-  variation_ = Variation::draw(variation.empty() ? options_.variation : variation, seed, options_.task, route_);
+  const Pose2 start = pallet_task ? warehouse_.pallet_task_start_pose(seed) : warehouse_.start_pose(seed);
+  // the tour's path is the seed's: long enough for the time limit at 1 m/s, and a lap more
+  Route route = options_.task == "tour"
+                    ? Route(warehouse_.tour(seed, static_cast<int>(std::ceil(options_.time_limit / kTourLap)) + 1, start))
+                    : route_;
+  Variation drawn = Variation::draw(variation.empty() ? options_.variation : variation, seed, options_.task, route);
+  variation_ = std::move(drawn);
+  route_ = std::move(route);
   if (warehouse_.left_rack_shift() != variation_.left_rack_shift) {
     warehouse_ = Warehouse(variation_.left_rack_shift);
     if (renderer_) renderer_->set_static(warehouse_.static_boxes());
   }
   forklift_ = Forklift{};
-  forklift_.pose = pallet_task ? warehouse_.pallet_task_start_pose(seed) : warehouse_.start_pose(seed);
+  forklift_.pose = start;
   if (pallet_task) {
     pallets_ = warehouse_.place_task_pallets(seed, options_.pallets);
     if (variation_.pallets_moved) pallets_ = Variation::task_pallets_moved(std::move(pallets_));
@@ -239,7 +251,12 @@ StepResult ForkliftEnv::step(const float* action, const Observation& out) {
     const Point2 closest = route_.at(route_s_);
     info_.route_distance = std::hypot(closest.x - x, closest.y - y);
     info_.progress = route_s_ / route_.length();
-    info_.is_success = warehouse_.goal_zone().contains(x, y) && info_.progress >= 0.9;
+    if (options_.task == "tour") {
+      // a tour succeeds by driving it until the time limit (or its end) without a collision
+      info_.is_success = !info_.collision && (info_.time >= options_.time_limit - 1e-9 || info_.progress >= 0.999);
+    } else {
+      info_.is_success = warehouse_.goal_zone().contains(x, y) && info_.progress >= 0.9;
+    }
     r.reward = route_s_ - before;
   } else {
     r.reward = 10.0 * (info_.progress - progress_before);
@@ -247,8 +264,10 @@ StepResult ForkliftEnv::step(const float* action, const Observation& out) {
   r.reward -= 0.01;
   if (info_.is_success) r.reward += 10.0;
   if (info_.collision) r.reward -= 10.0;
-  r.terminated = info_.is_success || info_.collision;
-  r.truncated = !r.terminated && info_.time >= options_.time_limit - 1e-9;
+  const bool at_limit = info_.time >= options_.time_limit - 1e-9;
+  const bool tour_done = options_.task == "tour" && info_.progress >= 0.999;
+  r.terminated = info_.collision || (options_.task == "tour" ? tour_done : info_.is_success);
+  r.truncated = !r.terminated && at_limit;
   ended_ = r.terminated || r.truncated;
   r.info = info_;
   observe(out);

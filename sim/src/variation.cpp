@@ -58,7 +58,7 @@ Variation Variation::draw(const std::string& kind, uint64_t seed, const std::str
     for (const auto& k : all) names += (names.empty() ? "" : ", ") + k;
     throw std::invalid_argument("ForkliftEnv: unknown variation '" + kind + "': expected one of " + names);
   }
-  if ((kind == "box" || kind == "person") && task != "route") {
+  if ((kind == "box" || kind == "person") && task == "pallet") {
     throw std::invalid_argument("ForkliftEnv: the variation '" + kind +
                                 "' stands on the route; the '" + task + "' task has none");
   }

@@ -201,4 +201,35 @@ Pose2 Warehouse::pallet_task_start_pose(uint64_t seed) const {
   return p;
 }
 
+std::vector<Point2> Warehouse::tour(uint64_t seed, int laps, const Pose2& start) const {
+  Random r(seed * 2 + 3);
+  const bool up_first = r.uniform() < 0.5;
+  // the loop's legs as lines: x = const (aisles) or y = const (passages), in driving order
+  struct Leg {
+    bool vertical;
+    double at;
+  };
+  const Leg up_left{true, 3.0}, top{false, 17.5}, down_middle{true, 10.0}, bottom{false, 2.2};
+  const std::vector<Leg> order = up_first ? std::vector<Leg>{up_left, top, down_middle, bottom}
+                                          : std::vector<Leg>{bottom, down_middle, top, up_left};
+  std::vector<Point2> out = {{start.x, start.y}};
+  std::vector<Leg> legs;
+  for (int lap = 0; lap < laps; ++lap) {
+    for (Leg leg : order) {
+      leg.at += r.uniform(-0.6, 0.6);
+      legs.push_back(leg);
+    }
+  }
+  // each corner: where a leg's line meets the next one's
+  for (size_t i = 0; i + 1 < legs.size(); ++i) {
+    const Leg& a = legs[i];
+    const Leg& b = legs[i + 1];
+    out.push_back(a.vertical ? Point2{a.at, b.at} : Point2{b.at, a.at});
+  }
+  // the last leg ends at the middle of its line's span
+  const Leg& last = legs.back();
+  out.push_back(last.vertical ? Point2{last.at, 10.0} : Point2{6.5, last.at});
+  return out;
+}
+
 }  // namespace mlr::sim

@@ -307,3 +307,53 @@ def test_the_forklift_expert_records_with_its_tasks_noise():
         expert = resolve_expert(ForkliftEnv(task, camera=False), None, "collect", noise="demonstration", seed=0)
         np.testing.assert_array_equal(expert.noise, DEMONSTRATION_NOISE[task])
     assert DEMONSTRATION_NOISE["pallet"] == (0.05, 0.15, 0.0)
+
+
+class Clocked(LateSuccess):
+    """LateSuccess stepping at 10 Hz, for 40 steps."""
+
+    metadata = {"render_fps": 10}
+
+    def step(self, action):
+        observation, reward, _, _, info = super().step(action)
+        return observation, reward, False, self.t >= 40, info
+
+
+@pytest.mark.parametrize("rate, expected", [(1.0, [0, 1, 2, 3]), (10.0, [k / 10 for k in range(40)]),
+                                            (3.0, [0, 0.4, 0.7, 1.0, 1.4, 1.7, 2.0, 2.4, 2.7, 3.0, 3.4, 3.7])])
+def test_rate_hz_records_when_the_recordings_clock_comes_due(tmp_path, rate, expected):
+    summaries = mlr.collect(Clocked(), right, 1, tmp_path / "m", rate_hz=rate, progress=False)
+    recording = mlr.Memory.open(tmp_path / "m").recordings[0]
+    np.testing.assert_allclose(recording.time_stamps, expected, atol=1e-9)
+    assert recording.info["rate_hz"] == rate
+    assert summaries[0]["steps"] == 40 and summaries[0]["samples"] == len(expected)
+    # every recorded step's observation is the one seen then: x walks right one a step
+    x = recording.numeric("observation")[:, 0]
+    np.testing.assert_allclose(np.diff(x), np.diff(np.asarray(expected)) * 10, atol=1e-4)
+
+
+def test_rate_hz_says_what_it_needs(tmp_path):
+    with pytest.raises(ValueError, match="cannot record at 20 Hz, faster than the environment steps \\(10 Hz\\)"):
+        mlr.collect(Clocked(), right, 1, tmp_path / "a", rate_hz=20, progress=False)
+    with pytest.raises(ValueError, match="expected rate_hz > 0"):
+        mlr.collect(Clocked(), right, 1, tmp_path / "b", rate_hz=0, progress=False)
+    with pytest.raises(ValueError, match="needs the environment's control rate"):
+        mlr.collect(LateSuccess(), right, 1, tmp_path / "c", rate_hz=1, progress=False)
+    assert not (tmp_path / "a").exists() or not any((tmp_path / "a").iterdir())
+
+
+def test_command_line_records_a_tour_for_a_duration_at_a_rate(tmp_path, capsys):
+    root = tmp_path / "tour"
+    assert main(["collect", "--task", "tour", "--duration", "30", "--rate-hz", "1", "--episodes", "2",
+                 "--size", "24x32", "--root", str(root), "-q"]) == 0
+    out = capsys.readouterr().out
+    assert "expert success 2/2" in out and "kept all 2 episodes (60 samples)" in out
+    memory = mlr.Memory.open(root)
+    for recording in memory.recordings:
+        np.testing.assert_allclose(recording.time_stamps, np.arange(30.0))
+        assert json.loads(recording.info["source"])["env_kwargs"]["task"] == "tour"
+    for bad, message in ((["--rate-hz", "0"], "--rate-hz: expected a rate > 0"),
+                         (["--duration", "-5"], "--duration: expected seconds > 0"),
+                         (["--rate-hz", "50"], "faster than the environment steps")):
+        assert main(["collect", "--episodes", "1", "--root", str(tmp_path / "x"), "-q", *bad]) == 2
+        assert message in capsys.readouterr().err

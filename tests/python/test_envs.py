@@ -272,7 +272,8 @@ def test_render_map_shows_the_hall():
 
 
 @pytest.mark.filterwarnings("ignore:.*symmetric and normalized space")
-@pytest.mark.parametrize("task,variation", [("route", "box"), ("route", "dim"), ("pallet", "pallets_moved")])
+@pytest.mark.parametrize("task,variation", [("route", "box"), ("route", "dim"), ("pallet", "pallets_moved"),
+                                            ("tour", "person")])
 def test_a_varied_scene_passes_the_gymnasium_checker(task, variation):
     env = gym.make("mlr/Forklift-v0", task=task, width=64, height=48, render_mode="rgb_array", variation=variation)
     check_env(env.unwrapped, skip_render_check=False)

@@ -63,8 +63,8 @@ def kept_text(summaries: List[dict], root) -> str:
     kept = [s for s in summaries if s["kept"]]
     rejected = len(summaries) - len(kept)
     if rejected == 0:
-        return f"kept all {len(kept)} episodes ({sum(s['steps'] for s in kept)} samples) in the memory"
-    return (f"kept {len(kept)} successful episodes ({sum(s['steps'] for s in kept)} samples); discarded {rejected} "
+        return f"kept all {len(kept)} episodes ({sum(s['samples'] for s in kept)} samples) in the memory"
+    return (f"kept {len(kept)} successful episodes ({sum(s['samples'] for s in kept)} samples); discarded {rejected} "
             f"that failed (moved to {Path(root) / REJECTED}, which learning does not read; --keep-failed keeps them)")
 
 
@@ -73,7 +73,20 @@ def cmd_collect(args: argparse.Namespace) -> int:
         for option, value in (("--task", args.task), ("--size", args.size), ("--noise", args.noise)):
             if value is not None:
                 raise CliError(f"{option} is for the forklift ({FORKLIFT}), got --env {args.env}")
-    env = _make_env(args.env, args.task, args.size)
+    if args.duration is not None and not args.duration > 0:
+        raise CliError(f"--duration: expected seconds > 0, got {args.duration:g}")
+    if args.rate_hz is not None and not args.rate_hz > 0:
+        raise CliError(f"--rate-hz: expected a rate > 0, got {args.rate_hz:g}")
+    # the forklift's episodes last the duration (its time limit: a tour drives until then);
+    # other environments' are cut after as many of their steps
+    extra = {"time_limit": args.duration} if args.duration is not None and args.env == FORKLIFT else {}
+    env = _make_env(args.env, args.task, args.size, **extra)
+    max_steps = None
+    if args.duration is not None and args.env != FORKLIFT:
+        fps = float(env.metadata.get("render_fps") or 0)
+        if fps <= 0:
+            raise CliError(f"--duration needs the environment's control rate (metadata render_fps); {args.env} has none")
+        max_steps = max(1, int(round(args.duration * fps)))
     if args.expert:
         if args.noise is not None:
             raise CliError("--noise is for the forklift's own expert, not for --expert")
@@ -87,12 +100,16 @@ def cmd_collect(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     with warnings.catch_warnings(record=True) as caught:
         warnings.simplefilter("always", SeedIgnoredWarning)  # said below, as a line of its own
-        summaries = collect(env, expert, args.episodes, args.root, seeds=seeds, label=args.label,
-                            keep="all" if args.keep_failed else "successful", progress=not args.quiet)
+        try:
+            summaries = collect(env, expert, args.episodes, args.root, seeds=seeds, label=args.label,
+                                max_steps=max_steps, rate_hz=args.rate_hz,
+                                keep="all" if args.keep_failed else "successful", progress=not args.quiet)
+        except ValueError as e:
+            raise CliError(str(e)) from None
     for w in caught:
         if not issubclass(w.category, SeedIgnoredWarning):
             warnings.showwarning(w.message, w.category, w.filename, w.lineno)
-    steps = sum(s["steps"] for s in summaries)
+    steps = sum(s["samples"] for s in summaries)
     counted = success_count(summaries)
     success = (f"expert success {counted[0]}/{counted[1]}" if counted
                else "expert success not reported by the environment")
@@ -178,7 +195,7 @@ def cmd_demo(args: argparse.Namespace) -> int:
 
     summaries = collect(env, ForkliftExpert(noise=args.noise, seed=0), args.episodes, memory,
                         seeds=range(args.episodes), progress=not args.quiet)
-    print(f"   {sum(s['steps'] for s in summaries)} samples, expert success "
+    print(f"   {sum(s['samples'] for s in summaries)} samples, expert success "
           f"{sum(s['success'] is True for s in summaries)}/{len(summaries)}; {kept_text(summaries, memory)}")
     print(f"== 2. learn: gray {args.resize[0]} x {args.resize[1]}, {args.n_components} components")
     model = run_dir / "model.mlr"
@@ -209,7 +226,13 @@ def add_run_parsers(sub) -> None:
     c.add_argument("--expert", metavar="MODULE:FUNCTION",
                    help="the expert: a function of (env), (env, observation) or (observation), or a class to "
                         "make with no arguments, e.g. mlr.experts:cartpole (default: the forklift's own)")
-    c.add_argument("--task", choices=["route", "pallet"], help="the forklift's task (default route)")
+    c.add_argument("--task", choices=["route", "pallet", "tour"],
+                   help="the forklift's task (default route; tour: laps of the hall until --duration)")
+    c.add_argument("--duration", type=float, metavar="S",
+                   help="seconds each episode lasts at most (the forklift's time limit, default 120)")
+    c.add_argument("--rate-hz", type=float, metavar="R",
+                   help="record at R Hz while the environment steps at its own rate (the forklift: 10 Hz; "
+                        "the paper recorded at 1 Hz); default every step")
     c.add_argument("--size", type=size, metavar="HxW", help="the forklift camera (default 120x160)")
     c.add_argument("--episodes", type=int, default=10)
     c.add_argument("--seed", type=int, default=0, help="the first episode's seed (then +1 each)")
@@ -230,7 +253,7 @@ def add_run_parsers(sub) -> None:
                    help="the expert baseline, as for mlr collect (default: the forklift's own; other "
                         "environments: none)")
     e.add_argument("--model", required=True, help="the model file (mlr learn ROOT writes it)")
-    e.add_argument("--task", choices=["route", "pallet"], help="default: the task the memory was recorded on")
+    e.add_argument("--task", choices=["route", "pallet", "tour"], help="default: the task the memory was recorded on")
     e.add_argument("--episodes", type=int, default=20)
     e.add_argument("--seed", type=int, default=1000, help="the first held-out seed (default 1000)")
     e.add_argument("--baselines", default="expert,replay,raw-nn",

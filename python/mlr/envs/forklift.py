@@ -29,9 +29,11 @@ class ForkliftEnv(gymnasium.Env):
     in [-0.5, 1.5] m/s, angular velocity in [-1, 1] rad/s, fork target in [0, 1.5] m;
     values outside are clipped. Control at ``control_hz`` (10 Hz).
 
-    task: "route" (start zone -> aisles -> goal zone) or "pallet" (carry a pallet to
-    the drop zone). An episode ends (terminated) on success or a collision, and is
-    truncated at ``time_limit`` simulated seconds. ``info`` holds is_success,
+    task: "route" (start zone -> aisles -> goal zone), "pallet" (carry a pallet to
+    the drop zone) or "tour" (laps of the hall's loop, a free drive in the paper's
+    style: it succeeds by driving until ``time_limit`` without a collision). An episode
+    ends (terminated) on success or a collision, and is truncated at ``time_limit``
+    simulated seconds (a tour's success comes with that truncation). ``info`` holds is_success,
     collision, route_distance, progress, steps, time and stage. ``vertical_fov``: the
     camera's vertical field of view in rad; None takes the task's (1.0 on the route, 1.6
     for the pallet, whose top would leave a 1.0 rad view before the tines enter).
@@ -136,7 +138,7 @@ class ForkliftEnv(gymnasium.Env):
 # recording demonstrations, so that they show recoveries, by task: the route's, and
 # half of it for the pallet, whose pockets leave 7.5 cm (the pallet expert succeeds on
 # 49 of 50 seeds at this noise, and on none at the route's).
-DEMONSTRATION_NOISE = {"route": (0.1, 0.3, 0.0), "pallet": (0.05, 0.15, 0.0)}
+DEMONSTRATION_NOISE = {"route": (0.1, 0.3, 0.0), "tour": (0.1, 0.3, 0.0), "pallet": (0.05, 0.15, 0.0)}
 
 
 class ForkliftExpert:

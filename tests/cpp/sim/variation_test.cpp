@@ -185,3 +185,48 @@ TEST(Variation, TheLightScalesEachChannelRoundedAndClipped) {
 
 }  // namespace
 }  // namespace mlr::sim
+
+namespace mlr::sim {
+namespace {
+
+// The tour: laps of the hall's loop from the start, legs in the aisles and passages,
+// drawn from the seed in both directions, driven by the expert until the time limit
+// (its success), and an obstacle may stand on it too.
+TEST(Tour, LapsOfTheLoopDrivenUntilTheTimeLimit) {
+  ForkliftOptions o = blind("tour");
+  o.time_limit = 150;
+  ForkliftEnv env(o);
+  int up_first = 0;
+  for (uint64_t seed = 0; seed < 8; ++seed) {
+    Obs obs(env.options());
+    env.reset(seed, obs.out());
+    const auto& w = env.route().waypoints();
+    EXPECT_EQ(w.front().x, env.forklift().pose.x);
+    EXPECT_GE(env.route().length(), 150.0 + 44.0);  // more than the time limit at 1 m/s
+    for (size_t i = 1; i < w.size(); ++i) {
+      const bool in_an_aisle = std::abs(w[i].x - 3.0) <= 0.6 || std::abs(w[i].x - 10.0) <= 0.6;
+      const bool in_a_passage = std::abs(w[i].y - 2.2) <= 0.6 || std::abs(w[i].y - 17.5) <= 0.6;
+      EXPECT_TRUE(in_an_aisle || in_a_passage) << "waypoint " << i << " (" << w[i].x << ", " << w[i].y << ")";
+    }
+    up_first += std::abs(w[1].x - 3.0) <= 0.6;
+    const StepResult r = run_expert(env, seed, "");
+    EXPECT_TRUE(r.info.is_success) << "seed " << seed;
+    EXPECT_TRUE(r.truncated && !r.terminated);
+    EXPECT_NEAR(r.info.time, 150.0, 1e-9);
+    EXPECT_LT(r.info.route_distance, 0.5);
+    // the same seed, the same tour
+    std::vector<Point2> first = w;
+    env.reset(seed, obs.out());
+    ASSERT_EQ(env.route().waypoints().size(), first.size());
+    EXPECT_EQ(env.route().waypoints()[3].x, first[3].x);
+  }
+  EXPECT_GT(up_first, 0);
+  EXPECT_LT(up_first, 8);
+  // an obstacle stands on the tour; the blind expert meets it
+  const StepResult hit = run_expert(env, 2, "box");
+  EXPECT_TRUE(hit.info.collision);
+  EXPECT_FALSE(hit.info.is_success);
+}
+
+}  // namespace
+}  // namespace mlr::sim

@@ -30,7 +30,8 @@ struct ArraySpec {
 
 struct ForkliftOptions {
   /// "route": from the start zone through the aisles into the goal zone; "pallet":
-  /// take a pallet to the drop zone.
+  /// take a pallet to the drop zone; "tour": laps of the hall's loop (Warehouse::tour)
+  /// until the time limit, a free drive in the paper's style.
   std::string task = "route";
   int width = 160, height = 120;  ///< camera image, pixels
   double vertical_fov = 0;        ///< camera, rad; 0: the task's (fov_for_task)

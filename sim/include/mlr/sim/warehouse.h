@@ -83,6 +83,12 @@ class Warehouse {
   Pose2 start_pose(uint64_t seed) const;
   /// The pallet task's start: x in [15, 18], y in [1.2, 2.5], heading pi/2 +- 0.2 rad.
   Pose2 pallet_task_start_pose(uint64_t seed) const;
+  /// The tour task's path for a seed: from `start`, `laps` laps of the loop through the
+  /// left aisle, the top passage, the middle aisle and the bottom passage (x = 3 and 10,
+  /// y = 17.5 and 2.2), each leg of each lap moved sideways by up to 0.6 m, the
+  /// direction (up the left aisle first, or along the bottom passage first) drawn from
+  /// the seed.
+  std::vector<Point2> tour(uint64_t seed, int laps, const Pose2& start) const;
 
  private:
   std::vector<Box> static_;
