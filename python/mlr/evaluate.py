@@ -131,12 +131,16 @@ def _discrete_action(action) -> int:
 
 
 def run_episodes(env, make_policy: Callable, seeds: Sequence[int], *, name: str = "policy",
-                 progress: bool = True, max_steps: Optional[int] = None) -> dict:
+                 progress: bool = True, max_steps: Optional[int] = None,
+                 label: Optional[Callable] = None) -> dict:
     """Runs one policy for an episode per seed. make_policy(env) gives a callable
     observation -> action, made once; it may have ``reset(observation)`` (called at each
     episode's start), ``gated`` (whether its last action came from the novelty gate) and
     ``last`` (its last Recognition). For a Discrete action space the action is given to
-    the environment as an int. Success and collision follow EpisodeOutcome. Returns the
+    the environment as an int. label(env, observation), if given (an expert's caller,
+    mlr.experts.expert_caller), is asked at every state the policy visits, without being
+    executed: each episode then keeps its ``actions`` and the label's ``expert_actions``
+    (what `mlr plot run` draws). Success and collision follow EpisodeOutcome. Returns the
     per-episode results, a summary and ``warnings`` (a SeedIgnoredWarning, issued once,
     when all the different seeds start from the same observation; see StartCheck)."""
     from gymnasium import spaces
@@ -154,11 +158,16 @@ def run_episodes(env, make_policy: Callable, seeds: Sequence[int], *, name: str 
             if hasattr(policy, "reset"):
                 policy.reset(observation)
             steps, gated, distances, latencies, trajectory, matched = 0, 0, [], [], [], []
+            actions, labels = [], []
             total = 0.0
             while True:
+                if label is not None:
+                    labels.append([float(v) for v in np.asarray(label(env, observation), np.float64).reshape(-1)])
                 start = time.perf_counter()
                 action = policy(observation)
                 latencies.append(time.perf_counter() - start)
+                if label is not None:
+                    actions.append([float(v) for v in np.asarray(action, np.float64).reshape(-1)])
                 gated += int(bool(getattr(policy, "gated", False)))
                 last = getattr(policy, "last", None)
                 if last is not None and getattr(last, "consensus", None) is not None:
@@ -196,6 +205,8 @@ def run_episodes(env, make_policy: Callable, seeds: Sequence[int], *, name: str 
                 "trajectory": trajectory,
                 "matched": matched,
             })
+            if label is not None:
+                episodes[-1].update(actions=actions, expert_actions=labels)
             if bar:
                 bar.update((k + 1) / len(seeds))
     finally:
@@ -333,7 +344,8 @@ def evaluate_model(model, env, seeds: Sequence[int], *, baselines: Sequence[str]
     other environments without one get a note instead), "replay" (open-loop replay of
     the demonstration starting nearest, needs ``memory``) and "raw-nn" (1-NN on the raw
     inputs, needs ``memory``). policy_options go to MLRPolicy (a Discrete action space
-    votes). Returns the results (one per policy, ``run_episodes``'s), the notes, one
+    votes). The model's episodes keep its actions beside the expert's at the same states
+    (``expert`` or the forklift's own; see run_episodes' label). Returns the results (one per policy, ``run_episodes``'s), the notes, one
     warning for an environment that ignores the seed however many runs saw it, the
     demonstrations' (x, y) paths for the report and the setup.
     """
@@ -346,8 +358,18 @@ def evaluate_model(model, env, seeds: Sequence[int], *, baselines: Sequence[str]
     e, pre = loaded.eigenspace, loaded.preprocess
     seeds = [int(s) for s in seeds]
     options = {"discrete": isinstance(env.action_space, spaces.Discrete), **(policy_options or {})}
+    labeller = None
+    if expert is not None:
+        from mlr.experts import expert_caller
+
+        labeller = expert_caller(expert)
+    elif type(env.unwrapped).__name__ == "ForkliftEnv":
+        from mlr.envs import ForkliftExpert
+
+        forklift = ForkliftExpert()
+        labeller = lambda env, observation: forklift(env)  # noqa: E731
     mlr_run = run_episodes(env, lambda env: MLRPolicy(loaded, **options), seeds, name="mlr",
-                           progress=progress)
+                           progress=progress, label=labeller)
     results = [dict(mlr_run, name="mlr (eigenspace recognition)", recognizes=True)]
     notes = []
     for b in baselines:

@@ -98,6 +98,7 @@ class MLRPolicy:
             index.configure(rule if rule is not None else index.rule,
                             float("inf") if threshold is None else float(threshold),
                             None if safe_action is None else np.asarray(safe_action, np.float32))
+            self.recognizer = index
         self.watch = model.watch
         if watch_threshold is not None and not (float(watch_threshold) > 0):
             raise ValueError(f"MLRPolicy: expected a watch_threshold > 0 (inf: off), got {watch_threshold!r}")

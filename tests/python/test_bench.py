@@ -83,3 +83,14 @@ def test_quick_variations_benchmark_runs_and_the_watch_stops_before_obstacles(tm
         watched = report["results"]["watch"][variation]
         assert all(e["stopped"] and not e["collision"] and e["stopped"]["why"] == "watch" for e in watched)
     assert "| box | watch |" in report["table"]
+
+
+def test_quick_metrics_benchmark_runs(tmp_path):
+    command = [sys.executable, str(ROOT / "bench" / "metrics_bench.py"), "--quick", "--json", str(tmp_path / "m.json")]
+    subprocess.run(command, check=True, capture_output=True, text=True, timeout=600)
+    report = json.loads((tmp_path / "m.json").read_text())
+    assert list(report["results"]) == ["msd", "smsd", "mncs", "smcs", "vote", "agree"]
+    for rule, episodes in report["results"].items():
+        assert len(episodes) == 3 and all(0 <= e["all_four_agree"] <= 1 for e in episodes)
+    # the agree rule stops where msd and mncs differ; the others always match
+    assert sum(e["unmatched_steps"] for e in report["results"]["vote"]) == 0

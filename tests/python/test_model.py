@@ -247,3 +247,30 @@ def test_the_policy_fits_the_neighbours_commands_locally(memory):
         model.policy(k=12, weights="local_linear", ridge=0)
     with pytest.raises(ValueError, match="'uniform', 'softmax' or 'local_linear'"):
         model.policy(k=12, weights="lwr")
+
+
+def test_a_policys_own_rule_gate_and_safe_action_are_used_and_the_models_kept(memory):
+    model = mlr.Model.learn(memory, "ir,pose", n_components=3)
+    observation = {"ir": np.full(4, 2.5, np.float32), "pose": np.array([10, 1000, 0], np.float32)}
+    for rule in ("msd", "smsd", "mncs", "smcs", "agree"):
+        policy = model.policy(rule=rule)
+        assert policy.recognizer.rule == (rule if rule != "agree" else "agree:msd,mncs")
+        policy(observation)
+        expected = model.recognizer.recognize(model.features(observation))  # the model's own: vote
+        if rule != "agree":
+            assert int(policy.last.consensus) == getattr(expected, rule)[0]
+    assert model.recognizer.rule == "vote"
+    # a gate so tight that everything is novel gives the safe action the policy was given
+    far = {"ir": np.full(4, 40.0, np.float32), "pose": np.array([500, 1000, 3], np.float32)}
+    tight = model.policy(novelty_threshold=1e-6, safe_action=[7.0, -7.0])
+    assert tight.recognizer.novelty_threshold == pytest.approx(1e-6)
+    np.testing.assert_array_equal(tight(far), [7.0, -7.0])
+    assert tight.gated and model.recognizer.novelty_threshold == 3.0
+    memory_ = mlr.Memory.open(memory)
+    stored = {"ir": memory_.outputs("ir")[5].astype(np.float32), "pose": memory_.outputs("pose")[5].astype(np.float32)}
+    safe = model.policy(safe_action=[7.0, -7.0])
+    np.testing.assert_array_equal(safe(stored), memory_.outputs("action")[5])  # a match: its own command
+    assert not safe.gated
+    off = model.policy(novelty_threshold=float("inf"))
+    off(far)
+    assert not off.gated

@@ -1,6 +1,6 @@
 """The mlr command line. Each module registers its commands (learn: models; memory:
 recordings; run: collect, evaluate, demo; improve: corrections; teach: the browser
-station) and calls the library; main() turns errors into messages and exit statuses."""
+station; plot: the paper's figures) and calls the library; main() turns errors into messages and exit statuses."""
 
 from __future__ import annotations
 
@@ -13,6 +13,7 @@ from mlr.cli.args import CliError
 from mlr.cli.improve import add_improve_parser
 from mlr.cli.learn import add_learn_parsers
 from mlr.cli.memory import add_memory_parser
+from mlr.cli.plot import add_plot_parser
 from mlr.cli.run import add_run_parsers
 from mlr.cli.teach import add_teach_parser
 
@@ -29,6 +30,7 @@ def build_parser() -> argparse.ArgumentParser:
     add_run_parsers(sub)
     add_teach_parser(sub)
     add_improve_parser(sub)
+    add_plot_parser(sub)
     return parser
 
 
