@@ -160,8 +160,9 @@ def _frame(memory: Memory, channel: str, provenance) -> np.ndarray:
     return _recording(memory, provenance).image(channel, provenance.index)
 
 
-def _route_position(route: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """The arc length along the polyline of each point's closest point on it."""
+def route_position(route: np.ndarray, points: np.ndarray) -> np.ndarray:
+    """How far along a route (a polyline of (x, y) waypoints) each point (n, 2) is: the
+    arc length of its closest point on the route."""
     a, b = route[:-1], route[1:]
     d = b - a
     length = np.linalg.norm(d, axis=1)
@@ -239,8 +240,8 @@ def run_figures(result: _PathLike, out: _PathLike, *, memory: Optional[_PathLike
         for e in chosen:
             env.reset(seed=int(e["seed"]))
             route = np.asarray(env.unwrapped.sim.route, np.float64)
-            own = _route_position(route, np.asarray(e["trajectory"], np.float64)[: len(e["matched"])])
-            recognised = _route_position(route, poses[np.asarray(e["matched"], int)])
+            own = route_position(route, np.asarray(e["trajectory"], np.float64)[: len(e["matched"])])
+            recognised = route_position(route, poses[np.asarray(e["matched"], int)])
             ax.plot(own, recognised, linewidth=1, label=f"seed {e['seed']}")
         top = float(ax.get_xlim()[1])
         ax.plot([0, top], [0, top], color="#999999", linewidth=0.8, linestyle="--", label="where it was")

@@ -94,3 +94,14 @@ def test_quick_metrics_benchmark_runs(tmp_path):
         assert len(episodes) == 3 and all(0 <= e["all_four_agree"] <= 1 for e in episodes)
     # the agree rule stops where msd and mncs differ; the others always match
     assert sum(e["unmatched_steps"] for e in report["results"]["vote"]) == 0
+
+
+def test_quick_fusion_benchmark_runs_and_searches_the_weights(tmp_path):
+    command = [sys.executable, str(ROOT / "bench" / "fusion_bench.py"), "--quick", "--json", str(tmp_path / "f.json")]
+    subprocess.run(command, check=True, capture_output=True, text=True, timeout=900)
+    report = json.loads((tmp_path / "f.json").read_text())
+    rows = report["results"]["route"]
+    assert [r["model"] for r in rows] == ["camera", "ir", "pose", "camera + ir", "camera + ir + pose"]
+    tried = report["searches"]["route"]
+    assert len(tried["camera + ir"]) == 4 and len(tried["camera + ir + pose"]) == 16
+    assert rows[4]["weights"] in [t["weights"] for t in tried["camera + ir + pose"]]

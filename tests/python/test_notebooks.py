@@ -1,5 +1,6 @@
-"""The notebooks under notebooks/: each one runs top to bottom in a fresh kernel, in a
-temporary working directory, without an error."""
+"""The notebooks under notebooks/: each is stored with its outputs (a reader sees the
+figures without running it), and each runs top to bottom in a fresh kernel, in a
+temporary working directory, without an error, drawing its figures again."""
 
 from pathlib import Path
 
@@ -19,8 +20,12 @@ def test_notebook_runs(path, tmp_path, monkeypatch):
     # the inline backend is what a person sees; an inherited MPLBACKEND=Agg would hide the figures
     monkeypatch.delenv("MPLBACKEND", raising=False)
     notebook = nbformat.read(path, as_version=4)
-    assert not any(cell.get("outputs") for cell in notebook.cells if cell.cell_type == "code"), (
-        f"{path.name}: expected output-free cells (CI executes the notebook), found stored outputs")
+    code = [cell for cell in notebook.cells if cell.cell_type == "code"]
+    stored = sum("image/png" in output.get("data", {}) for cell in code for output in cell.get("outputs", []))
+    assert stored > 0 and all(cell.get("execution_count") for cell in code), (
+        f"{path.name}: expected it stored with its outputs (scripts/run_notebooks.py), found {stored} figures")
+    for cell in code:  # run afresh: nothing stored may stand in for what this run draws
+        cell.outputs, cell.execution_count = [], None
     client = NotebookClient(notebook, timeout=300, kernel_name="python3",
                             resources={"metadata": {"path": str(tmp_path)}})
     client.execute()  # raises CellExecutionError, naming the cell and its traceback, on any error
