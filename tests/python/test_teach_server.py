@@ -276,3 +276,36 @@ def test_listening_beyond_loopback_needs_consent(tmp_path):
                             capture_output=True, text=True, timeout=30)
     assert result.returncode == 2 and "--allow-remote" in result.stderr
     assert not (tmp_path / "m").exists(), "nothing was started or written"
+
+
+def test_a_watching_model_shows_its_watch_while_it_drives(tmp_path):
+    from mlr.collect import collect
+
+    import gymnasium
+
+    import mlr.envs  # noqa: F401
+
+    env = gymnasium.make("mlr/Forklift-v0", width=80, height=60)
+    collect(env, mlr.envs.ForkliftExpert(), 2, tmp_path / "memory", max_steps=60, keep="all", progress=False)
+    mlr.Model.learn(tmp_path / "memory", resize=(15, 20), n_components=6, watch="ir").save(tmp_path / "w.mlr")
+    s = TeachServer(tmp_path / "memory", "--size", "60x80", "--model", str(tmp_path / "w.mlr"))
+    try:
+        with connect(s.ws_url, origin=s.url.rstrip("/")) as ws:
+            first = receive_state(ws)
+            assert first["model"]["watch"] == {"channels": ["ir"], "threshold": 10.0, "steps": 2}
+            ws.send(json.dumps({"type": "claim"}))
+            assert receive(ws, "role")["driver"] is True
+            ws.send(json.dumps({"type": "mode", "mode": "auto"}))
+            watched = None
+            for _ in range(40):
+                state = receive_state(ws)
+                recognition = state.get("recognition")
+                if recognition and recognition.get("watch"):
+                    watched = recognition["watch"]
+                    break
+            assert watched is not None, "no watch in the recognition state"
+            assert watched["value"].startswith("ir[") and watched["threshold"] == 10.0
+            assert watched["discrepancy"] >= 0
+    finally:
+        err = s.stop()
+    assert "Traceback" not in err, err

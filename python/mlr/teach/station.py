@@ -525,7 +525,10 @@ class Station:
             else self._frames
         self.model_info = {"path": str(path), "samples": len(model), "n_components": model.eigenspace.n_components,
                            "inputs": card.get("inputs"), "memory": str(memory_root),
-                           "novelty_threshold": float(model.recognizer.novelty_threshold)}
+                           "novelty_threshold": float(model.recognizer.novelty_threshold),
+                           "watch": None if model.watch is None else
+                           {"channels": [name for name, _ in model.watch.channels],
+                            "threshold": float(model.watch.threshold), "steps": int(model.watch.steps)}}
         self._last_match = None
 
     def _set_mode(self, mode: str) -> None:
@@ -675,6 +678,12 @@ class Station:
         if r.consensus is not None:
             out["consensus"] = int(r.consensus)
             out["match"] = where(int(r.consensus))
+        discrepancy = getattr(self._policy, "discrepancy", None)
+        if discrepancy is not None:  # the watch: other sensors against the recognised sample's
+            out["watch"] = {"discrepancy": float(discrepancy[0]), "value": str(discrepancy[1]),
+                            "threshold": float(self._policy.watch_threshold)}
+            if gated and r.matched:
+                out["reason"] = "WATCH"
         return out
 
 

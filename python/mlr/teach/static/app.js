@@ -118,6 +118,8 @@ function renderRecognition(r) {
   const meter = $("novelty-meter");
   if (r.threshold && Number.isFinite(r.threshold)) meter.max = 1.5 * r.threshold;
   meter.value = r.novelty || 0;
+  $("watch-line").classList.toggle("hidden", !r.watch);
+  if (r.watch) $("watch").textContent = `${r.watch.value} off by ${fmt(r.watch.discrepancy, 2)} against ${fmt(r.watch.threshold, 1)}`;
   $("sent").textContent = r.output.map((v) => fmt(v)).join(", ");
   $("match-where").textContent = r.match
     ? `${r.match.recording} #${r.match.index} at ${fmt(r.match.time_stamp, 1)} s` : "none (no agreement)";
