@@ -28,7 +28,7 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/_common.py, however run
-from _common import Session, bench_main, bench_parser, log, machine_info, positive_int, set_log_name
+from _common import Session, bench_main, bench_parser, comma_separated, log, machine_info, positive_int, set_log_name
 
 WEIGHTS = (0.25, 0.5, 1.0, 2.0)
 MODELS = ("camera", "ir", "pose", "camera + ir", "camera + ir + pose")
@@ -131,8 +131,9 @@ def run(args) -> int:
     if args.quick:
         plan = [("route", 5, 3, 2)]
     else:
-        plan = [("route", args.demos, args.episodes, args.validation),
-                ("pallet", args.pallet_demos, args.pallet_episodes, args.validation)]
+        plan = [(task, *sizes) for task, sizes in
+                (("route", (args.demos, args.episodes, args.validation)),
+                 ("pallet", (args.pallet_demos, args.pallet_episodes, args.validation))) if task in args.tasks]
     results, searches = {}, {}
     with tempfile.TemporaryDirectory(prefix="mlr-fusion-") as work:
         for task, demos, episodes, validation in plan:
@@ -171,6 +172,8 @@ def main(argv=None) -> int:
     parser.add_argument("--pallet-demos", type=positive_int, default=40, help="pallet demonstrations (default 40)")
     parser.add_argument("--pallet-episodes", type=positive_int, default=20, help="pallet held-out seeds (default 20)")
     parser.add_argument("--validation", type=positive_int, default=10, help="validation seeds of the search (default 10)")
+    parser.add_argument("--tasks", type=comma_separated(("route", "pallet")), default=["route", "pallet"],
+                        help="the tasks driven (default route,pallet)")
     return bench_main(parser, run, argv=argv)
 
 
