@@ -88,7 +88,7 @@ def eigenspace_figures(model: Union[Model, _PathLike], out: _PathLike, *, count:
     paths["eigen_images"] = out / "eigen_images.png"
     _grid(plt, first, ["mean"] + [f"eigen-image {k + 1}" for k in range(min(count, n))], paths["eigen_images"])
 
-    last = list(range(max(0, n - count - 1), n))
+    last = list(range(max(0, n - count), n))
     paths["smallest_eigen_images"] = out / "smallest_eigen_images.png"
     _grid(plt, [_as_image(components[k, start:start + size], shape) for k in last],
           [f"eigen-image {k + 1} of {n}" for k in last], paths["smallest_eigen_images"])
