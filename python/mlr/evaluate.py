@@ -358,28 +358,21 @@ def evaluate_model(model, env, seeds: Sequence[int], *, baselines: Sequence[str]
     e, pre = loaded.eigenspace, loaded.preprocess
     seeds = [int(s) for s in seeds]
     options = {"discrete": isinstance(env.action_space, spaces.Discrete), **(policy_options or {})}
-    labeller = None
-    if expert is not None:
-        from mlr.experts import expert_caller
+    from mlr.experts import expert_caller
 
-        labeller = expert_caller(expert)
-    elif type(env.unwrapped).__name__ == "ForkliftEnv":
+    known, known_label = expert, f"expert ({expert_name or getattr(expert, '__name__', 'given')})"
+    if known is None and type(env.unwrapped).__name__ == "ForkliftEnv":  # the forklift's own
         from mlr.envs import ForkliftExpert
 
-        forklift = ForkliftExpert()
-        labeller = lambda env, observation: forklift(env)  # noqa: E731
+        known, known_label = ForkliftExpert(), "expert (scripted, true state)"
     mlr_run = run_episodes(env, lambda env: MLRPolicy(loaded, **options), seeds, name="mlr",
-                           progress=progress, label=labeller)
+                           progress=progress, label=None if known is None else expert_caller(known))
     results = [dict(mlr_run, name="mlr (eigenspace recognition)", recognizes=True)]
     notes = []
     for b in baselines:
         if b == "expert":
-            if expert is not None:
-                baseline, label = expert, f"expert ({expert_name or getattr(expert, '__name__', 'given')})"
-            elif type(env.unwrapped).__name__ == "ForkliftEnv":
-                from mlr.envs import ForkliftExpert
-
-                baseline, label = ForkliftExpert(), "expert (scripted, true state)"
+            if known is not None:
+                baseline, label = known, known_label
             else:
                 from mlr.experts import SUGGESTED
 
