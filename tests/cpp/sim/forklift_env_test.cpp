@@ -11,28 +11,14 @@
 #include <vector>
 
 #include "mlr/sim/expert.h"
+#include "sim_test_env.h"
 #include "mlr/sim/random.h"
 
 namespace mlr::sim {
 namespace {
 
-
-ForkliftOptions blind(const std::string& task = "route") {
-  ForkliftOptions o;
-  o.task = task;
-  o.camera = false;
-  o.width = 16;
-  o.height = 16;
-  return o;
-}
-
-// Buffers for one observation.
-struct Obs {
-  std::vector<uint8_t> image;
-  float ir[8], pose[3], fork[1];
-  explicit Obs(const ForkliftOptions& o) : image(static_cast<size_t>(o.width) * o.height * 3) {}
-  Observation out() { return {image.data(), ir, pose, fork}; }
-};
+using testing::blind;
+using testing::Obs;
 
 StepResult step(ForkliftEnv& env, Obs& obs, double v, double w, double fork = 0) {
   const float a[3] = {static_cast<float>(v), static_cast<float>(w), static_cast<float>(fork)};

@@ -10,26 +10,14 @@
 #include <vector>
 
 #include "mlr/sim/expert.h"
+#include "sim_test_env.h"
 #include "mlr/sim/forklift_env.h"
 
 namespace mlr::sim {
 namespace {
 
-ForkliftOptions blind(const std::string& task = "route") {
-  ForkliftOptions o;
-  o.task = task;
-  o.camera = false;
-  o.width = 16;
-  o.height = 16;
-  return o;
-}
-
-struct Obs {
-  std::vector<uint8_t> image;
-  float ir[8], pose[3], fork[1];
-  explicit Obs(const ForkliftOptions& o) : image(static_cast<size_t>(o.width) * o.height * 3) {}
-  Observation out() { return {image.data(), ir, pose, fork}; }
-};
+using testing::blind;
+using testing::Obs;
 
 StepResult run_expert(ForkliftEnv& env, uint64_t seed, const std::string& variation, double* closest = nullptr) {
   Obs obs(env.options());
