@@ -479,6 +479,33 @@ def machine_info(cpu_info: dict | None) -> dict:
     }
 
 
+def rate(successes: int, episodes: int) -> str:
+    """A success rate as "k/n (lo-hi%)" with its 95% Wilson interval (the closed-loop
+    benchmarks' tables)."""
+    from mlr.evaluate import wilson_interval
+
+    lo, hi = wilson_interval(successes, episodes)
+    return f"{successes}/{episodes} ({100 * lo:.0f}-{100 * hi:.0f}%)"
+
+
+def forklift_demonstrations(root: Path, episodes: int, seeds=None, rate_hz: float | None = None,
+                            **env_kwargs) -> list:
+    """The scripted expert's demonstrations of mlr/Forklift-v0 (env_kwargs: task, preset,
+    time_limit, ...) recorded into root as `mlr collect` records them (the task's
+    demonstration noise, failed episodes set aside); returns the summaries."""
+    import warnings
+
+    import gymnasium
+
+    import mlr
+    import mlr.envs  # noqa: F401
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore")
+        return mlr.collect(gymnasium.make("mlr/Forklift-v0", **env_kwargs), None, episodes, root, seeds=seeds,
+                           rate_hz=rate_hz, progress=False)
+
+
 def fmt(value: float | None, spec: str, suffix: str = "") -> str:
     return "—" if value is None else f"{value:{spec}}{suffix}"
 

@@ -28,7 +28,8 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/_common.py, however run
-from _common import Session, bench_main, bench_parser, comma_separated, log, machine_info, positive_int, set_log_name
+from _common import (Session, bench_main, bench_parser, comma_separated, forklift_demonstrations, log, machine_info,
+                     positive_int, rate, set_log_name)
 
 WEIGHTS = (0.25, 0.5, 1.0, 2.0)
 MODELS = ("camera", "ir", "pose", "camera + ir", "camera + ir + pose")
@@ -57,27 +58,17 @@ def learn(root: Path, name: str, weights: dict):
 
 
 def drive(model, task: str, seeds: list) -> list:
+    """The model's episodes on the seeds (mlr.evaluate's closed loop)."""
     import gymnasium
-    import numpy as np
+
+    from mlr.evaluate import run_episodes
 
     env = gymnasium.make("mlr/Forklift-v0", task=task)
-    policy = model.policy()
-    out = []
-    for seed in seeds:
-        observation, info = env.reset(seed=seed)
-        policy.reset(observation)
-        distances, steps = [], 0
-        while True:
-            observation, _, terminated, truncated, info = env.step(policy(observation))
-            steps += 1
-            distances.append(float(info["route_distance"]))
-            if terminated or truncated:
-                break
-        out.append({"seed": seed, "success": bool(info["is_success"]), "collision": bool(info["collision"]),
-                    "steps": steps, "progress": float(info["progress"]), "stage": int(info["stage"]),
-                    "mean_route_distance": float(np.mean(distances))})
+    episodes = run_episodes(env, lambda env: model.policy(), seeds, progress=False)["episodes"]
     env.close()
-    return out
+    for e in episodes:  # the paths are not reported
+        del e["trajectory"], e["matched"]
+    return episodes
 
 
 def score(episodes: list) -> tuple:
@@ -101,28 +92,21 @@ def search(root: Path, task: str, name: str, seeds: list) -> tuple:
 
 
 def table(results: dict) -> str:
-    from mlr.evaluate import wilson_interval
-
     lines = ["| task | inputs (weights) | components | success (95% CI) | collisions | mean progress | "
              "mean distance from route (m) |", "|---|---|---:|---|---:|---:|---:|"]
     for task, rows in results.items():
         for row in rows:
             eps = row["episodes"]
             n, k = len(eps), sum(e["success"] for e in eps)
-            lo, hi = wilson_interval(k, n)
             weights = ", ".join(f"{c} {w:g}" for c, w in row["weights"].items())
             label = row["model"] + (f" ({weights})" if weights else "")
-            lines.append(f"| {task} | {label} | {row['components']} | {k}/{n} ({100 * lo:.0f}-{100 * hi:.0f}%) | "
+            lines.append(f"| {task} | {label} | {row['components']} | {rate(k, n)} | "
                          f"{sum(e['collision'] for e in eps)} | {sum(e['progress'] for e in eps) / n:.2f} | "
                          f"{sum(e['mean_route_distance'] for e in eps) / n:.2f} |")
     return "\n".join(lines)
 
 
 def run(args) -> int:
-    import warnings
-
-    import gymnasium
-
     import mlr
     import mlr.envs
 
@@ -139,9 +123,7 @@ def run(args) -> int:
         for task, demos, episodes, validation in plan:
             root = Path(work) / task
             log(f"collecting {demos} demonstrations of the {task} task")
-            with warnings.catch_warnings():
-                warnings.simplefilter("ignore")
-                mlr.collect(gymnasium.make("mlr/Forklift-v0", task=task), None, demos, root, progress=False)
+            forklift_demonstrations(root, demos, task=task)
             seeds = list(range(1000, 1000 + episodes))
             val = list(range(500, 500 + validation))
             results[task], searches[task] = [], {}

@@ -26,7 +26,8 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/_common.py, however run
-from _common import Session, bench_main, bench_parser, log, machine_info, positive_int, set_log_name
+from _common import (Session, bench_main, bench_parser, forklift_demonstrations, log, machine_info, positive_int, rate,
+                     set_log_name)
 
 RULES = ("msd", "smsd", "mncs", "smcs", "vote", "agree")
 
@@ -63,28 +64,21 @@ def drive(model, rule: str, seeds: list) -> list:
 
 
 def table(results: dict) -> str:
-    from mlr.evaluate import wilson_interval
-
     lines = ["| rule | success (95% CI) | collisions | mean distance from route (m) | steps with no match | "
              "steps on which all four metrics agree | metrics that chose the rule's sample, mean |",
              "|---|---|---:|---:|---:|---:|---:|"]
     for rule, eps in results.items():
         n, k = len(eps), sum(e["success"] for e in eps)
-        lo, hi = wilson_interval(k, n)
         steps = sum(e["steps"] for e in eps)
         agree = sum(e["all_four_agree"] * e["steps"] for e in eps) / steps
         chose = sum(e["mean_agreement"] * e["steps"] for e in eps) / steps
         distance = sum(e["mean_route_distance"] * e["steps"] for e in eps) / steps
-        lines.append(f"| {rule} | {k}/{n} ({100 * lo:.0f}-{100 * hi:.0f}%) | {sum(e['collision'] for e in eps)} | "
+        lines.append(f"| {rule} | {rate(k, n)} | {sum(e['collision'] for e in eps)} | "
                      f"{distance:.2f} | {sum(e['unmatched_steps'] for e in eps)} | {100 * agree:.1f}% | {chose:.2f} |")
     return "\n".join(lines)
 
 
 def run(args) -> int:
-    import warnings
-
-    import gymnasium
-
     import mlr
     import mlr.envs
 
@@ -96,9 +90,7 @@ def run(args) -> int:
     with tempfile.TemporaryDirectory(prefix="mlr-metrics-") as work:
         root = Path(work) / "memory"
         log(f"collecting {demos} demonstrations of the route")
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            summaries = mlr.collect(gymnasium.make("mlr/Forklift-v0"), None, demos, root, progress=False)
+        summaries = forklift_demonstrations(root, demos)
         model = mlr.Model.learn(root, resize=(30, 40), n_components=20)
         for rule in RULES:
             results[rule] = drive(model, rule, seeds)

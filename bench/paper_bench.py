@@ -29,7 +29,8 @@ import time
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/_common.py, however run
-from _common import Session, bench_main, bench_parser, log, machine_info, positive_int, set_log_name
+from _common import (Session, bench_main, bench_parser, forklift_demonstrations, log, machine_info, positive_int, rate,
+                     set_log_name)
 
 # (label, resize or None for the full 700 x 900, n_components as the maximum)
 CONFIGS = [("paper: 900 x 700, n = 5", None, 5), ("900 x 700, n = 20", None, 20),
@@ -83,29 +84,22 @@ def drive(model, task: str, seeds: list, time_limit: float) -> list:
 
 
 def table(rows: list) -> str:
-    from mlr.evaluate import wilson_interval
-
     lines = ["| model | components kept (retained variance) | task | success (95% CI) | collisions | "
              "mean distance from route (m) | steps stopped by the gate | policy time a step (ms) |",
              "|---|---|---|---|---:|---:|---:|---:|"]
     for row in rows:
         for task, eps in row["runs"].items():
             n, k = len(eps), sum(e["success"] for e in eps)
-            lo, hi = wilson_interval(k, n)
             steps = sum(e["steps"] for e in eps)
             distance = sum(e["mean_route_distance"] * e["steps"] for e in eps) / steps
             ms = sum(e["policy_ms"] * e["steps"] for e in eps) / steps
             lines.append(f"| {row['label']} | {row['components']} ({100 * row['retained']:.1f}%) | {task} | "
-                         f"{k}/{n} ({100 * lo:.0f}-{100 * hi:.0f}%) | {sum(e['collision'] for e in eps)} | "
+                         f"{rate(k, n)} | {sum(e['collision'] for e in eps)} | "
                          f"{distance:.2f} | {sum(e['gated_steps'] for e in eps)} | {ms:.2f} |")
     return "\n".join(lines)
 
 
 def run(args) -> int:
-    import warnings
-
-    import gymnasium
-
     import mlr
     import mlr.envs
 
@@ -120,10 +114,8 @@ def run(args) -> int:
     with tempfile.TemporaryDirectory(prefix="mlr-paper-") as work:
         root = Path(work) / "memory"
         log(f"recording {args.drives} tours of {duration:g} s at 1 Hz, 900 x 700 (seeds {drive_seeds})")
-        env = gymnasium.make("mlr/Forklift-v0", task="tour", preset="paper", time_limit=duration)
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            summaries = mlr.collect(env, None, args.drives, root, seeds=drive_seeds, rate_hz=1.0, progress=False)
+        summaries = forklift_demonstrations(root, args.drives, seeds=drive_seeds, rate_hz=1.0, task="tour",
+                                            preset="paper", time_limit=duration)
         samples = sum(s["samples"] for s in summaries if s["kept"])
         for label, resize, n in configs:
             started = time.perf_counter()

@@ -35,7 +35,8 @@ import tempfile
 from pathlib import Path
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/_common.py, however run
-from _common import Session, bench_parser, bench_main, comma_separated, log, machine_info, positive_int, set_log_name
+from _common import (Session, bench_main, bench_parser, comma_separated, forklift_demonstrations, log, machine_info,
+                     positive_int, rate, set_log_name)
 
 DESIGNS = ("gray", "gray-normalized", "watch")
 
@@ -82,13 +83,6 @@ def drive(model, variation: str, seeds: list) -> list:
     return out
 
 
-def rate(k: int, n: int) -> str:
-    from mlr.evaluate import wilson_interval
-
-    lo, hi = wilson_interval(k, n)
-    return f"{k}/{n} ({100 * lo:.0f}-{100 * hi:.0f}%)"
-
-
 def table(results: dict, designs: list, variations: list) -> str:
     lines = ["| variation | model | success (95% CI) | collisions | stopped by the gate | stopped before the obstacle, no collision (95% CI) | gap at the stop, median (min-max) m |",
              "|---|---|---|---:|---:|---|---|"]
@@ -108,10 +102,6 @@ def table(results: dict, designs: list, variations: list) -> str:
 
 
 def run(args) -> int:
-    import warnings
-
-    import gymnasium
-
     import mlr
     import mlr.envs
     from mlr.envs.forklift import VARIATIONS
@@ -125,9 +115,7 @@ def run(args) -> int:
     with tempfile.TemporaryDirectory(prefix="mlr-variations-") as work:
         root = Path(work) / "memory"
         log(f"collecting {demos} demonstrations of the route")
-        with warnings.catch_warnings():
-            warnings.simplefilter("ignore")
-            summaries = mlr.collect(gymnasium.make("mlr/Forklift-v0"), None, demos, root, progress=False)
+        summaries = forklift_demonstrations(root, demos)
         kept = sum(s["kept"] for s in summaries)
         for design in args.designs:
             model = learn(design, root, args.watch_threshold, args.watch_steps)
