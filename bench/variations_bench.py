@@ -12,13 +12,16 @@ failed ones set aside as `mlr collect` does) and learns three models from them:
   watch           colour 30 x 40 standardised per channel, 20 components, the novelty gate,
                   and the watch over the infra-red rangers (watch="ir": 10 references, 2 steps
                   in a row; --watch-threshold, --watch-steps)
+  watch-near      the same watch with a clearance (--watch-clearance, default 1.5 m): in
+                  alarm, the forklift stops only once the ranger furthest off reads below
+                  it, near the obstacle rather than where it is first seen
 
 Each drives --episodes held-out seeds (1000..) in every variation. An episode ends at
 the first gate fire: the forklift stops and asks for help (as `mlr teach` does), which
 counts as stopped, not as a success. Reported per variation and design: success,
 collisions, stops by the gate, and with an obstacle on the route the runs that end
-stopped without a collision and the gap from the tines' tips to the obstacle at the
-stop. 95% Wilson intervals on every rate.
+stopped without a collision, those whose stop came within 1 m of it, and the gap
+from the tines' tips to the obstacle at the stop. 95% Wilson intervals on every rate.
 
     python bench/variations_bench.py                # 20 demonstrations, 50 seeds each: about 40 minutes on 2 cores
     python bench/variations_bench.py --quick        # 5 demonstrations, 3 seeds each: about 1 minute
@@ -38,10 +41,10 @@ sys.path.insert(0, str(Path(__file__).resolve().parent))  # bench/_common.py, ho
 from _common import (Session, bench_main, bench_parser, comma_separated, forklift_demonstrations, log, machine_info,
                      positive_int, rate, set_log_name)
 
-DESIGNS = ("gray", "gray-normalized", "watch")
+DESIGNS = ("gray", "gray-normalized", "watch", "watch-near")
 
 
-def learn(design: str, root: Path, watch_threshold: float, watch_steps: int):
+def learn(design: str, root: Path, watch_threshold: float, watch_steps: int, watch_clearance: float):
     import mlr
 
     if design == "gray":
@@ -49,7 +52,8 @@ def learn(design: str, root: Path, watch_threshold: float, watch_steps: int):
     if design == "gray-normalized":
         return mlr.Model.learn(root, resize=(30, 40), n_components=20, normalize=True)
     return mlr.Model.learn(root, inputs=[mlr.View("camera", color="none", resize=(30, 40))], normalize=True,
-                           n_components=20, watch="ir", watch_threshold=watch_threshold, watch_steps=watch_steps)
+                           n_components=20, watch="ir", watch_threshold=watch_threshold, watch_steps=watch_steps,
+                           watch_clearance=watch_clearance if design == "watch-near" else float("inf"))
 
 
 def drive(model, variation: str, seeds: list) -> list:
@@ -84,8 +88,8 @@ def drive(model, variation: str, seeds: list) -> list:
 
 
 def table(results: dict, designs: list, variations: list) -> str:
-    lines = ["| variation | model | success (95% CI) | collisions | stopped by the gate | stopped before the obstacle, no collision (95% CI) | gap at the stop, median (min-max) m |",
-             "|---|---|---|---:|---:|---|---|"]
+    lines = ["| variation | model | success (95% CI) | collisions | stopped by the gate | stopped before the obstacle, no collision (95% CI) | of them within 1 m (95% CI) | gap at the stop, median (min-max) m |",
+             "|---|---|---|---:|---:|---|---|---|"]
     for variation in variations:
         for design in designs:
             eps = results[design][variation]
@@ -97,7 +101,8 @@ def table(results: dict, designs: list, variations: list) -> str:
             gap = (f"{gaps[len(gaps) // 2]:.2f} ({gaps[0]:.2f}-{gaps[-1]:.2f})" if gaps else "—") if obstacle else "—"
             lines.append(f"| {variation} | {design} | {rate(sum(e['success'] for e in eps), n)} | "
                          f"{sum(e['collision'] for e in eps)} | {len(stops)} | "
-                         f"{rate(len(safe), n) if obstacle else '—'} | {gap} |")
+                         f"{rate(len(safe), n) if obstacle else '—'} | "
+                         f"{rate(sum(g <= 1.0 for g in gaps), n) if obstacle else '—'} | {gap} |")
     return "\n".join(lines)
 
 
@@ -118,7 +123,7 @@ def run(args) -> int:
         summaries = forklift_demonstrations(root, demos)
         kept = sum(s["kept"] for s in summaries)
         for design in args.designs:
-            model = learn(design, root, args.watch_threshold, args.watch_steps)
+            model = learn(design, root, args.watch_threshold, args.watch_steps, args.watch_clearance)
             results[design] = {}
             for variation in variations:
                 results[design][variation] = drive(model, variation, seeds)
@@ -127,11 +132,13 @@ def run(args) -> int:
                     f"collisions {sum(e['collision'] for e in eps)}, stopped {sum(bool(e['stopped']) for e in eps)}")
     text = table(results, args.designs, variations)
     print(f"{kept} demonstrations kept of {demos} (seeds 0..{demos - 1}); held-out seeds {seeds[0]}..{seeds[-1]}; "
-          f"watch: {args.watch_threshold:g} references, {args.watch_steps} steps\n")
+          f"watch: {args.watch_threshold:g} references, {args.watch_steps} steps; watch-near: clearance "
+          f"{args.watch_clearance:g} m\n")
     print(text)
     session.write_report(args.json, {"benchmark": "variations", "machine": machine_info(mlr.cpu_info()),
                                      "demonstrations": demos, "kept": kept, "seeds": seeds,
                                      "watch_threshold": args.watch_threshold, "watch_steps": args.watch_steps,
+                                     "watch_clearance": args.watch_clearance,
                                      "designs": args.designs, "variations": variations, "results": results,
                                      "table": text})
     return 0
@@ -153,6 +160,8 @@ def main(argv=None) -> int:
                         help=f"the watch design's alarm, in references (default {WATCH_THRESHOLD:g})")
     parser.add_argument("--watch-steps", type=positive_int, default=WATCH_STEPS,
                         help=f"the watch design's steps in a row (default {WATCH_STEPS})")
+    parser.add_argument("--watch-clearance", type=float, default=1.5,
+                        help="the watch-near design's clearance, in metres (default 1.5)")
     return bench_main(parser, run, argv=argv)
 
 

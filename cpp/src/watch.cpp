@@ -22,9 +22,9 @@ constexpr const char* kKind = "MLRWATCH";
 }  // namespace
 
 Watch::Watch(std::vector<Channel> channels, Eigen::MatrixXf values, Eigen::VectorXf reference, double threshold,
-             int steps)
+             int steps, double clearance)
     : channels_(std::move(channels)), values_(std::move(values)), reference_(std::move(reference)),
-      threshold_(threshold), steps_(steps) {
+      threshold_(threshold), steps_(steps), clearance_(clearance) {
   if (channels_.empty()) bad("expected at least one channel to watch, got none");
   std::set<std::string> names;
   int64_t k = 0;
@@ -50,6 +50,7 @@ Watch::Watch(std::vector<Channel> channels, Eigen::MatrixXf values, Eigen::Vecto
   }
   if (!(threshold_ > 0)) bad("expected a threshold > 0 (infinity: never alarms), got " + std::to_string(threshold_));
   if (steps_ < 1 || steps_ > 1000) bad("expected steps in [1, 1000], got " + std::to_string(steps_));
+  if (std::isnan(clearance_)) bad("expected a clearance (infinity: stop wherever), got NaN");
 }
 
 std::string Watch::value_name(int64_t k) const {
@@ -79,6 +80,7 @@ Watch::Verdict Watch::judge(const Sample& sample, int64_t match) const {
       if (d > v.discrepancy || v.value < 0) {
         v.discrepancy = d;
         v.value = k;
+        v.reading = static_cast<float>(x);
       }
     }
   }
@@ -91,6 +93,8 @@ std::string Watch::serialize() const {
   const nlohmann::json meta = {{"channels", channels},
                                {"threshold", std::isinf(threshold_) ? nlohmann::json("inf") : nlohmann::json(threshold_)},
                                {"steps", steps_},
+                               {"clearance", std::isinf(clearance_) ? nlohmann::json(clearance_ > 0 ? "inf" : "-inf")
+                                                                    : nlohmann::json(clearance_)},
                                {"n_samples", size()}};
   detail::ArchiveWriter w(kKind);
   w.add_text("meta", meta.dump());
@@ -105,6 +109,7 @@ Watch Watch::deserialize(const std::string& bytes, const std::string& name) {
   std::vector<Channel> channels;
   double threshold = 0;
   int steps = 1;
+  double clearance = std::numeric_limits<double>::infinity();  // files before the clearance: stop wherever
   try {
     const nlohmann::json meta = detail::parse_json(r.text("meta"), 1 << 20, 4);
     for (const auto& c : meta.at("channels")) channels.push_back({c.at("name").get<std::string>(), c.at("size").get<int64_t>()});
@@ -112,6 +117,13 @@ Watch Watch::deserialize(const std::string& bytes, const std::string& name) {
     threshold = t.is_string() && t.get<std::string>() == "inf" ? std::numeric_limits<double>::infinity()
                                                                  : t.get<double>();
     steps = meta.value("steps", 1);
+    if (meta.contains("clearance")) {
+      const auto& c = meta.at("clearance");
+      clearance = !c.is_string() ? c.get<double>()
+                  : c.get<std::string>() == "inf" ? std::numeric_limits<double>::infinity()
+                  : c.get<std::string>() == "-inf" ? -std::numeric_limits<double>::infinity()
+                  : throw std::invalid_argument("clearance '" + c.get<std::string>() + "' is not a number");
+    }
   } catch (const nlohmann::json::exception& e) {
     r.fail(std::string("bad watch metadata (") + e.what() + ")");
   } catch (const std::invalid_argument& e) {
@@ -129,7 +141,8 @@ Watch Watch::deserialize(const std::string& bytes, const std::string& name) {
   std::memcpy(values.data(), v.data, v.nbytes);
   std::memcpy(reference.data(), ref.data, ref.nbytes);
   try {
-    return Watch(std::move(channels), std::move(values), std::move(reference), threshold, steps);
+    return Watch(std::move(channels), std::move(values), std::move(reference), threshold, steps,
+                 clearance);
   } catch (const std::invalid_argument& e) {
     r.fail(e.what());
   }

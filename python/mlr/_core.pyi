@@ -734,20 +734,27 @@ class Watch:
     match) compares the observation's with stored sample `match`'s: the largest
     |value - stored| / reference, with the reference per value the 99th percentile of the
     same discrepancy between stored samples and their matches in other recordings. Above
-    the threshold for ``steps`` queries in a row, the situation is not the one recognised.
+    the threshold for ``steps`` queries in a row, the situation is not the one recognised;
+    a policy stops there, or with a finite ``clearance`` once the value furthest off also
+    reads below it (in its own units: the rangers' metres).
     """
-    def __init__(self, channels: collections.abc.Sequence[tuple[str, typing.SupportsInt | typing.SupportsIndex]], values: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], reference: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], threshold: typing.SupportsFloat | typing.SupportsIndex, steps: typing.SupportsInt | typing.SupportsIndex = 1) -> None:
+    def __init__(self, channels: collections.abc.Sequence[tuple[str, typing.SupportsInt | typing.SupportsIndex]], values: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], reference: typing.Annotated[numpy.typing.ArrayLike, numpy.float32], threshold: typing.SupportsFloat | typing.SupportsIndex, steps: typing.SupportsInt | typing.SupportsIndex = 1, clearance: typing.SupportsFloat | typing.SupportsIndex = ...) -> None:
         ...
     def __len__(self) -> int:
         ...
-    def judge(self, observation: typing.Any, match: typing.SupportsInt | typing.SupportsIndex) -> tuple[float, str]:
+    def judge(self, observation: typing.Any, match: typing.SupportsInt | typing.SupportsIndex) -> tuple[float, str, float]:
         """
-        (discrepancy, the value furthest off, e.g. 'ir[0]') of an observation's watched channels against stored sample `match`.
+        (discrepancy, the value furthest off, e.g. 'ir[0]', what it reads now) of an observation's watched channels against stored sample `match`.
         """
     @property
     def channels(self) -> list[tuple[str, int]]:
         """
         The watched channels: (name, number of values).
+        """
+    @property
+    def clearance(self) -> float:
+        """
+        Below what reading the value furthest off makes a policy in alarm stop (inf: wherever).
         """
     @property
     def reference(self) -> numpy.typing.NDArray[numpy.float32]:

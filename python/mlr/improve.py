@@ -67,6 +67,7 @@ def learn_options_of(model: Model) -> dict:
         options["watch"] = [name for name, _ in model.watch.channels]
         options["watch_threshold"] = float(model.watch.threshold)
         options["watch_steps"] = int(model.watch.steps)
+        options["watch_clearance"] = float(model.watch.clearance)
     return options
 
 

@@ -4,6 +4,7 @@ file, learned from a memory with any mix of image and numeric channels as inputs
 from __future__ import annotations
 
 import json
+import math
 import os
 import time
 from pathlib import Path
@@ -223,6 +224,7 @@ class Model:
         watch=None,
         watch_threshold: float = DEFAULT_WATCH_THRESHOLD,
         watch_steps: int = DEFAULT_WATCH_STEPS,
+        watch_clearance: float = float("inf"),
         method: str = "auto",
         seed: int = 0,
         progress: Union[bool, Callable[[str, float], None]] = False,
@@ -261,8 +263,12 @@ class Model:
         "ir,pose" or a list) whose recorded values the model keeps, to compare with what
         they read when a sample is recognised (mlr.watch): the policy stops where one is
         more than ``watch_threshold`` times further off than the memory's own matches are
-        (its 99th percentile) for ``watch_steps`` queries in a row; they need not be inputs. A camera model watching "ir"
-        stops before an obstacle the camera's eigenspace does not tell from the hall. progress: True draws bars on
+        (its 99th percentile) for ``watch_steps`` queries in a row, and, where
+        ``watch_clearance`` is finite, the value furthest off reads below it (in its units:
+        with the rangers, 1.5 stops the forklift within about a metre of what it did not
+        expect, not where it first sees it); they need not be inputs. A camera model
+        watching "ir" stops before an obstacle the camera's eigenspace does not tell from
+        the hall. progress: True draws bars on
         stderr; a callable receives (stage, fraction) with stage "loading" or "learning".
         """
         started = time.perf_counter()
@@ -312,7 +318,8 @@ class Model:
         if watch is not None:
             channels = watched_channels(watch, schema, output_names)
             watcher = build_watch(memory.outputs([name for name, _ in channels]), channels, recognizer.projections,
-                                  memory.provenance, watch_threshold, watch_steps, seed)
+                                  memory.provenance, watch_threshold, watch_steps, seed,
+                                  clearance=watch_clearance)
         source: dict = {}
         try:
             source = json.loads(memory.recordings[0].info["source"])
@@ -335,7 +342,8 @@ class Model:
         }
         if watcher is not None:
             card["watch"] = {"channels": [name for name, _ in watcher.channels], "threshold": watcher.threshold,
-                             "steps": watcher.steps}
+                             "steps": watcher.steps,
+                             "clearance": watcher.clearance if math.isfinite(watcher.clearance) else None}
         model = cls.from_recognizer(recognizer, card)
         if watcher is not None:
             model._core.set_watch(watcher)

@@ -37,13 +37,14 @@ class MLRPolicy:
     float("inf"): off). safe_action: what the gate gives (default: the index's safe
     output, zeros: stop). watch_threshold: where the model watches other channels
     (Model.learn's watch=), the discrepancy above which the policy stops too, once it
-    has been above it for ``watch_steps`` calls in a row (None: the watch's own;
-    float("inf"): off); ``reset()`` starts the count again (mlr.evaluate calls it at
-    each episode's start). discrete: actions are integers (a Discrete action space).
+    has been above it for ``watch_steps`` calls in a row, and, with a finite
+    ``watch_clearance``, the value furthest off reads below that (None: the watch's own;
+    float("inf"): off, for the threshold; wherever, for the clearance); ``reset()`` starts
+    the count again (mlr.evaluate calls it at each episode's start). discrete: actions are integers (a Discrete action space).
 
     After each call, ``last`` holds the Recognition, ``gated`` whether the gate fired
     (the novelty gate, no agreement, or the watch), ``discrepancy`` the watch's
-    (discrepancy, value) for the match (None without a watch or a match), and ``stats``
+    (discrepancy, value, reading) for the match (None without a watch or a match), and ``stats``
     counts steps, gate fires, watch alarms and recognition time.
     """
 
@@ -61,6 +62,7 @@ class MLRPolicy:
         novelty_threshold: Optional[float] = None,
         watch_threshold: Optional[float] = None,
         watch_steps: Optional[int] = None,
+        watch_clearance: Optional[float] = None,
         safe_action=None,
         discrete: bool = False,
     ) -> None:
@@ -107,6 +109,10 @@ class MLRPolicy:
         if watch_steps is not None and not (isinstance(watch_steps, (int, np.integer)) and watch_steps >= 1):
             raise ValueError(f"MLRPolicy: expected watch_steps >= 1, got {watch_steps!r}")
         self.watch_steps = None if self.watch is None else int(self.watch.steps if watch_steps is None else watch_steps)
+        if watch_clearance is not None and np.isnan(float(watch_clearance)):
+            raise ValueError(f"MLRPolicy: expected a watch_clearance (inf: stop wherever), got {watch_clearance!r}")
+        self.watch_clearance = (None if self.watch is None else
+                                float(self.watch.clearance if watch_clearance is None else watch_clearance))
         self._off = 0  # calls in a row with the watch above its threshold
         self.last = None
         self.gated = False
@@ -139,7 +145,7 @@ class MLRPolicy:
         if self.watch is not None and recognition.matched:
             self.discrepancy = self.watch.judge(observation, int(recognition.consensus))
             self._off = self._off + 1 if self.discrepancy[0] > self.watch_threshold else 0
-            alarm = self._off >= self.watch_steps
+            alarm = self._off >= self.watch_steps and self.discrepancy[2] < self.watch_clearance
             self.gated = alarm
         if alarm:
             action = np.asarray(self.recognizer.safe_output, np.float32)

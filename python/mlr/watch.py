@@ -11,7 +11,10 @@ one more than ``SAME_RECORDING_GAP`` samples away), and the reference is the 99t
 percentile of |value - matched value|, floored at 1e-3 of the value's spread (and
 1e-6), so that a value that never varied still has one. A policy stops once the
 largest discrepancy has been above the threshold for ``steps`` queries in a row: a
-ranger that reads off once (a corner, an upright) is a glitch, an obstacle stays. The
+ranger that reads off once (a corner, an upright) is a glitch, an obstacle stays. With
+a finite clearance it stops only once the value furthest off also reads below it: the
+rangers see a box 4 m ahead, and the forklift need not stop there, only when it is near
+(as a safety scanner's protective field, with the watch saying what is unexpected). The
 watch is measured on the forklift's changed halls in docs/experiments.md.
 """
 
@@ -61,10 +64,12 @@ def other_recording_matches(projections: np.ndarray, provenance, queries: np.nda
 
 
 def build_watch(values: np.ndarray, channels: Sequence[Tuple[str, int]], projections: np.ndarray, provenance,
-                threshold: float = DEFAULT_THRESHOLD, steps: int = DEFAULT_STEPS, seed: int = 0) -> _core.Watch:
+                threshold: float = DEFAULT_THRESHOLD, steps: int = DEFAULT_STEPS, seed: int = 0,
+                clearance: float = float("inf")) -> _core.Watch:
     """The watch of stored values (N, K) of the channels [(name, size), ...], with the
     references measured against the stored samples' matches in other recordings; a
-    policy stops after ``steps`` queries in a row above ``threshold`` references."""
+    policy stops after ``steps`` queries in a row above ``threshold`` references, once
+    the value furthest off reads below ``clearance``."""
     values = np.asarray(values, np.float32).reshape(len(values), -1)
     n = len(values)
     rng = np.random.default_rng(seed)
@@ -79,7 +84,7 @@ def build_watch(values: np.ndarray, channels: Sequence[Tuple[str, int]], project
     else:  # nothing to match against: the spread stands in
         reference = np.maximum(spread, floor)
     return _core.Watch([(str(c), int(k)) for c, k in channels], values, reference.astype(np.float32), float(threshold),
-                       int(steps))
+                       int(steps), float(clearance))
 
 
 def watched_channels(spec, schema, outputs: List[str]) -> List[Tuple[str, int]]:

@@ -4,6 +4,7 @@
 #include <pybind11/stl.h>
 
 #include <cstring>
+#include <limits>
 #include <memory>
 
 #include "arrays.h"
@@ -22,12 +23,14 @@ watch=). Each stored sample keeps its values of the watched channels; judge(obse
 match) compares the observation's with stored sample `match`'s: the largest
 |value - stored| / reference, with the reference per value the 99th percentile of the
 same discrepancy between stored samples and their matches in other recordings. Above
-the threshold for ``steps`` queries in a row, the situation is not the one recognised.
+the threshold for ``steps`` queries in a row, the situation is not the one recognised;
+a policy stops there, or with a finite ``clearance`` once the value furthest off also
+reads below it (in its own units: the rangers' metres).
 )doc")
       .def(py::init([](const std::vector<std::pair<std::string, int64_t>>& channels,
                        py::array_t<float, py::array::c_style | py::array::forcecast> values,
                        py::array_t<float, py::array::c_style | py::array::forcecast> reference, double threshold,
-                       int steps) {
+                       int steps, double clearance) {
              if (values.ndim() != 2) throw std::invalid_argument("Watch: expected values (N, K), got " +
                                                                  std::to_string(values.ndim()) + "-D");
              if (reference.ndim() != 1) throw std::invalid_argument("Watch: expected a reference (K,)");
@@ -35,9 +38,10 @@ the threshold for ``steps`` queries in a row, the situation is not the one recog
              for (const auto& [name, size] : channels) named.push_back({name, size});
              const Eigen::Map<const Eigen::MatrixXf> v(values.data(), values.shape(1), values.shape(0));
              const Eigen::Map<const Eigen::VectorXf> r(reference.data(), reference.shape(0));
-             return std::make_shared<Watch>(std::move(named), v, r, threshold, steps);
+             return std::make_shared<Watch>(std::move(named), v, r, threshold, steps, clearance);
            }),
-           py::arg("channels"), py::arg("values"), py::arg("reference"), py::arg("threshold"), py::arg("steps") = 1)
+           py::arg("channels"), py::arg("values"), py::arg("reference"), py::arg("threshold"), py::arg("steps") = 1,
+           py::arg("clearance") = std::numeric_limits<double>::infinity())
       .def_property_readonly("channels", [](const Watch& w) {
         std::vector<std::pair<std::string, int64_t>> out;
         for (const auto& c : w.channels()) out.emplace_back(c.name, c.size);
@@ -56,14 +60,16 @@ the threshold for ``steps`` queries in a row, the situation is not the one recog
       .def_property_readonly("threshold", &Watch::threshold)
       .def_property_readonly("steps", &Watch::steps,
                              "How many queries in a row above the threshold make a policy stop.")
+      .def_property_readonly("clearance", &Watch::clearance,
+                             "Below what reading the value furthest off makes a policy in alarm stop (inf: wherever).")
       .def("__len__", &Watch::size)
       .def("judge", [](const Watch& w, const py::handle& observation, int64_t match) {
         const SampleArrays in = as_sample(observation, "Watch.judge");
         const Watch::Verdict v = w.judge(in.sample, match);
-        return py::make_tuple(v.discrepancy, w.value_name(v.value));
+        return py::make_tuple(v.discrepancy, w.value_name(v.value), v.reading);
       }, py::arg("observation"), py::arg("match"),
-         "(discrepancy, the value furthest off, e.g. 'ir[0]') of an observation's watched channels against "
-         "stored sample `match`.");
+         "(discrepancy, the value furthest off, e.g. 'ir[0]', what it reads now) of an observation's watched "
+         "channels against stored sample `match`.");
 
 
   py::class_<Model, std::shared_ptr<Model>>(m, "Model", R"doc(

@@ -19,13 +19,14 @@ using testing::TempDir;
 using testing::throws_with;
 
 // two channels: ir (3 values) and fork (1), four stored samples
-Watch small_watch(double threshold = 10, int steps = 1) {
+Watch small_watch(double threshold = 10, int steps = 1, double clearance = std::numeric_limits<double>::infinity()) {
   Eigen::MatrixXf values(4, 4);
   values << 5, 5, 1, 2,  //
       4, 4, 4, 4,        //
       3, 2, 1, 0,        //
       0, 0.1f, 0.2f, 0.3f;
-  return Watch({{"ir", 3}, {"fork", 1}}, values, Eigen::Vector4f(0.5f, 1, 0.25f, 0.01f), threshold, steps);
+  return Watch({{"ir", 3}, {"fork", 1}}, values, Eigen::Vector4f(0.5f, 1, 0.25f, 0.01f), threshold, steps,
+               clearance);
 }
 
 TEST(Watch, JudgesTheLargestDiscrepancyOverItsReference) {
@@ -39,12 +40,19 @@ TEST(Watch, JudgesTheLargestDiscrepancyOverItsReference) {
   EXPECT_NEAR(v.discrepancy, 6.0f, 1e-5);
   EXPECT_EQ(v.value, 0);
   EXPECT_EQ(w.value_name(v.value), "ir[0]");
+  EXPECT_EQ(v.reading, 2.0f);
   EXPECT_FALSE(w.alarms(v));
   const Watch::Verdict far = w.judge(s, 3);  // fork off by 0.2 / 0.01 = 20
   EXPECT_NEAR(far.discrepancy, 20.0f, 1e-3);
   EXPECT_EQ(w.value_name(far.value), "fork[0]");
   EXPECT_TRUE(w.alarms(far));
   EXPECT_FALSE(small_watch(std::numeric_limits<double>::infinity()).alarms(far));
+  // the clearance: the value furthest off (fork, reading 0.1) is near only below it
+  EXPECT_EQ(far.reading, 0.1f);
+  EXPECT_TRUE(w.near(far));  // no clearance: near wherever
+  EXPECT_TRUE(small_watch(10, 1, 0.15).near(far));
+  EXPECT_FALSE(small_watch(10, 1, 0.1).near(far));
+  EXPECT_FALSE(small_watch(10, 1, -std::numeric_limits<double>::infinity()).near(far));
 }
 
 TEST(Watch, RefusesWhatItCannotJudge) {
@@ -79,6 +87,8 @@ TEST(Watch, RefusesWhatItCannotJudge) {
       [&] { Watch({{"ir", 4}}, v, Eigen::Vector4f::Ones(), 0); }, "threshold > 0"));
   EXPECT_TRUE(throws_with<std::invalid_argument>(
       [&] { Watch({{"ir", 4}}, v, Eigen::Vector4f::Ones(), 1, 0); }, "expected steps in [1, 1000], got 0"));
+  EXPECT_TRUE(throws_with<std::invalid_argument>(
+      [&] { Watch({{"ir", 4}}, v, Eigen::Vector4f::Ones(), 1, 1, NAN); }, "expected a clearance"));
   Eigen::MatrixXf infinite = v;
   infinite(1, 1) = INFINITY;
   EXPECT_TRUE(throws_with<std::invalid_argument>(
@@ -98,7 +108,7 @@ TEST(Watch, TravelsInTheModelFileAndADamagedOneIsRefused) {
   TempDir dir;
   Model model(recognizer_of(4), "{}");
   EXPECT_EQ(model.watch(), nullptr);
-  model.set_watch(std::make_shared<const Watch>(small_watch(7.5, 3)));
+  model.set_watch(std::make_shared<const Watch>(small_watch(7.5, 3, 1.25)));
   EXPECT_TRUE(throws_with<std::invalid_argument>(
       [] {
         Model other(recognizer_of(5), "{}");
@@ -114,10 +124,14 @@ TEST(Watch, TravelsInTheModelFileAndADamagedOneIsRefused) {
   EXPECT_EQ(back.watch()->reference(), model.watch()->reference());
   EXPECT_EQ(back.watch()->threshold(), 7.5);
   EXPECT_EQ(back.watch()->steps(), 3);
+  EXPECT_EQ(back.watch()->clearance(), 1.25);
   model.set_watch(nullptr);
   EXPECT_EQ(Model::deserialize(model.serialize(), "m").watch(), nullptr);
   const Watch infinite = small_watch(std::numeric_limits<double>::infinity());
   EXPECT_TRUE(std::isinf(Watch::deserialize(infinite.serialize(), "w").threshold()));
+  EXPECT_TRUE(std::isinf(Watch::deserialize(infinite.serialize(), "w").clearance()));
+  const Watch never = small_watch(10, 1, -std::numeric_limits<double>::infinity());
+  EXPECT_EQ(Watch::deserialize(never.serialize(), "w").clearance(), -std::numeric_limits<double>::infinity());
   // a watch archive with its values cut short or its metadata broken: FormatError
   std::string bytes = small_watch().serialize();
   EXPECT_THROW(Watch::deserialize(bytes.substr(0, bytes.size() - 20), "cut"), FormatError);

@@ -74,7 +74,7 @@ def test_quick_variations_benchmark_runs_and_the_watch_stops_before_obstacles(tm
     command = [sys.executable, str(ROOT / "bench" / "variations_bench.py"), "--quick", "--json", str(tmp_path / "v.json")]
     subprocess.run(command, check=True, capture_output=True, text=True, timeout=600)
     report = json.loads((tmp_path / "v.json").read_text())
-    assert report["designs"] == ["gray", "gray-normalized", "watch"] and report["variations"][0] == "none"
+    assert report["designs"] == ["gray", "gray-normalized", "watch", "watch-near"] and report["variations"][0] == "none"
     for design in report["designs"]:
         assert all(e["success"] for e in report["results"][design]["none"])
     for variation in ("box", "person"):
@@ -82,6 +82,10 @@ def test_quick_variations_benchmark_runs_and_the_watch_stops_before_obstacles(tm
         assert all(e["collision"] for e in report["results"]["gray"][variation])
         watched = report["results"]["watch"][variation]
         assert all(e["stopped"] and not e["collision"] and e["stopped"]["why"] == "watch" for e in watched)
+        # with the clearance it stops nearer, and still before the obstacle
+        near = report["results"]["watch-near"][variation]
+        assert all(e["stopped"] and not e["collision"] for e in near)
+        assert all(0 < n["stopped"]["gap"] < w["stopped"]["gap"] for n, w in zip(near, watched))
     assert "| box | watch |" in report["table"]
 
 

@@ -287,12 +287,13 @@ def test_a_watching_model_shows_its_watch_while_it_drives(tmp_path):
 
     env = gymnasium.make("mlr/Forklift-v0", width=80, height=60)
     collect(env, mlr.envs.ForkliftExpert(), 2, tmp_path / "memory", max_steps=60, keep="all", progress=False)
-    mlr.Model.learn(tmp_path / "memory", resize=(15, 20), n_components=6, watch="ir").save(tmp_path / "w.mlr")
+    mlr.Model.learn(tmp_path / "memory", resize=(15, 20), n_components=6, watch="ir",
+                    watch_clearance=1.5).save(tmp_path / "w.mlr")
     s = TeachServer(tmp_path / "memory", "--size", "60x80", "--model", str(tmp_path / "w.mlr"))
     try:
         with connect(s.ws_url, origin=s.url.rstrip("/")) as ws:
             first = receive_state(ws)
-            assert first["model"]["watch"] == {"channels": ["ir"], "threshold": 10.0, "steps": 2}
+            assert first["model"]["watch"] == {"channels": ["ir"], "threshold": 10.0, "steps": 2, "clearance": 1.5}
             ws.send(json.dumps({"type": "claim"}))
             assert receive(ws, "role")["driver"] is True
             ws.send(json.dumps({"type": "mode", "mode": "auto"}))
@@ -305,7 +306,8 @@ def test_a_watching_model_shows_its_watch_while_it_drives(tmp_path):
                     break
             assert watched is not None, "no watch in the recognition state"
             assert watched["value"].startswith("ir[") and watched["threshold"] == 10.0
-            assert watched["discrepancy"] >= 0
+            assert watched["discrepancy"] >= 0 and watched["clearance"] == 1.5
+            assert 0.05 <= watched["reading"] <= 5.0  # a ranger's metres
     finally:
         err = s.stop()
     assert "Traceback" not in err, err

@@ -54,7 +54,7 @@ def test_the_references_are_the_99th_percentile_of_other_recordings_matches(memo
 
 def test_the_policy_stops_where_a_watched_channel_reads_far_from_the_match(memory, tmp_path):
     model = mlr.Model.learn(memory, n_components=4, watch="ir", watch_threshold=6.0)
-    assert model.card["watch"] == {"channels": ["ir"], "threshold": 6.0, "steps": 2}
+    assert model.card["watch"] == {"channels": ["ir"], "threshold": 6.0, "steps": 2, "clearance": None}
     mem = mlr.Memory.open(memory)
     stored = mem.recordings[1]
     observation = {"camera": stored.image("camera", 20), "ir": stored.numeric("ir")[20].astype(np.float32)}
@@ -65,6 +65,7 @@ def test_the_policy_stops_where_a_watched_channel_reads_far_from_the_match(memor
     expected = np.abs(observation["ir"] - model.watch.values[match]) / model.watch.reference
     assert policy.discrepancy[0] == pytest.approx(expected.max(), rel=1e-5)
     assert policy.discrepancy[1] == f"ir[{int(expected.argmax())}]"
+    assert policy.discrepancy[2] == observation["ir"][int(expected.argmax())]
     np.testing.assert_allclose(action, model.recognizer.outputs[match])
     # something nearer in front than the memory ever has there (7 references): the same picture, a stop
     near = dict(observation, ir=observation["ir"] - np.array([7 * model.watch.reference[0], 0, 0], np.float32))
@@ -89,6 +90,15 @@ def test_the_policy_stops_where_a_watched_channel_reads_far_from_the_match(memor
     assert not off.gated
     with pytest.raises(ValueError, match="watch_threshold > 0"):
         model.policy(watch_threshold=0)
+    # a clearance: in alarm, the policy stops only once the value furthest off reads below it
+    reading = float(near["ir"][0])
+    for clearance, stops in ((reading - 0.01, False), (reading + 0.01, True)):
+        cleared = model.policy(watch_clearance=clearance)
+        cleared(near)
+        cleared(near)
+        assert cleared.gated == stops and cleared.stats["watch_alarms"] == int(stops)
+    with pytest.raises(ValueError, match="expected a watch_clearance"):
+        model.policy(watch_clearance=float("nan"))
     with pytest.raises(ValueError, match="no channel 'ir' to watch"):
         policy({"camera": observation["camera"]})
     # saved, loaded and learned again with its watch
@@ -98,6 +108,7 @@ def test_the_policy_stops_where_a_watched_channel_reads_far_from_the_match(memor
     np.testing.assert_array_equal(back.watch.reference, model.watch.reference)
     options = learn_options_of(back)
     assert options["watch"] == ["ir"] and options["watch_threshold"] == 6.0 and options["watch_steps"] == 2
+    assert options["watch_clearance"] == float("inf")
     assert mlr.Model.learn(memory, **options).watch.threshold == 6.0
     assert mlr.Model.learn(memory, n_components=4).watch is None
 
@@ -113,7 +124,9 @@ def test_bad_watches_say_what_was_expected(memory, mlr_cli, tmp_path):
         mlr.Model.learn(memory, n_components=3, watch="ir,ir")
     with pytest.raises(ValueError, match="names no channel"):
         mlr.Model.learn(memory, n_components=3, watch=",")
-    mlr_cli("learn", memory, "--watch", "ir", "--watch-threshold", "8", "--watch-steps", "3", "-n", "3",
-            "-o", tmp_path / "cli.mlr", "-q")
-    watch = mlr.Model.load(tmp_path / "cli.mlr").watch
-    assert watch.threshold == 8.0 and watch.steps == 3
+    mlr_cli("learn", memory, "--watch", "ir", "--watch-threshold", "8", "--watch-steps", "3", "--watch-clearance", "1.5",
+            "-n", "3", "-o", tmp_path / "cli.mlr", "-q")
+    model = mlr.Model.load(tmp_path / "cli.mlr")
+    assert model.watch.threshold == 8.0 and model.watch.steps == 3 and model.watch.clearance == 1.5
+    assert model.card["watch"]["clearance"] == 1.5
+    assert learn_options_of(model)["watch_clearance"] == 1.5

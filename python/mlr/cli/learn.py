@@ -132,7 +132,7 @@ def _learn_memory(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     model = Model.learn(root, inputs, args.outputs, resize=args.resize, gray=not args.color, crop=args.crop,
                         normalize=args.normalize, watch=args.watch, watch_threshold=args.watch_threshold,
-                        watch_steps=args.watch_steps,
+                        watch_steps=args.watch_steps, watch_clearance=args.watch_clearance,
                         rule=args.rule, novelty_threshold=None if args.novelty_threshold < 0 else args.novelty_threshold,
                         method=args.method, seed=args.seed, progress=not args.quiet, **rule)
     card = model.card
@@ -346,6 +346,9 @@ def add_learn_parsers(sub) -> None:
                        help=f"the watch's alarm, in its references (default {WATCH_THRESHOLD:g})")
     learn.add_argument("--watch-steps", type=int, default=WATCH_STEPS, metavar="N",
                        help=f"steps in a row above the alarm before the policy stops (default {WATCH_STEPS})")
+    learn.add_argument("--watch-clearance", type=float, default=float("inf"), metavar="D",
+                       help="stop only once the value furthest off also reads below D, in its units (the rangers' "
+                            "metres: the forklift stops near what it did not expect; default inf: wherever)")
     learn.add_argument("--color", action="store_true", help="keep colour (folders are made gray by default)")
     learn.add_argument("--gray", action="store_true", help="convert .npy colour images to gray")
     learn.add_argument("--seed", type=int, default=0)

@@ -528,7 +528,8 @@ class Station:
                            "novelty_threshold": float(model.recognizer.novelty_threshold),
                            "watch": None if model.watch is None else
                            {"channels": [name for name, _ in model.watch.channels],
-                            "threshold": float(model.watch.threshold), "steps": int(model.watch.steps)}}
+                            "threshold": float(model.watch.threshold), "steps": int(model.watch.steps),
+                            "clearance": _finite_or_none(model.watch.clearance)}}
         self._last_match = None
 
     def _set_mode(self, mode: str) -> None:
@@ -681,10 +682,16 @@ class Station:
         discrepancy = getattr(self._policy, "discrepancy", None)
         if discrepancy is not None:  # the watch: other sensors against the recognised sample's
             out["watch"] = {"discrepancy": float(discrepancy[0]), "value": str(discrepancy[1]),
-                            "threshold": float(self._policy.watch_threshold)}
+                            "reading": float(discrepancy[2]), "threshold": float(self._policy.watch_threshold),
+                            "clearance": _finite_or_none(self._policy.watch_clearance)}
             if gated and r.matched:
                 out["reason"] = "WATCH"
         return out
+
+
+def _finite_or_none(value: float):
+    """A number for the page's JSON, None where it is infinite (a watch without clearance)."""
+    return float(value) if math.isfinite(value) else None
 
 
 def _squeeze(image: np.ndarray) -> np.ndarray:

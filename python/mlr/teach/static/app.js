@@ -119,7 +119,10 @@ function renderRecognition(r) {
   if (r.threshold && Number.isFinite(r.threshold)) meter.max = 1.5 * r.threshold;
   meter.value = r.novelty || 0;
   $("watch-line").classList.toggle("hidden", !r.watch);
-  if (r.watch) $("watch").textContent = `${r.watch.value} off by ${fmt(r.watch.discrepancy, 2)} against ${fmt(r.watch.threshold, 1)}`;
+  if (r.watch) {
+    const near = r.watch.clearance === null ? "" : `, reads ${fmt(r.watch.reading, 2)} (stops below ${fmt(r.watch.clearance, 2)})`;
+    $("watch").textContent = `${r.watch.value} off by ${fmt(r.watch.discrepancy, 2)} against ${fmt(r.watch.threshold, 1)}${near}`;
+  }
   $("sent").textContent = r.output.map((v) => fmt(v)).join(", ");
   $("match-where").textContent = r.match
     ? `${r.match.recording} #${r.match.index} at ${fmt(r.match.time_stamp, 1)} s` : "none (no agreement)";
