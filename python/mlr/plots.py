@@ -14,6 +14,7 @@ from typing import Dict, List, Optional, Union
 
 import numpy as np
 
+from mlr import _core
 from mlr.memory import Memory
 from mlr.model import Model
 
@@ -160,22 +161,6 @@ def _frame(memory: Memory, channel: str, provenance) -> np.ndarray:
     return _recording(memory, provenance).image(channel, provenance.index)
 
 
-def route_position(route: np.ndarray, points: np.ndarray) -> np.ndarray:
-    """How far along a route (a polyline of (x, y) waypoints) each point (n, 2) is: the
-    arc length of its closest point on the route."""
-    a, b = route[:-1], route[1:]
-    d = b - a
-    length = np.linalg.norm(d, axis=1)
-    starts = np.concatenate([[0.0], np.cumsum(length)[:-1]])
-    out = np.empty(len(points))
-    for k, p in enumerate(points):
-        t = np.clip(((p - a) * d).sum(1) / np.maximum(length ** 2, 1e-12), 0, 1)
-        gap = np.linalg.norm(a + t[:, None] * d - p, axis=1)
-        j = int(np.argmin(gap))
-        out[k] = starts[j] + t[j] * length[j]
-    return out
-
-
 def run_figures(result: _PathLike, out: _PathLike, *, memory: Optional[_PathLike] = None,
                 episodes: int = 4) -> Dict[str, Path]:
     """Writes, for the model's episodes in an evaluation's result.json (`mlr evaluate`):
@@ -239,9 +224,9 @@ def run_figures(result: _PathLike, out: _PathLike, *, memory: Optional[_PathLike
         fig, ax = plt.subplots(figsize=(6, 5))
         for e in chosen:
             env.reset(seed=int(e["seed"]))
-            route = np.asarray(env.unwrapped.sim.route, np.float64)
-            own = route_position(route, np.asarray(e["trajectory"], np.float64)[: len(e["matched"])])
-            recognised = route_position(route, poses[np.asarray(e["matched"], int)])
+            route = env.unwrapped.sim.route
+            own = _core.sim.route_position(route, np.asarray(e["trajectory"], np.float64)[: len(e["matched"])])
+            recognised = _core.sim.route_position(route, poses[np.asarray(e["matched"], int)])
             ax.plot(own, recognised, linewidth=1, label=f"seed {e['seed']}")
         top = float(ax.get_xlim()[1])
         ax.plot([0, top], [0, top], color="#999999", linewidth=0.8, linestyle="--", label="where it was")

@@ -10,6 +10,7 @@
 #include "bindings.h"
 #include "mlr/sim/expert.h"
 #include "mlr/sim/forklift_env.h"
+#include "mlr/sim/route.h"
 
 namespace py = pybind11;
 
@@ -222,6 +223,28 @@ ir (8,), pose (3,), fork (1,) float32.
          "pallets_moved, and obstacle (x, y) with obstacle_radius where there is one.")
       .def_property_readonly_static("variations", [](py::object) { return sim::Variation::kinds(); },
                                     "Every scene variation's kind, 'none' first.");
+
+  s.def("route_position", [](const std::vector<std::pair<double, double>>& waypoints,
+                             py::array_t<double, py::array::c_style | py::array::forcecast> points) {
+    if (waypoints.size() < 2) {
+      throw std::invalid_argument("route_position: expected a route of at least 2 waypoints, got " +
+                                  std::to_string(waypoints.size()));
+    }
+    if (points.ndim() != 2 || points.shape(1) != 2) {
+      throw std::invalid_argument("route_position: expected points (n, 2), got " + std::to_string(points.ndim()) +
+                                  "-D of shape[-1] " + std::to_string(points.ndim() ? points.shape(points.ndim() - 1) : 0));
+    }
+    std::vector<sim::Point2> corners;
+    for (const auto& [x, y] : waypoints) corners.push_back({x, y});
+    const sim::Route route(std::move(corners));
+    py::array_t<double> out(points.shape(0));
+    const double* p = points.data();
+    double* o = out.mutable_data();
+    for (py::ssize_t i = 0; i < points.shape(0); ++i) o[i] = route.locate(p[2 * i], p[2 * i + 1], 0.0, 0.0, route.length());
+    return out;
+  }, py::arg("waypoints"), py::arg("points"),
+     "How far along a route (its (x, y) waypoints) each of the points (n, 2) is: the arc length of its closest "
+     "point on the whole route, as the environment measures progress.");
 
   py::class_<sim::Expert>(s, "ForkliftExpert", R"doc(
 The scripted expert: pure pursuit along the route (at ``speed``, looking ``lookahead``

@@ -75,3 +75,22 @@ def test_the_command_line_draws_them(forklift_run, tmp_path, mlr_cli):
     assert missing.returncode == 2 and "no such model file" in missing.stderr
     missing = mlr_cli("plot", "run", tmp_path, check=False)
     assert missing.returncode == 2 and "no result.json" in missing.stderr
+
+
+def test_route_position_is_the_arc_length_of_the_closest_point_on_the_route():
+    from mlr import _core
+
+    route = [(3.0, 2.0), (3.0, 17.5), (10.0, 17.5), (10.0, 2.2)]
+    points = np.random.default_rng(0).uniform(0, 20, (200, 2))
+    # the oracle: every segment's closest point, by brute force over a fine sampling of the route
+    a, b = np.array(route[:-1]), np.array(route[1:])
+    t = np.linspace(0, 1, 2001)
+    samples = np.concatenate([a[j] + t[:, None] * (b[j] - a[j]) for j in range(len(a))])
+    lengths = np.linalg.norm(b - a, axis=1)
+    arc = np.concatenate([np.concatenate([[0], np.cumsum(lengths)[:-1]])[j] + t * lengths[j] for j in range(len(a))])
+    nearest = np.linalg.norm(samples[None, :, :] - points[:, None, :], axis=2).argmin(1)
+    np.testing.assert_allclose(_core.sim.route_position(route, points), arc[nearest], atol=0.02)
+    with pytest.raises(ValueError, match="at least 2 waypoints"):
+        _core.sim.route_position(route[:1], points)
+    with pytest.raises(ValueError, match=r"expected points \(n, 2\)"):
+        _core.sim.route_position(route, points[:, :1])
