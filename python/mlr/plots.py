@@ -161,6 +161,13 @@ def _frame(memory: Memory, channel: str, provenance) -> np.ndarray:
     return _recording(memory, provenance).image(channel, provenance.index)
 
 
+def route_position(route, points) -> np.ndarray:
+    """How far along a route (its (x, y) waypoints) each point (n, 2) is: the arc length
+    of its closest point on the route, measured by the simulation's own Route (C++)."""
+    return _core.sim.route_position([(float(x), float(y)) for x, y in np.asarray(route, np.float64)],
+                                    np.asarray(points, np.float64).reshape(-1, 2))
+
+
 def run_figures(result: _PathLike, out: _PathLike, *, memory: Optional[_PathLike] = None,
                 episodes: int = 4) -> Dict[str, Path]:
     """Writes, for the model's episodes in an evaluation's result.json (`mlr evaluate`):
@@ -225,8 +232,8 @@ def run_figures(result: _PathLike, out: _PathLike, *, memory: Optional[_PathLike
         for e in chosen:
             env.reset(seed=int(e["seed"]))
             route = env.unwrapped.sim.route
-            own = _core.sim.route_position(route, np.asarray(e["trajectory"], np.float64)[: len(e["matched"])])
-            recognised = _core.sim.route_position(route, poses[np.asarray(e["matched"], int)])
+            own = route_position(route, np.asarray(e["trajectory"], np.float64)[: len(e["matched"])])
+            recognised = route_position(route, poses[np.asarray(e["matched"], int)])
             ax.plot(own, recognised, linewidth=1, label=f"seed {e['seed']}")
         top = float(ax.get_xlim()[1])
         ax.plot([0, top], [0, top], color="#999999", linewidth=0.8, linestyle="--", label="where it was")

@@ -1,6 +1,6 @@
 """The mlr command line. Each module registers its commands (learn: models; memory:
 recordings; run: collect, evaluate, demo; improve: corrections; teach: the browser
-station; plot: the paper's figures) and calls the library; main() turns errors into messages and exit statuses."""
+station; plot: the paper's figures; interop: import and export) and calls the library; main() turns errors into messages and exit statuses."""
 
 from __future__ import annotations
 
@@ -11,6 +11,7 @@ from typing import Optional, Sequence
 import mlr
 from mlr.cli.args import CliError
 from mlr.cli.improve import add_improve_parser
+from mlr.cli.interop import add_interop_parsers
 from mlr.cli.learn import add_learn_parsers
 from mlr.cli.memory import add_memory_parser
 from mlr.cli.plot import add_plot_parser
@@ -27,6 +28,7 @@ def build_parser() -> argparse.ArgumentParser:
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
     add_learn_parsers(sub)
     add_memory_parser(sub)
+    add_interop_parsers(sub)
     add_run_parsers(sub)
     add_teach_parser(sub)
     add_improve_parser(sub)
@@ -43,7 +45,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     except CliError as e:
         print(f"mlr {name}: {e}", file=sys.stderr)
         return 2
-    except (ValueError, TypeError, OSError) as e:
+    except (ValueError, TypeError, OSError, ImportError) as e:
         print(f"mlr {name}: {e}", file=sys.stderr)
         return 1
     except KeyboardInterrupt:
