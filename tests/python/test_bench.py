@@ -109,3 +109,13 @@ def test_quick_fusion_benchmark_runs_and_searches_the_weights(tmp_path):
     tried = report["searches"]["route"]
     assert len(tried["camera + ir"]) == 4 and len(tried["camera + ir + pose"]) == 16
     assert rows[4]["weights"] in [t["weights"] for t in tried["camera + ir + pose"]]
+
+
+def test_quick_interop_benchmark_runs(tmp_path):
+    command = [sys.executable, str(ROOT / "bench" / "interop_bench.py"), "--quick", "--json", str(tmp_path / "i.json")]
+    subprocess.run(command, check=True, capture_output=True, text=True, timeout=600)
+    report = json.loads((tmp_path / "i.json").read_text())
+    assert len(report["results"]) == 5 and report["samples"] > 0
+    for timing in report["results"].values():
+        assert all(t > 0 for t in timing["mlr_s"] + timing["plain_s"] + timing["record_only_s"])
+    assert "| ROS 2 MCAP import |" in report["table"]

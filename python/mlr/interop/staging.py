@@ -15,10 +15,8 @@ import itertools
 import json
 import math
 import os
-import queue
 import re
 import shutil
-import threading
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Dict, Iterable, List, Optional, Tuple, Union
@@ -52,56 +50,6 @@ class Episode:
     rate_hz: float = 0.0
     length: Optional[int] = None
     dropped: Dict[str, int] = field(default_factory=dict)  # messages left out, by reason
-
-
-class _Prefetched:
-    """An iterable read ahead by a thread of its own (at most `depth` items), so that a
-    source's decoding overlaps the recording's PNG encoding and writing, which release
-    the GIL. An exception in the reader comes out where its item would have; close()
-    stops the reader and waits for it."""
-
-    _END = object()
-
-    def __init__(self, iterable: Iterable, depth: int = 32):
-        self._queue: queue.Queue = queue.Queue(maxsize=depth)
-        self._stop = threading.Event()
-        self._thread = threading.Thread(target=self._read, args=(iter(iterable),), daemon=True)
-        self._thread.start()
-
-    def _put(self, item) -> bool:
-        while not self._stop.is_set():
-            try:
-                self._queue.put(item, timeout=0.1)
-                return True
-            except queue.Full:
-                continue
-        return False
-
-    def _read(self, iterator) -> None:
-        try:
-            for item in iterator:
-                if not self._put((True, item)):
-                    return
-            self._put((True, self._END))
-        except BaseException as e:  # handed to the consumer, raised there
-            self._put((False, e))
-        finally:
-            close = getattr(iterator, "close", None)
-            if close is not None:
-                close()
-
-    def __iter__(self):
-        while True:
-            ok, item = self._queue.get()
-            if not ok:
-                raise item
-            if item is self._END:
-                return
-            yield item
-
-    def close(self) -> None:
-        self._stop.set()
-        self._thread.join()
 
 
 def _fsync_folder(path: Path) -> None:
@@ -266,7 +214,7 @@ def write_episodes(root: _PathLike, episodes: Iterable[Episode], *, what: str, t
             schema = _core.Schema(episode.channels)
             recording = Recording.create(staging, schema, label=episode.label, rate_hz=float(episode.rate_hz),
                                          source=json.dumps(episode.source, sort_keys=True), durability="close")
-            samples = _Prefetched(episode.samples)
+            samples = iter(episode.samples)
             count = 0
             try:
                 for time_stamp, values in samples:
@@ -284,7 +232,9 @@ def write_episodes(root: _PathLike, episodes: Iterable[Episode], *, what: str, t
                 raise _core.FormatError(f"{what}: {episode.label} sample {count}: malformed input "
                                         f"({type(e).__name__}: {e})") from None
             finally:
-                samples.close()
+                close = getattr(samples, "close", None)  # a generator's files, closed now rather than later
+                if close is not None:
+                    close()
                 recording.close()
             for reason, n in episode.dropped.items():
                 dropped[reason] = dropped.get(reason, 0) + n
@@ -293,7 +243,6 @@ def write_episodes(root: _PathLike, episodes: Iterable[Episode], *, what: str, t
                 raise _core.FormatError(f"{what}: {episode.label}: no sample to record ({reasons})")
         for label in done:  # checked again: another writer may have taken a label meanwhile
             check(label, [])
-        fsync_tree(staging)
         try:
             for label in done:  # each recording appears whole, under its label
                 os.rename(staging / label, root / label)
