@@ -309,3 +309,36 @@ def test_a_staging_folder_left_by_a_killed_import_is_removed(tmp_path):
     dataset = write_dataset(tmp_path / "ds", _synthetic(), fps=30, tasks=["pick", "place"])
     import_lerobot(dataset, tmp_path / "memory")
     assert listing(tmp_path / "memory") == ["ds-ep000000", "ds-ep000001", "ds-ep000002"]
+
+
+def test_a_memory_goes_to_lerobot_v21_and_back(tours, tmp_path, mlr_cli):
+    """v2.1 as lerobot 0.3 loads it: every episode's parquet and mp4 where the templates
+    say, per-episode stats with count [N] and images' stats (3, 1, 1), timestamps k / fps."""
+    out = mlr_cli("export", "lerobot", tours, tmp_path / "ds", "--codebase-version", "v2.1", "-q")
+    assert "LeRobot v2.1 dataset" in out.stdout
+    dataset = tmp_path / "ds"
+    info = json.loads((dataset / "meta/info.json").read_text())
+    assert info["codebase_version"] == "v2.1" and info["total_chunks"] == 1 and info["total_videos"] == 2
+    lines = [json.loads(line) for line in (dataset / "meta/episodes.jsonl").read_text().splitlines()]
+    stats = [json.loads(line) for line in (dataset / "meta/episodes_stats.jsonl").read_text().splitlines()]
+    recordings = mlr.Memory.open(tours).recordings
+    for e, (line, stat, r) in enumerate(zip(lines, stats, recordings)):
+        assert line == {"episode_index": e, "tasks": ["tours"], "length": len(r)} and stat["episode_index"] == e
+        assert stat["stats"]["observation.ir"]["count"] == [len(r)]
+        assert np.array(stat["stats"]["observation.images.camera"]["mean"]).shape == (3, 1, 1)
+        assert np.allclose(stat["stats"]["observation.ir"]["min"], r.numeric("ir").min(0))
+        data = dataset / info["data_path"].format(episode_chunk=0, episode_index=e)
+        video = dataset / info["video_path"].format(episode_chunk=0, video_key="observation.images.camera",
+                                                    episode_index=e)
+        assert data.is_file() and video.is_file()
+        import pyarrow.parquet as pq
+
+        times = pq.read_table(data).column("timestamp").to_numpy()
+        np.testing.assert_allclose(np.diff(times), 1 / info["fps"], atol=1e-4)
+    import_lerobot(dataset, tmp_path / "back")
+    for a, b in zip(recordings, mlr.Memory.open(tmp_path / "back").recordings):
+        np.testing.assert_array_equal(b.numeric("action"), a.numeric("action"))
+        np.testing.assert_array_equal(b.time_stamps, a.time_stamps)
+        assert np.abs(b.image("camera", 3).astype(int) - a.image("camera", 3)).mean() < 8
+    with pytest.raises(ValueError, match="expected a version of v3.0, v2.1"):
+        export_lerobot(tours, tmp_path / "x", version="v1.6")

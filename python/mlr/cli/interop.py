@@ -74,8 +74,9 @@ def cmd_export_lerobot(args: argparse.Namespace) -> int:
     from mlr.interop import export_lerobot
 
     out = export_lerobot(args.memory, args.dest, fps=args.fps, action=args.action, task=args.task,
-                         robot_type=args.robot_type, codec=args.codec, crf=args.crf, progress=not args.quiet)
-    print(f"wrote the LeRobot v3.0 dataset {out}")
+                         robot_type=args.robot_type, codec=args.codec, crf=args.crf, version=args.codebase_version,
+                         progress=not args.quiet)
+    print(f"wrote the LeRobot {args.codebase_version} dataset {out}")
     return 0
 
 
@@ -127,7 +128,8 @@ def add_interop_parsers(sub) -> None:
 
     exp = sub.add_parser("export", help="write a memory in another tool's format")
     targets = exp.add_subparsers(dest="verb", required=True, metavar="FORMAT")
-    lr = targets.add_parser("lerobot", help="a LeRobot v3.0 dataset: one episode per recording, images as video")
+    lr = targets.add_parser("lerobot", help="a LeRobot dataset (v3.0, or v2.1): one episode per recording, images "
+                                            "as video")
     lr.add_argument("memory", help="the memory root")
     lr.add_argument("dest", help="the dataset folder to create (must not exist)")
     lr.add_argument("--fps", type=float, help="frames a second (default: the recordings' rate)")
@@ -136,5 +138,7 @@ def add_interop_parsers(sub) -> None:
     lr.add_argument("--robot-type", help="info.json's robot_type")
     lr.add_argument("--codec", choices=["av1", "h264"], default="av1", help="video codec (default av1, LeRobot's)")
     lr.add_argument("--crf", type=int, default=30, help="video quality, lower is better (default 30, LeRobot's)")
+    lr.add_argument("--codebase-version", choices=["v3.0", "v2.1"], default="v3.0",
+                    help="the layout: v3.0 (lerobot >= 0.4, the default) or v2.1 (lerobot <= 0.3.3)")
     lr.add_argument("-q", "--quiet", action="store_true", help="no progress bar")
     lr.set_defaults(run=cmd_export_lerobot)

@@ -54,6 +54,10 @@ CHUNK_SIZE = 1000
 DATA_PATH = "data/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
 VIDEO_PATH = "videos/{video_key}/chunk-{chunk_index:03d}/file-{file_index:03d}.mp4"
 EPISODES_PATH = "meta/episodes/chunk-{chunk_index:03d}/file-{file_index:03d}.parquet"
+# v2.1: a file per episode
+V2_DATA_PATH = "data/chunk-{episode_chunk:03d}/episode_{episode_index:06d}.parquet"
+V2_VIDEO_PATH = "videos/chunk-{episode_chunk:03d}/{video_key}/episode_{episode_index:06d}.mp4"
+VERSIONS = ("v3.0", "v2.1")
 QUANTILES = (0.01, 0.10, 0.50, 0.90, 0.99)
 
 
@@ -572,7 +576,8 @@ def _arrow_type(dtype: str, size: int):
 def _hf_feature(dtype: str, size: int) -> dict:
     value = {"dtype": {"float32": "float32", "float64": "float64", "int32": "int32", "int64": "int64",
                        "uint8": "uint8"}[dtype], "_type": "Value"}
-    return value if size == 1 else {"feature": value, "length": size, "_type": "List"}
+    # "Sequence", which datasets 3 (lerobot 0.3, v2.1) and datasets 4 (lerobot 0.4, v3.0) both read
+    return value if size == 1 else {"feature": value, "length": size, "_type": "Sequence"}
 
 
 def _tasks_table(tasks: List[str]):
@@ -583,6 +588,10 @@ def _tasks_table(tasks: List[str]):
          "metadata": None}]}
     table = pa.table({"task_index": pa.array(range(len(tasks)), pa.int64()), "task": pa.array(tasks, pa.string())})
     return table.replace_schema_metadata({b"pandas": json.dumps(pandas).encode()})
+
+
+def _write_jsonl(path: Path, lines: List[dict]) -> None:
+    path.write_text("".join(json.dumps(line) + "\n" for line in lines))
 
 
 def _export_tasks(recordings, has_channel: bool, default: str, given: bool):
@@ -613,8 +622,10 @@ def _export_tasks(recordings, has_channel: bool, default: str, given: bool):
 
 def export_lerobot(memory: _PathLike, dest: _PathLike, *, fps: Optional[float] = None, action: Optional[str] = None,
                    task: str = "", robot_type: Optional[str] = None, codec: str = DEFAULT_CODEC,
-                   crf: int = DEFAULT_CRF, progress: bool = False) -> Path:
-    """Writes the recordings of a memory as a LeRobot v3.0 dataset at dest (a new folder).
+                   crf: int = DEFAULT_CRF, version: str = "v3.0", progress: bool = False) -> Path:
+    """Writes the recordings of a memory as a LeRobot dataset at dest (a new folder):
+    ``version`` "v3.0" (lerobot >= 0.4: episodes back to back in shared files) or "v2.1"
+    (lerobot <= 0.3.3: a parquet and an mp4 per episode, jsonl metadata, per-episode stats).
 
     Channels become features: an image "camera" -> the video "observation.images.camera"
     (``codec`` "av1", LeRobot's default, or "h264"; ``crf``), the output (``action``:
@@ -629,6 +640,9 @@ def export_lerobot(memory: _PathLike, dest: _PathLike, *, fps: Optional[float] =
     pa = _pyarrow()
     from mlr._progress import ProgressBar
 
+    if version not in VERSIONS:
+        raise ValueError(f"export lerobot: expected a version of {', '.join(VERSIONS)}, got {version!r}")
+    v2 = version == "v2.1"
     mem = Memory.open(memory)
     recordings = mem.recordings
     if not recordings:
@@ -691,17 +705,22 @@ def export_lerobot(memory: _PathLike, dest: _PathLike, *, fps: Optional[float] =
         index = 0
         done = 0
 
+        v2_lines: List[dict] = []
+
+        def write_table(tables, path: Path) -> None:
+            table = pa.concat_tables(tables)
+            hf = {"info": {"features": {k: _hf_feature(features[k]["dtype"], features[k]["shape"][0])
+                                        for k in table.column_names}}}
+            table = table.replace_schema_metadata({b"huggingface": json.dumps(hf).encode()})
+            path.parent.mkdir(parents=True, exist_ok=True)
+            pa.parquet.write_table(table, path, compression="snappy")
+
         def flush_data():
             nonlocal data_file, data_rows, data_bytes
             if not data_rows:
                 return
-            table = pa.concat_tables(data_rows)
-            hf = {"info": {"features": {k: _hf_feature(features[k]["dtype"], features[k]["shape"][0])
-                                        for k in table.column_names}}}
-            table = table.replace_schema_metadata({b"huggingface": json.dumps(hf).encode()})
-            path = staging / DATA_PATH.format(chunk_index=data_file // CHUNK_SIZE, file_index=data_file % CHUNK_SIZE)
-            path.parent.mkdir(parents=True, exist_ok=True)
-            pa.parquet.write_table(table, path, compression="snappy")
+            write_table(data_rows, staging / DATA_PATH.format(chunk_index=data_file // CHUNK_SIZE,
+                                                              file_index=data_file % CHUNK_SIZE))
             data_file, data_rows, data_bytes = data_file + 1, [], 0
 
         for recording, task_map in zip(recordings, task_maps):
@@ -709,6 +728,8 @@ def export_lerobot(memory: _PathLike, dest: _PathLike, *, fps: Optional[float] =
             if n == 0:  # LeRobot's episodes are numbered 0.. without a gap
                 continue
             number = len(episode_rows)
+            chunk = number // CHUNK_SIZE
+            episode_stats = {k: _Stats(k in videos) for k in features}
             tasks = task_map[recording.numeric("task_index").reshape(-1)] if task_map is not None \
                 else np.zeros(n, np.int64)
             row = {"episode_index": number, "tasks": [task_names[t] for t in sorted(set(tasks.tolist()))], "length": n,
@@ -718,6 +739,7 @@ def export_lerobot(memory: _PathLike, dest: _PathLike, *, fps: Optional[float] =
             for key in numeric:
                 values = recording.numeric(channel_of[key].name).reshape(n, -1)
                 stats[key].add(values)
+                episode_stats[key].add(values)
                 size = features[key]["shape"][0]
                 arrow = _arrow_type(features[key]["dtype"], size)
                 flat = pa.array(values.reshape(-1).astype(features[key]["dtype"]), arrow.value_type
@@ -731,26 +753,32 @@ def export_lerobot(memory: _PathLike, dest: _PathLike, *, fps: Optional[float] =
             for key, values in standard.items():
                 columns[key] = pa.array(values)
                 stats[key].add(values.reshape(n, 1))
-            data_rows.append(pa.table(columns))
-            data_bytes += data_rows[-1].nbytes
+                episode_stats[key].add(values.reshape(n, 1))
+            if v2:
+                write_table([pa.table(columns)], staging / V2_DATA_PATH.format(episode_chunk=chunk,
+                                                                               episode_index=number))
+            else:
+                data_rows.append(pa.table(columns))
+                data_bytes += data_rows[-1].nbytes
             for key in videos:
                 h, w, c = features[key]["shape"]
                 writer = writers.get(key)
-                if writer is not None and writer.size >= VIDEO_FILE_MB * 1e6:
-                    writer.close()
+                if writer is not None and (v2 or writer.size >= VIDEO_FILE_MB * 1e6):
+                    writers.pop(key).close()
                     writer = None
                     video_file[key] += 1
                 if writer is None:
                     f = video_file[key]
-                    writer = writers[key] = VideoWriter(
-                        staging / VIDEO_PATH.format(video_key=key, chunk_index=f // CHUNK_SIZE, file_index=f % CHUNK_SIZE),
-                        fps, h, w, c, codec, crf)
+                    path = (V2_VIDEO_PATH.format(episode_chunk=chunk, video_key=key, episode_index=number) if v2 else
+                            VIDEO_PATH.format(video_key=key, chunk_index=f // CHUNK_SIZE, file_index=f % CHUNK_SIZE))
+                    writer = writers[key] = VideoWriter(staging / path, fps, h, w, c, codec, crf)
                 first = writer.frames
                 for i in range(n):
                     image = recording.image(channel_of[key].name, i).reshape(h, w, -1)
                     if image.shape[2] == 1:  # LeRobot decodes video as RGB: a gray image as 3 equal channels
                         image = np.repeat(image, 3, axis=2)
                     stats[key].add(image)
+                    episode_stats[key].add(image)
                     writer.write(image)
                     if bar is not None:
                         bar.update((done + (i + 1) / max(len(videos), 1)) / total)
@@ -759,6 +787,10 @@ def export_lerobot(memory: _PathLike, dest: _PathLike, *, fps: Optional[float] =
                             f"videos/{key}/from_timestamp": first / fps, f"videos/{key}/to_timestamp": (first + n) / fps})
             row.update({"meta/episodes/chunk_index": 0, "meta/episodes/file_index": 0})
             episode_rows.append(row)
+            if v2:
+                v2_lines.append({"episode_index": number, "stats": {
+                    k: {stat: v for stat, v in st.result(n).items() if stat in ("min", "max", "mean", "std", "count")}
+                    for k, st in episode_stats.items()}})
             index += n
             done += n
             if bar is not None:
@@ -770,23 +802,37 @@ def export_lerobot(memory: _PathLike, dest: _PathLike, *, fps: Optional[float] =
             writers.pop(key).close()
         if not episode_rows:
             raise ValueError(f"export lerobot: {mem.root} holds no samples")
-        episodes_path = staging / EPISODES_PATH.format(chunk_index=0, file_index=0)
-        episodes_path.parent.mkdir(parents=True, exist_ok=True)
-        pa.parquet.write_table(pa.Table.from_pylist(episode_rows), episodes_path)
-        pa.parquet.write_table(_tasks_table(task_names), staging / "meta" / "tasks.parquet")
+        if v2:
+            _write_jsonl(staging / "meta" / "tasks.jsonl", [{"task_index": i, "task": t} for i, t in enumerate(task_names)])
+            _write_jsonl(staging / "meta" / "episodes.jsonl", [{"episode_index": row["episode_index"], "tasks": row["tasks"],
+                                                                "length": row["length"]} for row in episode_rows])
+            _write_jsonl(staging / "meta" / "episodes_stats.jsonl", v2_lines)
+        else:
+            episodes_path = staging / EPISODES_PATH.format(chunk_index=0, file_index=0)
+            episodes_path.parent.mkdir(parents=True, exist_ok=True)
+            pa.parquet.write_table(pa.Table.from_pylist(episode_rows), episodes_path)
+            pa.parquet.write_table(_tasks_table(task_names), staging / "meta" / "tasks.parquet")
         for key in videos:
             h, w, c = features[key]["shape"]
             features[key]["info"] = {"video.height": h, "video.width": w, "video.codec": codec,
                                      "video.pix_fmt": "yuv420p", "video.is_depth_map": False, "video.fps": fps,
                                      "video.channels": c, "has_audio": False}
-        info = {"codebase_version": "v3.0", "robot_type": robot_type, "total_episodes": len(episode_rows),
-                "total_frames": index, "total_tasks": len(task_names), "chunks_size": CHUNK_SIZE,
-                "data_files_size_in_mb": DATA_FILE_MB, "video_files_size_in_mb": VIDEO_FILE_MB, "fps": fps,
-                "splits": {"train": f"0:{len(episode_rows)}"}, "data_path": DATA_PATH,
-                "video_path": VIDEO_PATH if videos else None, "features": features}
+        episodes = len(episode_rows)
+        if v2:  # the keys lerobot 0.3's create_empty_dataset_info writes
+            info = {"codebase_version": "v2.1", "robot_type": robot_type, "total_episodes": episodes,
+                    "total_frames": index, "total_tasks": len(task_names), "total_videos": len(videos) * episodes,
+                    "total_chunks": (episodes - 1) // CHUNK_SIZE + 1, "chunks_size": CHUNK_SIZE, "fps": fps,
+                    "splits": {"train": f"0:{episodes}"}, "data_path": V2_DATA_PATH,
+                    "video_path": V2_VIDEO_PATH if videos else None, "features": features}
+        else:
+            info = {"codebase_version": "v3.0", "robot_type": robot_type, "total_episodes": episodes,
+                    "total_frames": index, "total_tasks": len(task_names), "chunks_size": CHUNK_SIZE,
+                    "data_files_size_in_mb": DATA_FILE_MB, "video_files_size_in_mb": VIDEO_FILE_MB, "fps": fps,
+                    "splits": {"train": f"0:{episodes}"}, "data_path": DATA_PATH,
+                    "video_path": VIDEO_PATH if videos else None, "features": features}
+            (staging / "meta" / "stats.json").write_text(json.dumps({k: s.result(index) for k, s in stats.items()},
+                                                                    indent=4))
         (staging / "meta" / "info.json").write_text(json.dumps(info, indent=4))
-        (staging / "meta" / "stats.json").write_text(json.dumps({k: s.result(index) for k, s in stats.items()},
-                                                                indent=4))
         fsync_tree(staging)
         os.rename(staging, dest)
     finally:
