@@ -20,6 +20,23 @@ option(MLR_BUILD_TESTS "Build the GoogleTest suite" ${PROJECT_IS_TOP_LEVEL})
 option(MLR_BUILD_PYTHON "Build the Python extension mlr._core" OFF)
 option(MLR_BUILD_BENCH "Build the C++ baselines used by bench/" ${PROJECT_IS_TOP_LEVEL})
 option(MLR_BUILD_SIM "Build the forklift simulation (needs Bullet, GL, OSMesa and EGL headers)" ON)
+option(MLR_BUILD_FUZZERS "Build the libFuzzer targets of tests/fuzz (clang; with MLR_SANITIZE)" OFF)
+set(MLR_SANITIZE "" CACHE STRING "Sanitizers for every target: address,undefined or thread (empty: none)")
+
+# scripts/sanitize.sh and scripts/fuzz.sh: every target instrumented alike
+if(MLR_SANITIZE)
+  add_compile_options(-fsanitize=${MLR_SANITIZE} -fno-omit-frame-pointer -g)
+  add_link_options(-fsanitize=${MLR_SANITIZE})
+  if(MLR_SANITIZE MATCHES "undefined")
+    add_compile_options(-fno-sanitize-recover=undefined)
+  endif()
+endif()
+if(MLR_BUILD_FUZZERS)
+  if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
+    message(FATAL_ERROR "MLR_BUILD_FUZZERS needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++")
+  endif()
+  add_compile_options(-fsanitize=fuzzer-no-link)  # coverage for the fuzzers, in the library too
+endif()
 
 include(GNUInstallDirs)
 
@@ -41,6 +58,10 @@ endif()
 
 if(MLR_BUILD_BENCH)
   add_subdirectory(bench/cpp)
+endif()
+
+if(MLR_BUILD_FUZZERS)
+  add_subdirectory(tests/fuzz)
 endif()
 
 if(MLR_BUILD_PYTHON OR SKBUILD)

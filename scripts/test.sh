@@ -1,6 +1,8 @@
 #!/usr/bin/env bash
 # The whole test suite: the C++ library with GoogleTest (ctest), its CMake package
-# (find_package(mlr) from a separate project), and the Python package with pytest.
+# (find_package(mlr) from a separate project), the Python package with pytest, then the
+# C++ suite again under ASan and UBSan, and each parser's fuzzer for a short budget
+# (MLR_FUZZ_SECONDS, default 15; docs/reliability.md).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs=$(nproc)
@@ -19,3 +21,9 @@ build/consumer/mlr_consumer
 
 echo "== Python: pytest"
 python3 -m pytest tests/python -q
+
+echo "== C++: the suite under AddressSanitizer and UndefinedBehaviorSanitizer (clang)"
+scripts/sanitize.sh
+
+echo "== C++: the parsers' fuzzers, ${MLR_FUZZ_SECONDS:-15} s each"
+scripts/fuzz.sh "${MLR_FUZZ_SECONDS:-15}"

@@ -104,7 +104,9 @@ CentredGram centred_gram(SampleView<uint8_t> x, const Progress& progress) {
 
   run_team(0, [&](Team& team, int thread) {
     const std::vector<int> rows = rows_of(tiles, thread, team.size());
-    const auto [v0, v1] = vectors_of(m_pad, thread, team.size());
+    // plain variables, not a structured binding: the lambdas below capture them (clang < 16)
+    const std::pair<int, int> vectors = vectors_of(m_pad, thread, team.size());
+    const int v0 = vectors.first, v1 = vectors.second;
     Ticker ticker{progress, blocks};
     auto pack = [&](int64_t block, void* buffer) {
       const int64_t k0 = block * block_k;
@@ -207,7 +209,8 @@ CentredGram centred_gram(SampleView<float> x, const Progress& progress) {
 
   run_team(0, [&](Team& team, int thread) {
     const std::vector<int> rows = rows_of(tiles, thread, team.size());
-    const auto [ka, kb] = values_of(block_k, thread, team.size());
+    const std::pair<int, int> values = values_of(block_k, thread, team.size());
+    const int ka = values.first, kb = values.second;  // captured below: no structured binding (clang < 16)
     std::vector<double> sum(block_k);
     Ticker ticker{progress, blocks};
     // values [ka, kb) of the block, centred, value-major: packed[k * m_pad + i]

@@ -7,6 +7,7 @@
 #include <opencv2/imgcodecs.hpp>
 #include <opencv2/imgproc.hpp>
 #include <stdexcept>
+#include <string_view>
 
 #include "mlr/error.h"
 #include "input_file.h"
@@ -17,9 +18,20 @@ namespace {
 
 constexpr uint64_t kMaxImageFileBytes = uint64_t{1} << 31;
 
+// The formats mlr reads images in (the recordings' PNG; folders' JPEG, BMP, PNM, TIFF,
+// WebP), told by their first bytes: OpenCV's other decoders (JPEG 2000, OpenEXR,
+// Radiance, Sun raster, ...) are never handed a file.
+bool known_format(const std::string& b) {
+  const auto starts = [&](std::string_view magic) { return b.size() >= magic.size() && b.compare(0, magic.size(), magic) == 0; };
+  return starts("\x89PNG\r\n\x1a\n") || starts("\xff\xd8\xff") || starts("BM") ||
+         (b.size() >= 2 && b[0] == 'P' && b[1] >= '1' && b[1] <= '6') || starts(std::string_view("II*\0", 4)) ||
+         starts(std::string_view("MM\0*", 4)) || (starts("RIFF") && b.size() >= 12 && b.compare(8, 4, "WEBP") == 0);
+}
+
 // Decodes to gray or RGB 8-bit.
 cv::Mat decode_bytes(const std::string& bytes, const std::string& path) {
   if (bytes.empty()) throw FormatError(path, "empty file, expected an image");
+  if (!known_format(bytes)) throw FormatError(path, "not a PNG, JPEG, BMP, PNM, TIFF or WebP image");
   cv::Mat raw;
   try {
     const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8U, const_cast<char*>(bytes.data()));

@@ -9,6 +9,7 @@ action instead: by default, stop.
 
 from __future__ import annotations
 
+import collections
 import copy
 import os
 import time
@@ -19,6 +20,8 @@ import numpy as np
 from mlr import _core
 
 _PathLike = Union[str, "os.PathLike[str]"]
+
+LATENCY_WINDOW = 10_000  # calls whose latency stats["latencies"] keeps
 
 
 class MLRPolicy:
@@ -45,7 +48,8 @@ class MLRPolicy:
     After each call, ``last`` holds the Recognition, ``gated`` whether the gate fired
     (the novelty gate, no agreement, or the watch), ``discrepancy`` the watch's
     (discrepancy, value, reading) for the match (None without a watch or a match), and ``stats``
-    counts steps, gate fires, watch alarms and recognition time.
+    counts steps, gate fires, watch alarms and recognition time (``latencies``: the
+    seconds of each of the last 10,000 calls).
     """
 
     def __init__(
@@ -129,7 +133,9 @@ class MLRPolicy:
         self._off = 0
 
     def reset_stats(self) -> None:
-        self.stats = {"steps": 0, "gated": 0, "watch_alarms": 0, "seconds": 0.0, "latencies": []}
+        # the last LATENCY_WINDOW calls' seconds only: a controller that runs for days keeps bounded statistics
+        self.stats = {"steps": 0, "gated": 0, "watch_alarms": 0, "seconds": 0.0,
+                      "latencies": collections.deque(maxlen=LATENCY_WINDOW)}
 
     def features(self, observation) -> np.ndarray:
         """The model's input vector for an observation."""

@@ -81,7 +81,13 @@ TEST(Images, Errors) {
       throws_with<FormatError>([&] { read_image(dir.file("empty.png")); }, "empty file, expected an image"));
   testing::write_bytes(dir.file("text.png"), "this is not an image at all");
   EXPECT_TRUE(throws_with<FormatError>([&] { read_image(dir.file("text.png")); },
-                                       dir.file("text.png") + ": not a decodable image"));
+                                       dir.file("text.png") + ": not a PNG, JPEG, BMP, PNM, TIFF or WebP image"));
+  // formats mlr does not read never reach OpenCV's decoders: a JPEG 2000 codestream, OpenEXR
+  for (const std::string magic : {std::string("\xff\x4f\xff\x51", 4), std::string("\x76\x2f\x31\x01", 4)}) {
+    EXPECT_TRUE(throws_with<FormatError>([&] { decode_image(magic + std::string(64, '\0'), "x"); }, "not a PNG"));
+  }
+  EXPECT_TRUE(throws_with<FormatError>([&] { decode_image("\x89PNG\r\n\x1a\n" + std::string(40, 'x'), "cut.png"); },
+                                       "cut.png: not a decodable image"));
   EXPECT_TRUE(throws_with<FormatError>([&] { read_image(dir.path().string()); }, "not a regular file"));
   const uint8_t pixel[3] = {1, 2, 3};
   EXPECT_TRUE(throws_with<std::invalid_argument>([&] { write_image(dir.file("x.png"), pixel, 1, 1, 2); },
@@ -167,7 +173,7 @@ TEST(Images, LoadImagesNamesTheFirstBadFile) {
   }
   for (int i = 3; i < 40; ++i) {
     paths.push_back(dir.file("bad" + std::to_string(i) + ".png"));
-    testing::write_bytes(paths.back(), "broken");
+    testing::write_bytes(paths.back(), "\x89PNG\r\n\x1a\nbroken");
   }
   const Preprocess p = Preprocess::image(side, side, 3, true, 10, 10);
   std::vector<uint8_t> out(paths.size() * static_cast<size_t>(p.output_size()));

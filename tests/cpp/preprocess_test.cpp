@@ -307,8 +307,9 @@ TEST(Preprocess, BadJsonIsInvalidArgument) {
       {std::string(10, '[') + std::string(10, ']'), "nests deeper than 5"},
       {image_ok + std::string((1 << 26) + 1, ' '), "expected at most 67108864"},
   };
-  for (const auto& [json, problem] : cases) {
-    EXPECT_TRUE(throws_with<std::invalid_argument>([&] { Preprocess::from_json(json); }, problem)) << json;
+  for (const auto& c : cases) {
+    const std::string& json = c.first;  // not a structured binding: the lambda captures it (clang < 16)
+    EXPECT_TRUE(throws_with<std::invalid_argument>([&] { Preprocess::from_json(json); }, c.second)) << json;
   }
 }
 

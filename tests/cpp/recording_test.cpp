@@ -987,8 +987,9 @@ TEST(Recording, MissingAndDamagedImages) {
   const std::vector<RecordingIssue> checked = r.check();
   ASSERT_EQ(checked.size(), 5u) << describe(checked);
   EXPECT_TRUE(r.issues().empty()) << "opening does not look at images";
-  for (const auto& [file, kind] : expected) {
-    SCOPED_TRACE(file);
+  for (const auto& [name, kind] : expected) {
+    SCOPED_TRACE(name);
+    const std::string& file = name;  // captured by the lambda: not a structured binding (clang < 16)
     const auto it =
         std::find_if(checked.begin(), checked.end(), [&](const RecordingIssue& i) { return i.file == file; });
     ASSERT_NE(it, checked.end()) << describe(checked);
@@ -1286,7 +1287,8 @@ TEST(Recording, AppendsASampleByName) {
       {sample(huge, pose), "'count': expected whole numbers in the range of int32, got 10000000000 at position 0"},
       {sample(count, nan), "'pose': expected finite values, got nan at position 1"},
   };
-  for (const auto& [s, message] : bad) {
+  for (const auto& [bad_sample, message] : bad) {
+    const auto& s = bad_sample;  // captured by the lambda: not a structured binding (clang < 16)
     EXPECT_TRUE(testing::throws_with<std::invalid_argument>([&] { w.append(s, 2.0); }, message)) << message;
   }
   ::mlr::Sample missing;

@@ -265,8 +265,9 @@ TEST(Schema, BadJsonIsInvalidArgument) {
        "nests deeper than 8"},
       {with_channel(numeric_ok) + std::string((1 << 20) + 1, ' '), "expected at most 1048576"},
   };
-  for (const auto& [json, problem] : cases) {
-    EXPECT_TRUE(throws_with<std::invalid_argument>([&] { Schema::from_json(json); }, problem))
+  for (const auto& c : cases) {
+    const std::string& json = c.first;  // not a structured binding: the lambda captures it (clang < 16)
+    EXPECT_TRUE(throws_with<std::invalid_argument>([&] { Schema::from_json(json); }, c.second))
         << json.substr(0, 200);
   }
 }

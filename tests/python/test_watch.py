@@ -130,3 +130,16 @@ def test_bad_watches_say_what_was_expected(memory, mlr_cli, tmp_path):
     assert model.watch.threshold == 8.0 and model.watch.steps == 3 and model.watch.clearance == 1.5
     assert model.card["watch"]["clearance"] == 1.5
     assert learn_options_of(model)["watch_clearance"] == 1.5
+
+
+def test_the_policy_keeps_bounded_statistics(memory, monkeypatch):
+    import mlr.policy
+
+    monkeypatch.setattr(mlr.policy, "LATENCY_WINDOW", 5)
+    model = mlr.Model.learn(memory, n_components=4)
+    policy = model.policy()
+    stored = mlr.Memory.open(memory).recordings[0]
+    observation = {"camera": stored.image("camera", 3), "ir": stored.numeric("ir")[3].astype(np.float32)}
+    for _ in range(12):
+        policy(observation)
+    assert policy.stats["steps"] == 12 and len(policy.stats["latencies"]) == 5  # the last 5 calls only
