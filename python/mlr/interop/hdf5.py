@@ -22,7 +22,7 @@ import json
 import os
 import re
 from pathlib import Path
-from typing import Dict, Iterator, List, Optional, Sequence, Tuple, Union
+from typing import Dict, Iterator, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -92,7 +92,6 @@ def import_robomimic(source: _PathLike, root: _PathLike, *, demos: Optional[Sequ
     path = Path(source)
     if rate_hz is not None:
         rate_hz = positive_rate(rate_hz, "import hdf5")
-    _h5py()
     try:
         return _robomimic(path, root, demos, filter_key, obs, rate_hz, label, progress)
     except (_core.FormatError, FileNotFoundError, FileExistsError, ValueError, ImportError):

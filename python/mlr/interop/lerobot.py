@@ -34,14 +34,14 @@ import os
 import re
 import shutil
 from pathlib import Path
-from typing import Dict, Iterable, Iterator, List, Optional, Sequence, Tuple, Union
+from typing import Dict, Iterator, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
 from mlr import _core
 from mlr.interop.staging import DTYPES, Episode, convert, fsync_tree, safe_label, staging_folder, write_episodes
 from mlr.interop.video import DEFAULT_CODEC, DEFAULT_CRF, VideoReader, VideoWriter
-from mlr.memory import Memory, Recording
+from mlr.memory import Memory
 
 _PathLike = Union[str, "os.PathLike[str]"]
 
@@ -305,7 +305,6 @@ def _decode_image(cell, where: str, shape: Tuple[int, int, int], root: Path) -> 
 
 def _episode_rows(dataset: _Dataset) -> Iterator[Tuple[int, Path, int, dict]]:
     """(episode_index, file, first row in the file, {column: values}) for each episode's rows, in file order."""
-    pa = _pyarrow()
     if dataset.v3:
         paths = dataset.data_files()
     else:
@@ -455,7 +454,6 @@ def read_lerobot(source: _PathLike, *, episodes: Optional[Sequence[int]] = None,
                 seen.add(index)
                 if wanted is not None and index not in wanted:
                     continue
-                episode = by_index[index]
                 task_indices = sorted(set(_numeric_column(table, "task_index", path, first, 1, "int64")[:, 0].tolist())) \
                     if "task_index" in table.column_names else []
                 unknown = [t for t in task_indices if t not in dataset.tasks]
