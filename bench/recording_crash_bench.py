@@ -12,6 +12,8 @@ length. The exit status is 1 if any trial failed.
 from __future__ import annotations
 
 import argparse
+import collections
+import json
 import shutil
 import sys
 import tempfile
@@ -29,6 +31,9 @@ def main() -> int:
     parser.add_argument("--jobs", type=int, default=2, help="recorders at a time (default 2)")
     parser.add_argument("--seed", type=int, default=1, help="seed of the kill moments (default 1)")
     parser.add_argument("--keep", type=Path, help="leave the recordings in this folder (default: a temporary one, removed)")
+    parser.add_argument("--json", type=Path, default=Path(__file__).resolve().parent / "results" / "recording_crash.json",
+                        help="where the counts go (default bench/results/recording_crash.json; "
+                             "scripts/reliability_report.py reads it)")
     args = parser.parse_args()
     if args.kills < 1 or args.jobs < 1:
         parser.error("--kills and --jobs must be at least 1")
@@ -46,6 +51,17 @@ def main() -> int:
             print(f"[recording_crash] {len(results)}/{len(trials)} trials, {failed} failed, "
                   f"{time.perf_counter() - start:.0f} s", file=sys.stderr, flush=True)
         print(summarize(results))
+        good = [f for _, f in results if isinstance(f, dict)]
+        report = {"benchmark": "recording_crash", "kills": len(results), "seed": args.seed,
+                  "seconds": time.perf_counter() - start,
+                  "by_moment": dict(collections.Counter(t.moment for t, _ in results)),
+                  "by_durability": dict(collections.Counter(t.durability for t, _ in results)),
+                  "acknowledged_checked": sum(f["acknowledged"] for f in good),
+                  "torn_tails_repaired": sum(f["torn_tail"] for f in good),
+                  "orphans_repaired": sum(f["orphans"] for f in good),
+                  "failures": len(results) - len(good), "summary": summarize(results)}
+        args.json.parent.mkdir(parents=True, exist_ok=True)
+        args.json.write_text(json.dumps(report, indent=1))
         return 0 if all(isinstance(f, dict) for _, f in results) else 1
     finally:
         if args.keep is None:

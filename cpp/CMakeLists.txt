@@ -23,9 +23,11 @@ add_library(mlr_core
   src/kernels/thin_avx2.cpp
   src/kernels/thin_avx512.cpp
   src/kernels/thin_scalar.cpp
+  src/image_header.cpp
   src/images.cpp
   src/input_file.cpp
   src/learn.cpp
+  src/live_model.cpp
   src/memory.cpp
   src/model.cpp
   src/model_file.cpp

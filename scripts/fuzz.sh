@@ -4,7 +4,10 @@
 # inputs (tests/fuzz/regressions/<target>, every crash found so far), then fuzzes for
 # SECONDS from its seed corpus (written by make_corpus) and what earlier runs kept
 # (build/sanitize/corpus/<target>). A crash, a leak, undefined behaviour or an unexpected
-# exception fails the run and leaves the input in build/sanitize/crashes/.
+# exception fails the run and leaves the input in build/sanitize/crashes/. Targets run
+# FUZZ_JOBS at a time (default: the number of cores); the table of the run is written to
+# build/sanitize/fuzz-report.md, and its rows into fuzz-report-<SECONDS>s.md (the latest run of
+# each target for that long).
 #
 #   scripts/fuzz.sh              # every target, 30 s each
 #   scripts/fuzz.sh 600 model    # one target for 10 minutes
@@ -13,6 +16,7 @@ cd "$(dirname "$0")/.."
 seconds="${1:-30}"
 shift || true
 build=build/sanitize
+jobs="${FUZZ_JOBS:-$(nproc)}"
 export CXX="${CXX:-clang++}" CC="${CC:-clang}"
 cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMLR_BUILD_TESTS=ON -DMLR_BUILD_BENCH=OFF \
   -DMLR_BUILD_PYTHON=OFF -DMLR_BUILD_FUZZERS=ON -DMLR_SANITIZE=address,undefined >/dev/null
@@ -22,40 +26,69 @@ if [ ${#targets[@]} -eq 0 ]; then
   for f in tests/fuzz/*_fuzz.cpp; do t=$(basename "$f" _fuzz.cpp); targets+=("$t"); done
 fi
 seeds="$build/seeds"
-rm -rf "$seeds"
+rm -rf "$seeds" "$build/fuzz-rows"
 "$build/tests/fuzz/make_corpus" "$seeds" >/dev/null
-mkdir -p "$build/crashes"
+mkdir -p "$build/crashes" "$build/fuzz-rows"
 export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1}"
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"
-status=0
-printf '| target | executions | exec/s | corpus (files) | coverage (edges) | features | result |\n|---|---:|---:|---:|---:|---:|---|\n' \
-  > "$build/fuzz-report.md"
-for t in "${targets[@]}"; do
-  binary="$build/tests/fuzz/${t}_fuzz"
-  corpus="$build/corpus/$t"
+
+# one target: regressions, then SECONDS of fuzzing; its table row in fuzz-rows/<target>
+fuzz_one() {
+  local t="$1" binary="$build/tests/fuzz/$1_fuzz" corpus="$build/corpus/$1" log="$build/$1.log"
+  local regressions="tests/fuzz/regressions/$t" result=ok
   mkdir -p "$corpus"
-  regressions="tests/fuzz/regressions/$t"
   if [ -d "$regressions" ] && [ -n "$(ls -A "$regressions")" ]; then
-    echo "== $t: replaying $(ls "$regressions" | wc -l) regression input(s)"
-    "$binary" "$regressions"/* >"$build/$t-regressions.log" 2>&1 || { echo "FAIL: $t regression"; tail -30 "$build/$t-regressions.log"; status=1; continue; }
+    if ! "$binary" "$regressions"/* >"$build/$t-regressions.log" 2>&1; then
+      echo "FAIL: $t regression"; tail -30 "$build/$t-regressions.log"
+      printf '| %s | | | | | | REGRESSION FAILED (see %s) |\n' "$t" "$build/$t-regressions.log" > "$build/fuzz-rows/$t"
+      return 1
+    fi
   fi
   echo "== $t: fuzzing for $seconds s"
-  log="$build/$t.log"
-  if "$binary" "$corpus" "$seeds/$t" -max_total_time="$seconds" -rss_limit_mb=2048 -timeout=10 -print_final_stats=1 \
-      -artifact_prefix="$build/crashes/$t-" >"$log" 2>&1; then
-    result=ok
-  else
+  if ! "$binary" "$corpus" "$seeds/$t" -max_total_time="$seconds" -rss_limit_mb=2048 -timeout=10 \
+      -print_final_stats=1 -artifact_prefix="$build/crashes/$t-" >"$log" 2>&1; then
     result="CRASH (see $log)"
-    status=1
     grep -E "ERROR|SUMMARY|Test unit written" "$log" | head -5
   fi
+  local line execs rate cov ft files
   line=$(grep -E "^#[0-9]+.*(DONE|pulse|NEW|REDUCE)" "$log" | tail -1)
   execs=$(grep -oE "stat::number_of_executed_units: *[0-9]+" "$log" | grep -oE "[0-9]+$" || echo "?")
   rate=$(grep -oE "stat::average_exec_per_sec: *[0-9]+" "$log" | grep -oE "[0-9]+$" || echo "?")
   cov=$(echo "$line" | grep -oE "cov: [0-9]+" | grep -oE "[0-9]+" || echo "?")
   ft=$(echo "$line" | grep -oE "ft: [0-9]+" | grep -oE "[0-9]+" || echo "?")
   files=$(ls "$corpus" | wc -l)
-  printf '| %s | %s | %s | %s | %s | %s | %s |\n' "$t" "$execs" "$rate" "$files" "$cov" "$ft" "$result" >> "$build/fuzz-report.md"
-done
+  printf '| %s | %s | %s | %s | %s | %s | %s |\n' "$t" "$execs" "$rate" "$files" "$cov" "$ft" "$result" \
+    > "$build/fuzz-rows/$t"
+  [ "$result" = ok ]
+}
+export -f fuzz_one
+export build seconds seeds
+
+status=0
+printf '%s\n' "${targets[@]}" | xargs -P "$jobs" -I{} bash -c 'fuzz_one "$@"' _ {} || status=1
+today=$(date -u "+%Y-%m-%d %H:%M")
+header='| target | seconds | run | executions | exec/s | corpus (files) | coverage (edges) | features | result |\n|---|---:|---|---:|---:|---:|---:|---:|---|\n'
+{
+  printf "$header"
+  for t in "${targets[@]}"; do
+    [ -f "$build/fuzz-rows/$t" ] && sed "s/^| $t |/| $t | $seconds | $today |/" "$build/fuzz-rows/$t"
+  done
+} > "$build/fuzz-report.md"
+# kept by length too, a row per target (the latest run of each): scripts/reliability_report.py
+# takes the longest into docs/reliability.md
+by_length="$build/fuzz-report-${seconds}s.md"
+{
+  printf "$header"
+  {
+    grep -E '^\| [a-z_]+ \| [0-9]' "$build/fuzz-report.md" || true
+    if [ -f "$by_length" ]; then
+      { grep -E '^\| [a-z_]+ \| [0-9]' "$by_length" || true; } | while IFS= read -r row; do
+        t=$(echo "$row" | cut -d'|' -f2 | tr -d ' ')
+        printf '%s\n' "${targets[@]}" | grep -qx "$t" || echo "$row"
+      done
+    fi
+  } | sort
+} > "$by_length.new"
+mv "$by_length.new" "$by_length"
 cat "$build/fuzz-report.md"
 exit $status

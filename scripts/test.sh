@@ -6,24 +6,27 @@
 set -euo pipefail
 cd "$(dirname "$0")/.."
 jobs=$(nproc)
+# each phase says when it starts, so a slow one shows in CI's log
+phase() { echo "== $1 (at $((SECONDS / 60)) min $((SECONDS % 60)) s)"; }
 
-echo "== C++: build and GoogleTest"
+phase "C++: build and GoogleTest"
 cmake -S . -B build/cmake -DCMAKE_BUILD_TYPE=Release -DMLR_BUILD_TESTS=ON -DMLR_BUILD_BENCH=ON >/dev/null
 cmake --build build/cmake -j "$jobs"
 ctest --test-dir build/cmake --output-on-failure -j "$jobs"
 
-echo "== C++: install, then find_package(mlr) from another project"
+phase "C++: install, then find_package(mlr) from another project"
 rm -rf build/prefix build/consumer
 cmake --install build/cmake --prefix build/prefix >/dev/null
 cmake -S tests/cmake_consumer -B build/consumer -DCMAKE_PREFIX_PATH="$PWD/build/prefix" >/dev/null
 cmake --build build/consumer -j "$jobs" >/dev/null
 build/consumer/mlr_consumer
 
-echo "== Python: pytest"
+phase "Python: pytest"
 python3 -m pytest tests/python -q
 
-echo "== C++: the suite under AddressSanitizer and UndefinedBehaviorSanitizer (clang)"
+phase "C++: the suite under AddressSanitizer and UndefinedBehaviorSanitizer (clang)"
 scripts/sanitize.sh
 
-echo "== C++: the parsers' fuzzers, ${MLR_FUZZ_SECONDS:-15} s each"
+phase "C++: the parsers' fuzzers, ${MLR_FUZZ_SECONDS:-15} s each"
 scripts/fuzz.sh "${MLR_FUZZ_SECONDS:-15}"
+phase "done"

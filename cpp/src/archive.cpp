@@ -235,7 +235,11 @@ ArchiveReader ArchiveReader::open(const std::string& path, const std::string& ki
                                             : "has " + std::to_string(size - declared) +
                                                   " unexpected bytes after its end");
   }
-  return ArchiveReader(header + file.read_rest(size), path, kind);
+  // one buffer of the file's size: the header, then the rest read in after it
+  std::string bytes(size, '\0');
+  std::memcpy(bytes.data(), header.data(), header.size());
+  file.read(bytes.data() + header.size(), size - header.size());
+  return ArchiveReader(std::move(bytes), path, kind);
 }
 
 ArchiveReader::ArchiveReader(std::string bytes, std::string name, const std::string& kind)

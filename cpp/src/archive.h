@@ -85,6 +85,8 @@ class ArchiveReader {
   const ArchiveEntry& get(const std::string& name, DType dtype, int ndim) const;
   std::string text(const std::string& name) const;
   const std::string& name() const noexcept { return name_; }
+  /// The archive's size in bytes: what its loaders' allocations are bounded by.
+  uint64_t size() const noexcept { return bytes_.size(); }
   [[noreturn]] void fail(const std::string& problem) const;
 
  private:

@@ -9,6 +9,7 @@
 #include <stdexcept>
 #include <string_view>
 
+#include "image_header.h"
 #include "mlr/error.h"
 #include "input_file.h"
 #include "parallel_for.h"
@@ -16,7 +17,8 @@
 namespace mlr {
 namespace {
 
-constexpr uint64_t kMaxImageFileBytes = uint64_t{1} << 31;
+constexpr uint64_t kMaxImageFileBytes = INT32_MAX;  // what cv::imdecode takes
+constexpr uint64_t kMaxImagePixels = uint64_t{1} << 26;
 
 // The formats mlr reads images in (the recordings' PNG; folders' JPEG, BMP, PNM, TIFF,
 // WebP), told by their first bytes: OpenCV's other decoders (JPEG 2000, OpenEXR,
@@ -28,10 +30,32 @@ bool known_format(const std::string& b) {
          starts(std::string_view("MM\0*", 4)) || (starts("RIFF") && b.size() >= 12 && b.compare(8, 4, "WEBP") == 0);
 }
 
-// Decodes to gray or RGB 8-bit.
-cv::Mat decode_bytes(const std::string& bytes, const std::string& path) {
+// height x width, as the schemas and Preprocess say shapes
+std::string size_text(uint64_t height, uint64_t width) { return std::to_string(height) + " x " + std::to_string(width); }
+
+// Decodes to gray or RGB 8-bit. What OpenCV allocates is bounded before it decodes: the
+// header must say at most kMaxImagePixels pixels of at most 8 bits, and where the
+// caller knows the size (expected_height > 0), that size.
+cv::Mat decode_bytes(const std::string& bytes, const std::string& path, int expected_height = 0,
+                     int expected_width = 0) {
   if (bytes.empty()) throw FormatError(path, "empty file, expected an image");
   if (!known_format(bytes)) throw FormatError(path, "not a PNG, JPEG, BMP, PNM, TIFF or WebP image");
+  if (bytes.size() > kMaxImageFileBytes) {
+    throw FormatError(path, "an image file of " + std::to_string(bytes.size()) + " bytes, more than 2^31 - 1");
+  }
+  const detail::ImageHeader header = detail::read_image_header(bytes);
+  if (!header.known) throw FormatError(path, "not a decodable image (its header is cut short or damaged)");
+  if (header.width == 0 || header.height == 0 || header.width > kMaxImagePixels || header.height > kMaxImagePixels ||
+      header.width * header.height > kMaxImagePixels) {
+    throw FormatError(path, "its header says " + size_text(header.height, header.width) +
+                                " pixels; mlr decodes images of 1 to 2^26 pixels");
+  }
+  if (header.bits > 8) throw FormatError(path, "expected an 8-bit image, got " + std::to_string(header.bits) + "-bit");
+  if (expected_height > 0 && (header.height != static_cast<uint64_t>(expected_height) ||
+                              header.width != static_cast<uint64_t>(expected_width))) {
+    throw FormatError(path, "is " + size_text(header.height, header.width) + " pixels by its header, expected " +
+                                size_text(expected_height, expected_width));
+  }
   cv::Mat raw;
   try {
     const cv::Mat buffer(1, static_cast<int>(bytes.size()), CV_8U, const_cast<char*>(bytes.data()));
@@ -63,8 +87,8 @@ void check_shape(const char* what, int height, int width, int channels) {
 
 }  // namespace
 
-Image decode_image(const std::string& bytes, const std::string& name) {
-  const cv::Mat m = decode_bytes(bytes, name);
+Image decode_image(const std::string& bytes, const std::string& name, int expected_height, int expected_width) {
+  const cv::Mat m = decode_bytes(bytes, name, expected_height, expected_width);
   Image image{m.rows, m.cols, m.channels(), {}};
   image.pixels.assign(m.data, m.data + m.total() * m.elemSize());
   return image;
@@ -136,7 +160,19 @@ void load_images(const std::vector<std::string>& paths, const Preprocess& prepro
   detail::parallel_rows(
       static_cast<int64_t>(paths.size()), 4,
       [&](int64_t i, int) {
-        const cv::Mat m = decode(paths[i]);
+        // an image of another size is refused by its header, before it is decoded
+        const std::string bytes = detail::read_file(paths[i], kMaxImageFileBytes);
+        const detail::ImageHeader header = detail::read_image_header(bytes);
+        if (header.known && (header.height != static_cast<uint64_t>(preprocess.source_height()) ||
+                             header.width != static_cast<uint64_t>(preprocess.source_width()))) {
+          throw std::invalid_argument(paths[i] + ": Preprocess: expected an image of " +
+                                      std::to_string(preprocess.source_height()) + " x " +
+                                      std::to_string(preprocess.source_width()) + " x " +
+                                      std::to_string(preprocess.parts()[0].source_channels) + ", got " +
+                                      std::to_string(header.height) + " x " + std::to_string(header.width) +
+                                      " (its header)");
+        }
+        const cv::Mat m = decode_bytes(bytes, paths[i]);
         try {
           preprocess.apply(m.data, m.rows, m.cols, m.channels(), out + i * d);
         } catch (const std::invalid_argument& e) {

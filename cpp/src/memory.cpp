@@ -21,9 +21,10 @@ Memory Memory::open(const std::string& root, bool verify_images) {
   std::error_code error;
   if (!fs::is_directory(root, error)) throw IoError(root, "open the memory folder", error ? error.value() : ENOTDIR);
   std::vector<std::string> folders;
-  for (const auto& entry : fs::directory_iterator(root, error)) {
-    const std::string name = entry.path().filename().string();
-    if (entry.is_directory() && !name.empty() && name[0] != '.') folders.push_back(entry.path().string());
+  for (fs::directory_iterator it(root, error), end; !error && it != end; it.increment(error)) {
+    std::error_code gone;  // a folder renamed or removed meanwhile (an import's staging) is skipped
+    const std::string name = it->path().filename().string();
+    if (!name.empty() && name[0] != '.' && it->is_directory(gone) && !gone) folders.push_back(it->path().string());
   }
   if (error) throw IoError(root, "list", error.value());
   std::sort(folders.begin(), folders.end());

@@ -58,7 +58,12 @@ Model from_reader(const detail::ArchiveReader& r) {
 // Forklift models of the three-file layout read the camera as "image", the name the
 // environment gave it then; it is "camera" everywhere now.
 std::shared_ptr<const Eigenspace> with_camera_named(std::shared_ptr<const Eigenspace> e, const std::string& card) {
-  const nlohmann::json j = nlohmann::json::parse(card, nullptr, false);
+  nlohmann::json j;
+  try {  // the card's own limits (size, depth); a card that is not JSON leaves the names alone
+    j = detail::parse_json(card, kMaxCardBytes, 64);
+  } catch (const std::exception&) {
+    return e;
+  }
   if (!j.is_object() || j.value("env", nlohmann::json()) != "mlr/Forklift-v0") return e;
   std::vector<PreprocessPart> parts = e->preprocess().parts();
   bool renamed = false;

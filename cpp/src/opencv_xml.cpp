@@ -12,6 +12,9 @@ namespace mlr::detail {
 namespace {
 
 constexpr int kMaxDepth = 16;
+// elements and attributes, together: a cv::PCA file has about 25, a seed sample about
+// 20; matrices' values are text, not elements, so this bounds the tree, not the sizes
+constexpr size_t kMaxNodes = 4096;
 
 bool is_space(char c) { return c == ' ' || c == '\t' || c == '\n' || c == '\r'; }
 bool is_name_char(char c) {
@@ -102,6 +105,7 @@ class Parser {
 
   std::unique_ptr<XmlNode> element(int depth) {
     if (depth > kMaxDepth) fail("elements nest deeper than " + std::to_string(kMaxDepth));
+    count_node();
     auto node = std::make_unique<XmlNode>();
     expect('<');
     node->name = name_token();
@@ -118,6 +122,7 @@ class Parser {
         break;
       }
       const std::string key = name_token();
+      count_node();
       skip_space();
       expect('=');
       skip_space();
@@ -151,9 +156,14 @@ class Parser {
     }
   }
 
+  void count_node() {
+    if (++nodes_ > kMaxNodes) fail("more than " + std::to_string(kMaxNodes) + " elements and attributes");
+  }
+
   std::string_view s_;
   const std::string& name_;
   size_t pos_ = 0;
+  size_t nodes_ = 0;
 };
 
 }  // namespace

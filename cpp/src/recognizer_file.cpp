@@ -34,6 +34,15 @@ RecognizerOptions options_from(const nlohmann::json& j) {
 
 }  // namespace
 
+// a memory index's provenance: the recording names copied to its samples, at most this
+// many bytes per byte of the file (plus 1 MiB); mlr's labels are at most 128 bytes and a
+// sample takes at least 36 bytes of the file, so a file mlr wrote needs less than 4
+constexpr uint64_t kProvenanceBytesPerFileByte = 16;
+
+bool names_fit(uint64_t copies, uint64_t file_bytes) {
+  return copies <= kProvenanceBytesPerFileByte * file_bytes + (uint64_t{1} << 20);
+}
+
 std::string Recognizer::serialize() const {
   const uint64_t n = dims_, count = count_, m = outputs_.rows();
   std::vector<std::string> names;
@@ -76,7 +85,16 @@ std::string Recognizer::serialize() const {
   w.add("recording", detail::DType::kI32, {count}, recording.data());
   w.add("sample_index", detail::DType::kI64, {count}, index.data());
   w.add("time_stamp", detail::DType::kF64, {count}, time.data());
-  return w.bytes();
+  std::string bytes = w.bytes();
+  uint64_t copies = 0;  // what load() will copy into the samples: refused there beyond the bound, so here too
+  for (const Provenance& p : provenance_) copies += p.recording.size();
+  if (!names_fit(copies, bytes.size())) {
+    throw std::invalid_argument("Recognizer.save: the samples' recording names come to " + std::to_string(copies) +
+                                " bytes, more than " + std::to_string(kProvenanceBytesPerFileByte) +
+                                " times the file's " + std::to_string(bytes.size()) +
+                                ", which a memory index may hold; give the recordings shorter names");
+  }
+  return bytes;
 }
 
 void Recognizer::save(const std::string& path) const { detail::write_bytes_atomically(path, serialize()); }
@@ -144,8 +162,11 @@ static Recognizer from_reader(const detail::ArchiveReader& r, std::shared_ptr<co
   if (res.nbytes > 0) std::memcpy(residuals.data(), res.data, res.nbytes);
   std::vector<Provenance> provenance;
   if (has_provenance) {
-    provenance.resize(count);
     const auto* rec_ids = reinterpret_cast<const int32_t*>(rec.data);
+    // each sample gets its own copy of its recording's name: their total is bounded by
+    // the file (kProvenanceBytesPerFileByte), so a short file cannot ask for a long
+    // name times every sample
+    uint64_t copies = 0;
     for (int64_t i = 0; i < count; ++i) {
       int32_t id;
       std::memcpy(&id, rec_ids + i, sizeof id);
@@ -153,6 +174,16 @@ static Recognizer from_reader(const detail::ArchiveReader& r, std::shared_ptr<co
         r.fail("sample " + std::to_string(i) + " names recording " + std::to_string(id) + " of " +
                std::to_string(names.size()));
       }
+      copies += names[id].size();
+    }
+    if (!names_fit(copies, r.size())) {
+      r.fail("the samples' recording names come to " + std::to_string(copies) + " bytes, more than " +
+             std::to_string(kProvenanceBytesPerFileByte) + " times the file's " + std::to_string(r.size()));
+    }
+    provenance.resize(count);
+    for (int64_t i = 0; i < count; ++i) {
+      int32_t id;
+      std::memcpy(&id, rec_ids + i, sizeof id);
       provenance[i].recording = names[id];
       std::memcpy(&provenance[i].index, idx.data + i * sizeof(int64_t), sizeof(int64_t));
       std::memcpy(&provenance[i].time_stamp, time.data + i * sizeof(double), sizeof(double));

@@ -22,6 +22,7 @@
 
 #include "archive.h"
 #include "crc32c.h"
+#include "image_header.h"
 #include "input_file.h"
 #include "json_text.h"
 #include "mlr/error.h"
@@ -51,12 +52,13 @@ T get(const uint8_t* in) {
   return value;
 }
 
+// at most 28 + 2^28 + 256 * 16 bytes: Schema bounds its channels and their sizes
 int record_bytes_of(const Schema& schema) {
-  int bytes = kRecordHeader + 4;
+  int64_t bytes = kRecordHeader + 4 + schema.numeric_bytes();
   for (const Channel& c : schema.channels()) {
-    bytes += c.is_image() ? kImageRef : static_cast<int>(c.size() * c.item_bytes());
+    if (c.is_image()) bytes += kImageRef;
   }
-  return bytes;
+  return static_cast<int>(bytes);
 }
 
 std::string image_name(int64_t index) {
@@ -683,12 +685,20 @@ std::string RecordingReader::image_file(const std::string& channel, int64_t i) c
 Image RecordingReader::image(const std::string& channel, int64_t i) const {
   const std::string file = image_path(channel, i);
   const std::string bytes = image_file(channel, i);
-  Image image = decode_image(bytes, file);
   const auto& shape = info_.schema.channel(channel).shape;
+  const std::string schema_says = std::to_string(shape[0]) + " x " + std::to_string(shape[1]) + " x " +
+                                  std::to_string(shape[2]);
+  // an image of another size is refused by its header, before it is decoded
+  const detail::ImageHeader header = detail::read_image_header(bytes);
+  if (header.known && (header.height != static_cast<uint64_t>(shape[0]) ||
+                       header.width != static_cast<uint64_t>(shape[1]))) {
+    throw FormatError(file, "is " + std::to_string(header.height) + " x " + std::to_string(header.width) +
+                                " by its header, the schema says " + schema_says);
+  }
+  Image image = decode_image(bytes, file);
   if (image.height != shape[0] || image.width != shape[1] || image.channels != shape[2]) {
     throw FormatError(file, "is " + std::to_string(image.height) + " x " + std::to_string(image.width) + " x " +
-                                std::to_string(image.channels) + ", the schema says " + std::to_string(shape[0]) +
-                                " x " + std::to_string(shape[1]) + " x " + std::to_string(shape[2]));
+                                std::to_string(image.channels) + ", the schema says " + schema_says);
   }
   return image;
 }
@@ -722,26 +732,38 @@ std::vector<RecordingIssue> RecordingReader::check() const {
       }
     }
   }
-  // files no acknowledged sample names: images of an interrupted append, temporaries
+  // files no acknowledged sample names: images of an interrupted append (or of one under
+  // way, while a writer appends), temporaries. Files may come and go meanwhile: one that
+  // is gone by the time it is looked at is skipped, not an error.
   const fs::path images = fs::path(path_) / "images";
   std::error_code error;
+  const auto orphan = [&](const fs::directory_entry& entry, const std::string& why) {
+    std::error_code gone;
+    const uint64_t size = entry.file_size(gone);
+    if (!gone) out.push_back({RecordingIssue::Kind::kOrphanFile, -1, 0, size, entry.path().string(), why});
+  };
+  // a folder that cannot be listed (but one gone meanwhile) is an error, as before
+  const auto listed = [&](const fs::path& folder) {
+    if (error && error != std::errc::no_such_file_or_directory) throw IoError(folder.string(), "list", error.value());
+    error.clear();
+  };
   if (fs::is_directory(images, error)) {
-    for (const auto& entry : fs::recursive_directory_iterator(images, error)) {
-      if (!entry.is_regular_file()) continue;
-      const std::string file = entry.path().string();
-      if (!expected.count(file)) {
-        out.push_back({RecordingIssue::Kind::kOrphanFile, -1, 0, static_cast<uint64_t>(entry.file_size()), file,
-                       file + " belongs to no recorded sample (an interrupted append leaves one)"});
-      }
+    for (fs::recursive_directory_iterator it(images, error), end; !error && it != end; it.increment(error)) {
+      std::error_code gone;
+      if (!it->is_regular_file(gone) || gone) continue;
+      const std::string file = it->path().string();
+      if (!expected.count(file)) orphan(*it, file + " belongs to no recorded sample (an interrupted append leaves one)");
     }
   }
-  for (const auto& entry : fs::directory_iterator(path_, error)) {
-    const std::string name = entry.path().filename().string();
-    if (entry.is_regular_file() && name.find(".tmp") != std::string::npos) {
-      out.push_back({RecordingIssue::Kind::kOrphanFile, -1, 0, static_cast<uint64_t>(entry.file_size()),
-                     entry.path().string(), entry.path().string() + " is a leftover temporary file"});
+  listed(images);
+  for (fs::directory_iterator it(path_, error), end; !error && it != end; it.increment(error)) {
+    std::error_code gone;
+    const std::string name = it->path().filename().string();
+    if (it->is_regular_file(gone) && !gone && name.find(".tmp") != std::string::npos) {
+      orphan(*it, it->path().string() + " is a leftover temporary file");
     }
   }
+  listed(path_);
   return out;
 }
 

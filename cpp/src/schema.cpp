@@ -121,11 +121,25 @@ int Channel::item_bytes() const { return dtype_bytes(dtype); }
 
 Schema::Schema(std::vector<Channel> channels) : channels_(std::move(channels)) {
   if (channels_.empty()) fail("expected at least one channel, got none");
+  if (channels_.size() > kMaxChannels) {
+    fail("expected at most " + std::to_string(kMaxChannels) + " channels, got " + std::to_string(channels_.size()));
+  }
   for (size_t i = 0; i < channels_.size(); ++i) {
     for (size_t j = 0; j < i; ++j) {
       if (channels_[i].name == channels_[j].name) fail("channel '" + channels_[i].name + "' appears twice");
     }
   }
+  if (numeric_bytes() > kMaxSampleBytes) {
+    fail("the numeric channels hold " + std::to_string(numeric_bytes()) + " bytes a sample together, more than 2^28");
+  }
+}
+
+int64_t Schema::numeric_bytes() const noexcept {
+  int64_t bytes = 0;  // each channel holds at most 2^24 values of 8 bytes: no overflow for 256 of them
+  for (const Channel& c : channels_) {
+    if (!c.is_image()) bytes += c.size() * c.item_bytes();
+  }
+  return bytes;
 }
 
 Schema Schema::forklift(int height, int width, const std::string& dtype) {

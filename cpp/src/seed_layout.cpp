@@ -274,7 +274,9 @@ SeedImportReport import_seed(const std::string& folder, const std::string& root,
         if (!s.problem.empty()) continue;
         try {
           s.png = detail::read_file(s.image, kMaxImageBytes);
-          s.pixels = decode_image(s.png, s.image);
+          // after the first batch, the camera's size is known: checked before decoding
+          s.pixels = decode_image(s.png, s.image, writer ? static_cast<int>(camera.shape[0]) : 0,
+                                  writer ? static_cast<int>(camera.shape[1]) : 0);
           // 8-bit gray or RGB PNGs are stored as they are; others are re-encoded
           if (read_png_header(s.png).plain(s.pixels.height, s.pixels.width, s.pixels.channels)) {
             s.pixels = Image{s.pixels.height, s.pixels.width, s.pixels.channels, {}};

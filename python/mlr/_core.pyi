@@ -6,7 +6,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Channel', 'Eigenspace', 'FormatError', 'Memory', 'Model', 'Preprocess', 'PreprocessPart', 'Provenance', 'Reason', 'Recognition', 'Recognizer', 'RecordingIssue', 'RecordingReader', 'RecordingWriter', 'Schema', 'Watch', 'active_isa', 'detected_isa', 'encode_image', 'export_seed', 'import_seed', 'is_seed_recording', 'learn', 'load_images', 'num_threads', 'read_image', 'repair_recording', 'seed_keys', 'set_max_isa', 'set_num_threads', 'sim', 'summarize_episodes', 'supported_isas', 't_quantile_975', 'wilson_interval', 'write_image']
+__all__: list[str] = ['Channel', 'Eigenspace', 'FormatError', 'LiveModel', 'Memory', 'Model', 'Preprocess', 'PreprocessPart', 'Provenance', 'Reason', 'Recognition', 'Recognizer', 'RecordingIssue', 'RecordingReader', 'RecordingWriter', 'Schema', 'Watch', 'active_isa', 'detected_isa', 'encode_image', 'export_seed', 'import_seed', 'is_seed_recording', 'learn', 'load_images', 'num_threads', 'read_image', 'repair_recording', 'seed_keys', 'set_max_isa', 'set_num_threads', 'sim', 'summarize_episodes', 'supported_isas', 't_quantile_975', 'wilson_interval', 'write_image']
 class FormatError(ValueError):
     """
     A file that is not a valid mlr (or OpenCV) file: truncated, corrupted, foreign or of an unsupported version. The message names the file and the problem.
@@ -819,6 +819,43 @@ class Model:
     def watch(self) -> Watch:
         """
         The watch over other channels (mlr._core.Watch), or None.
+        """
+class LiveModel:
+    """
+    The model a controller recognises with now, swapped for a newly learned one while
+    queries go on from other threads. Every recognize() takes the current model once and
+    answers wholly from it (preprocessing, eigenspace, memory index, watch); a swap takes
+    effect for the queries that start after it, and the model a query took lives until it
+    ends. swap() refuses a model that reads other inputs (channels, shapes, sizes) than
+    the current one. Models in use are shared as they are: change one by swapping in a
+    changed copy, never in place (Recognizer.configure is not safe beside queries).
+    """
+    @staticmethod
+    def reads(model: Model) -> str:
+        """
+        What a model reads: its channels with their source shapes or sizes, e.g. 'camera 120x160x3, ir 5'.
+        """
+    def __init__(self, model: Model) -> None:
+        ...
+    def recognize(self, observation: typing.Any) -> tuple[Recognition, typing.Any, int]:
+        """
+        Recognises one observation (a dict of channels, or one array for a model that reads one
+        channel) with the current model: (Recognition, the watch's (discrepancy, value,
+        reading) on the match or None, the generation of the model that answered).
+        """
+    def swap(self, model: Model) -> int:
+        """
+        Makes `model` the current one; returns its generation.
+        """
+    @property
+    def generation(self) -> int:
+        """
+        How many swaps led to the current model.
+        """
+    @property
+    def model(self) -> Model:
+        """
+        The current model (mlr._core.Model).
         """
 def active_isa() -> str:
     """

@@ -13,7 +13,7 @@ import collections
 import copy
 import os
 import time
-from typing import Optional, Union
+from typing import NamedTuple, Optional, Union
 
 import numpy as np
 
@@ -22,6 +22,21 @@ from mlr import _core
 _PathLike = Union[str, "os.PathLike[str]"]
 
 LATENCY_WINDOW = 10_000  # calls whose latency stats["latencies"] keeps
+
+
+class _Loaded(NamedTuple):
+    """A model as a policy drives with it: replaced whole by MLRPolicy.swap."""
+    model: "object"  # mlr.Model
+    recognizer: _core.Recognizer
+    watch: Optional[_core.Watch]
+    watch_threshold: Optional[float]
+    watch_steps: Optional[int]
+    watch_clearance: Optional[float]
+
+
+def _reads(model) -> str:
+    """What a model reads: its channels and their shapes (_core.LiveModel's rule)."""
+    return _core.LiveModel.reads(model._core)
 
 
 class MLRPolicy:
@@ -50,6 +65,9 @@ class MLRPolicy:
     (discrepancy, value, reading) for the match (None without a watch or a match), and ``stats``
     counts steps, gate fires, watch alarms and recognition time (``latencies``: the
     seconds of each of the last 10,000 calls).
+
+    ``swap(model)`` drives with another model from the next call on, with these options,
+    while the policy is in use (from another thread: each call uses one whole model).
     """
 
     def __init__(
@@ -70,53 +88,27 @@ class MLRPolicy:
         safe_action=None,
         discrete: bool = False,
     ) -> None:
-        from mlr.model import Model
-
-        if isinstance(model, (str, os.PathLike)):
-            model = Model.load(model)
-        elif isinstance(model, _core.Eigenspace):
-            if isinstance(index, (str, os.PathLike)):
-                index = _core.Recognizer.load(str(index), model)
-            if not isinstance(index, _core.Recognizer):
-                raise ValueError("MLRPolicy: an Eigenspace needs its memory index (a Recognizer) as index=")
-            model = Model.from_recognizer(index)
-        elif not isinstance(model, Model):
-            raise TypeError(f"MLRPolicy: expected an mlr.Model or a model file, got {type(model).__name__}")
-        index = model.recognizer
-        if int(k) < 1 or int(k) > len(index):
-            raise ValueError(f"MLRPolicy: expected k in [1, {len(index)}], got {k}")
         if weights not in ("uniform", "softmax", "local_linear"):
             raise ValueError(f"MLRPolicy: weights must be 'uniform', 'softmax' or 'local_linear', got {weights!r}")
         if weights == "local_linear" and not (np.isfinite(ridge) and ridge > 0):
             raise ValueError(f"MLRPolicy: expected a ridge > 0, got {ridge!r}")
-        self.model = model
-        self.recognizer = index
+        if watch_threshold is not None and not (float(watch_threshold) > 0):
+            raise ValueError(f"MLRPolicy: expected a watch_threshold > 0 (inf: off), got {watch_threshold!r}")
+        if watch_steps is not None and not (isinstance(watch_steps, (int, np.integer)) and watch_steps >= 1):
+            raise ValueError(f"MLRPolicy: expected watch_steps >= 1, got {watch_steps!r}")
+        if watch_clearance is not None and np.isnan(float(watch_clearance)):
+            raise ValueError(f"MLRPolicy: expected a watch_clearance (inf: stop wherever), got {watch_clearance!r}")
         self.k = int(k)
         self.metric = metric
         self.weights = weights
         self.temperature = float(temperature)
         self.ridge = float(ridge)
         self.discrete = bool(discrete)
-        if rule is not None or novelty_threshold is not None or safe_action is not None:
-            # the policy's own options: a copy, so the model (and other policies of it) keep theirs
-            index = copy.copy(index)
-            threshold = index.novelty_threshold if novelty_threshold is None else novelty_threshold
-            index.configure(rule if rule is not None else index.rule,
-                            float("inf") if threshold is None else float(threshold),
-                            None if safe_action is None else np.asarray(safe_action, np.float32))
-            self.recognizer = index
-        self.watch = model.watch
-        if watch_threshold is not None and not (float(watch_threshold) > 0):
-            raise ValueError(f"MLRPolicy: expected a watch_threshold > 0 (inf: off), got {watch_threshold!r}")
-        self.watch_threshold = (None if self.watch is None else
-                                float(self.watch.threshold if watch_threshold is None else watch_threshold))
-        if watch_steps is not None and not (isinstance(watch_steps, (int, np.integer)) and watch_steps >= 1):
-            raise ValueError(f"MLRPolicy: expected watch_steps >= 1, got {watch_steps!r}")
-        self.watch_steps = None if self.watch is None else int(self.watch.steps if watch_steps is None else watch_steps)
-        if watch_clearance is not None and np.isnan(float(watch_clearance)):
-            raise ValueError(f"MLRPolicy: expected a watch_clearance (inf: stop wherever), got {watch_clearance!r}")
-        self.watch_clearance = (None if self.watch is None else
-                                float(self.watch.clearance if watch_clearance is None else watch_clearance))
+        # the policy's own options, applied to each model it drives with (swap() too)
+        self._options = {"rule": rule, "novelty_threshold": novelty_threshold, "safe_action": safe_action,
+                         "watch_threshold": watch_threshold, "watch_steps": watch_steps,
+                         "watch_clearance": watch_clearance}
+        self._loaded = self._load(model, index)
         self._off = 0  # calls in a row with the watch above its threshold
         self.last = None
         self.gated = False
@@ -137,34 +129,94 @@ class MLRPolicy:
         self.stats = {"steps": 0, "gated": 0, "watch_alarms": 0, "seconds": 0.0,
                       "latencies": collections.deque(maxlen=LATENCY_WINDOW)}
 
+    def _load(self, model, index=None) -> "_Loaded":
+        """A model with the policy's options applied: what one call drives with."""
+        from mlr.model import Model
+
+        if isinstance(model, (str, os.PathLike)):
+            model = Model.load(model)
+        elif isinstance(model, _core.Eigenspace):
+            if isinstance(index, (str, os.PathLike)):
+                index = _core.Recognizer.load(str(index), model)
+            if not isinstance(index, _core.Recognizer):
+                raise ValueError("MLRPolicy: an Eigenspace needs its memory index (a Recognizer) as index=")
+            model = Model.from_recognizer(index)
+        elif not isinstance(model, Model):
+            raise TypeError(f"MLRPolicy: expected an mlr.Model or a model file, got {type(model).__name__}")
+        index = model.recognizer
+        if self.k < 1 or self.k > len(index):
+            raise ValueError(f"MLRPolicy: expected k in [1, {len(index)}], got {self.k}")
+        o = self._options
+        if o["rule"] is not None or o["novelty_threshold"] is not None or o["safe_action"] is not None:
+            # the policy's own options: a copy, so the model (and other policies of it) keep theirs
+            index = copy.copy(index)
+            threshold = index.novelty_threshold if o["novelty_threshold"] is None else o["novelty_threshold"]
+            index.configure(o["rule"] if o["rule"] is not None else index.rule,
+                            float("inf") if threshold is None else float(threshold),
+                            None if o["safe_action"] is None else np.asarray(o["safe_action"], np.float32))
+        watch = model.watch
+        if watch is None:
+            return _Loaded(model, index, None, None, None, None)
+        given = {k: o[k] for k in ("watch_threshold", "watch_steps", "watch_clearance")}
+        return _Loaded(model, index, watch,
+                       float(watch.threshold if given["watch_threshold"] is None else given["watch_threshold"]),
+                       int(watch.steps if given["watch_steps"] is None else given["watch_steps"]),
+                       float(watch.clearance if given["watch_clearance"] is None else given["watch_clearance"]))
+
+    # what the policy drives with now: each call reads these once, through _loaded
+    model = property(lambda self: self._loaded.model, doc="The mlr.Model the policy drives with.")
+    recognizer = property(lambda self: self._loaded.recognizer,
+                          doc="The memory index, with the policy's rule, novelty threshold and safe action.")
+    watch = property(lambda self: self._loaded.watch, doc="The model's watch, or None.")
+    watch_threshold = property(lambda self: self._loaded.watch_threshold)
+    watch_steps = property(lambda self: self._loaded.watch_steps)
+    watch_clearance = property(lambda self: self._loaded.watch_clearance)
+
+    def swap(self, model) -> "object":
+        """Drives with another model from the next call on (an mlr.Model or a model
+        file), with this policy's options; returns the model it replaces. Safe to call
+        from another thread while the policy is called: each call uses one whole model,
+        the one current when it started. The new model must read the same inputs
+        (ValueError otherwise, and the policy keeps its model); the watch's count of
+        calls in a row starts again."""
+        loaded = self._load(model)
+        now = self._loaded
+        if _reads(loaded.model) != _reads(now.model):
+            raise ValueError(f"MLRPolicy.swap: the new model reads {_reads(loaded.model)}, the current one "
+                             f"{_reads(now.model)}")
+        self._loaded = loaded  # one assignment: a call under way keeps the model it read
+        self._off = 0
+        return now.model
+
     def features(self, observation) -> np.ndarray:
         """The model's input vector for an observation."""
-        return self.model.features(observation)
+        return self._loaded.model.features(observation)
 
     def __call__(self, observation):
         start = time.perf_counter()
-        x = self.features(observation)
-        recognition = self.recognizer.recognize(x)
+        now = self._loaded  # one model for the whole call, whatever swap() does meanwhile
+        x = now.model.features(observation)
+        recognition = now.recognizer.recognize(x)
         self.gated = not recognition.matched  # novel, or no agreement under an "agree" rule
         self.discrepancy = None
         alarm = False
-        if self.watch is not None and recognition.matched:
-            self.discrepancy = self.watch.judge(observation, int(recognition.consensus))
-            self._off = self._off + 1 if self.discrepancy[0] > self.watch_threshold else 0
-            alarm = self._off >= self.watch_steps and self.discrepancy[2] < self.watch_clearance
+        if now.watch is not None and recognition.matched:
+            self.discrepancy = now.watch.judge(observation, int(recognition.consensus))
+            self._off = self._off + 1 if self.discrepancy[0] > now.watch_threshold else 0
+            alarm = self._off >= now.watch_steps and self.discrepancy[2] < now.watch_clearance
             self.gated = alarm
         if alarm:
-            action = np.asarray(self.recognizer.safe_output, np.float32)
+            action = np.asarray(now.recognizer.safe_output, np.float32)
         elif self.gated or self.k == 1:
             action = np.asarray(recognition.output, np.float32)
         elif self.discrete:
-            indices, _ = self.recognizer.search(x, self.k, self.metric)
-            votes = np.asarray(self.recognizer.outputs)[indices].reshape(self.k, -1)[:, 0].astype(np.int64)
+            indices, _ = now.recognizer.search(x, self.k, self.metric)
+            votes = np.asarray(now.recognizer.outputs)[indices].reshape(self.k, -1)[:, 0].astype(np.int64)
             values, counts = np.unique(votes, return_counts=True)
             action = np.asarray([values[np.argmax(counts)]], np.float32)  # ties: the smallest
         else:
             parameter = self.ridge if self.weights == "local_linear" else self.temperature
-            action = np.asarray(self.recognizer.predict(x, self.k, self.metric, self.weights, parameter), np.float32)
+            action = np.asarray(now.recognizer.predict(x, self.k, self.metric, self.weights, parameter), np.float32)
         elapsed = time.perf_counter() - start
         self.last = recognition
         self.stats["steps"] += 1

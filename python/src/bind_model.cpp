@@ -9,6 +9,7 @@
 
 #include "arrays.h"
 #include "bindings.h"
+#include "mlr/live_model.h"
 #include "mlr/model.h"
 #include "mlr/watch.h"
 
@@ -105,6 +106,54 @@ model.json) loads too. A damaged or incomplete file raises mlr.FormatError.
                       [](const py::bytes& b) { return std::make_shared<Model>(Model::deserialize(std::string(b), "<pickle>")); }))
       .def_static("file_kind", [](const py::object& path) { return Model::file_kind(py::str(path)); }, py::arg("path"),
                   "What an mlr file holds: 'model', 'eigenspace' or 'memory index' (mlr.FormatError otherwise).");
+
+  py::class_<LiveModel, std::shared_ptr<LiveModel>>(m, "LiveModel", R"doc(
+The model a controller recognises with now, swapped for a newly learned one while
+queries go on from other threads. Every recognize() takes the current model once and
+answers wholly from it (preprocessing, eigenspace, memory index, watch); a swap takes
+effect for the queries that start after it, and the model a query took lives until it
+ends. swap() refuses a model that reads other inputs (channels, shapes, sizes) than
+the current one. Models in use are shared as they are: change one by swapping in a
+changed copy, never in place (Recognizer.configure is not safe beside queries).
+)doc")
+      .def(py::init([](std::shared_ptr<Model> model) { return std::make_shared<LiveModel>(std::move(model)); }),
+           py::arg("model"))
+      .def_property_readonly("model", [](const LiveModel& live) {
+        return std::const_pointer_cast<Model>(live.snapshot().model);
+      }, "The current model (mlr._core.Model).")
+      .def_property_readonly("generation", &LiveModel::generation, "How many swaps led to the current model.")
+      .def_static("reads", [](const Model& model) { return LiveModel::reads(model); }, py::arg("model"),
+                  "What a model reads: its channels with their source shapes or sizes, e.g. 'camera 120x160x3, ir 5'.")
+      .def("swap", [](LiveModel& live, std::shared_ptr<Model> model) {
+        py::gil_scoped_release release;
+        return live.swap(std::move(model));
+      }, py::arg("model"), "Makes `model` the current one; returns its generation.")
+      .def("recognize", [](const LiveModel& live, const py::handle& observation) {
+        const LiveModel::Snapshot now = live.snapshot();  // held: a swap meanwhile must not free what parts reads
+        const std::vector<PreprocessPart>& parts = now.model->eigenspace().preprocess().parts();
+        py::object obs = py::reinterpret_borrow<py::object>(observation);
+        if (!py::isinstance<py::dict>(observation) && parts.size() == 1 && !parts[0].channel.empty()) {
+          py::dict named;  // one array for a model that reads one named channel (mlr.Model.features' rule)
+          named[py::str(parts[0].channel)] = observation;
+          obs = named;
+        }
+        const SampleArrays in = as_sample(obs, "LiveModel.recognize");
+        LiveModel::Answer a;
+        {
+          py::gil_scoped_release release;
+          a = live.recognize(in.sample);
+        }
+        py::object verdict = py::none();
+        if (a.verdict) {
+          verdict = py::make_tuple(a.verdict->discrepancy, a.model->watch()->value_name(a.verdict->value),
+                                   a.verdict->reading);
+        }
+        return py::make_tuple(a.recognition, verdict, a.generation);
+      }, py::arg("observation"), R"doc(
+Recognises one observation (a dict of channels, or one array for a model that reads one
+channel) with the current model: (Recognition, the watch's (discrepancy, value,
+reading) on the match or None, the generation of the model that answered).
+)doc");
 }
 
 }  // namespace mlr::python

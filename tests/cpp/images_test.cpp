@@ -83,7 +83,7 @@ TEST(Images, Errors) {
   EXPECT_TRUE(throws_with<FormatError>([&] { read_image(dir.file("text.png")); },
                                        dir.file("text.png") + ": not a PNG, JPEG, BMP, PNM, TIFF or WebP image"));
   // formats mlr does not read never reach OpenCV's decoders: a JPEG 2000 codestream, OpenEXR
-  for (const std::string magic : {std::string("\xff\x4f\xff\x51", 4), std::string("\x76\x2f\x31\x01", 4)}) {
+  for (const std::string& magic : {std::string("\xff\x4f\xff\x51", 4), std::string("\x76\x2f\x31\x01", 4)}) {
     EXPECT_TRUE(throws_with<FormatError>([&] { decode_image(magic + std::string(64, '\0'), "x"); }, "not a PNG"));
   }
   EXPECT_TRUE(throws_with<FormatError>([&] { decode_image("\x89PNG\r\n\x1a\n" + std::string(40, 'x'), "cut.png"); },
@@ -135,7 +135,7 @@ TEST(Images, LoadImagesMatchesOneByOne) {
   write_image(paths[5], small.data(), 10, 10, 3);
   EXPECT_TRUE(throws_with<std::invalid_argument>(
       [&] { load_images(paths, p, out.data()); },
-      paths[5] + ": Preprocess: expected an image of 24 x 32 x 3, got 10 x 10 x 3"));
+      paths[5] + ": Preprocess: expected an image of 24 x 32 x 3, got 10 x 10 (its header)"));
 }
 
 // progress ends at 1 when all files are loaded, also when a thread other than the

@@ -277,6 +277,14 @@ TEST(OpenCvPca, RejectsForeignAndHostileFiles) {
            }() +
            tail,
        "nest deeper than 16"},
+      {head + name +
+           [] {
+             std::string s;
+             for (int i = 0; i < 5000; ++i) s += "<a/>";
+             return s;
+           }() +
+           tail,
+       "more than 4096 elements and attributes"},
       {head + name + matrix("vectors", 1 << 30, 1 << 30, "1 2 3") + values + mean + tail,
        "but <data> has only"},
       {head + name + matrix("vectors", 2, 3, "1 0 0 0 1    ") + values + mean + tail,

@@ -211,9 +211,9 @@ TEST(ParallelFor, NestedLoopsRun) {
 TEST(ParallelFor, ConcurrentCallersBothFinish) {
   expect_finishes(
       [] {
-        const int64_t n = 200000;
+        constexpr int64_t n = 200000;
         std::vector<std::atomic<int>> a(n), b(n);
-        auto fill = [n](std::vector<std::atomic<int>>& v) {
+        auto fill = [](std::vector<std::atomic<int>>& v) {
           for (int rep = 0; rep < 5; ++rep) {
             parallel_for(n, 100, [&](int64_t begin, int64_t end, int) {
               for (int64_t i = begin; i < end; ++i) v[i].fetch_add(1);

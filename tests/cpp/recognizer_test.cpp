@@ -16,6 +16,7 @@
 #include <string>
 #include <thread>
 #include <utility>
+#include <tuple>
 #include <vector>
 
 #include "archive.h"
@@ -1006,6 +1007,55 @@ TEST(RecognizerFile, RecordingNamesThatAreNotUtf8RoundTrip) {
   const Recognizer back = Recognizer::deserialize(bytes, "memory", e);
   EXPECT_EQ(back.provenance()[0].recording, "run\xff\xfe");
   EXPECT_EQ(back.provenance()[1].recording, "caf\xe9");
+}
+
+// the samples' copies of their recording's name are bounded by the file: one 256 KiB
+// name shared by 200 samples stores once (about 270 KB) but would copy to 51 MB
+TEST(RecognizerFile, RecordingNamesCopiedToEverySampleAreBoundedByTheFile) {
+  const auto e = small_eigenspace();
+  const int64_t count = 200;
+  std::vector<Provenance> provenance(count, Provenance{std::string(256 << 10, 'r'), 0, 0.0});
+  for (int64_t i = 0; i < count; ++i) provenance[i].index = i;
+  const Recognizer long_names(e, random_coordinates(3, count, 1, 47), numbered_outputs(count), provenance);
+  // writing it is refused, as reading it would be
+  EXPECT_TRUE(throws_with<std::invalid_argument>([&] { (void)long_names.serialize(); },
+                                                 "recording names come to 52428800 bytes, more than 16 times"));
+  // a file made by hand with them: the names are stored once, under 300 KB
+  std::vector<Provenance> first_only = provenance;
+  for (int64_t i = 1; i < count; ++i) first_only[i].recording = "r";
+  std::string bytes = Recognizer(e, random_coordinates(3, count, 1, 47), numbered_outputs(count), first_only)
+                          .serialize();
+  // the same file but every sample names recording 0: its "recording" entry rewritten
+  {
+    const Recognizer back = Recognizer::deserialize(bytes, "memory", e);
+    ASSERT_EQ(back.provenance()[1].recording, "r");
+  }
+  {
+    const detail::ArchiveReader r(bytes, "memory", "RECOGIDX");
+    detail::ArchiveWriter w("RECOGIDX");
+    w.add_text("meta", r.text("meta"));
+    const std::vector<int32_t> all_first(count, 0);
+    for (const auto& [name, dtype, ndim] : {std::tuple{"recording_names", detail::DType::kU8, 1},
+                                            {"recording_lengths", detail::DType::kI64, 1},
+                                            {"projections", detail::DType::kF32, 2},
+                                            {"outputs", detail::DType::kF32, 2},
+                                            {"residuals", detail::DType::kF32, 1},
+                                            {"recording", detail::DType::kI32, 1},
+                                            {"sample_index", detail::DType::kI64, 1},
+                                            {"time_stamp", detail::DType::kF64, 1}}) {
+      const detail::ArchiveEntry& entry = r.get(name, dtype, ndim);
+      w.add(name, dtype, entry.shape, std::string(name) == "recording" ? static_cast<const void*>(all_first.data())
+                                                                          : static_cast<const void*>(entry.data));
+    }
+    bytes = w.bytes();
+  }
+  EXPECT_LT(bytes.size(), 300u << 10);
+  EXPECT_TRUE(throws_with<FormatError>([&] { (void)Recognizer::deserialize(bytes, "memory", e); },
+                                       "recording names come to 52428800 bytes, more than 16 times the file's"));
+  // names as long as mlr's labels, in every sample: well inside the bound
+  for (Provenance& p : provenance) p.recording = std::string(128, 'r');
+  const Recognizer ok(e, random_coordinates(3, count, 1, 47), numbered_outputs(count), provenance);
+  EXPECT_EQ(Recognizer::deserialize(ok.serialize(), "memory", e).provenance()[7].recording, std::string(128, 'r'));
 }
 
 // every truncation of an index's bytes is a FormatError naming the file

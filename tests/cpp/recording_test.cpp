@@ -21,6 +21,7 @@
 #include <stdexcept>
 #include <string>
 #include <string_view>
+#include <thread>
 #include <tuple>
 #include <typeinfo>
 #include <utility>
@@ -755,6 +756,43 @@ TEST(Recording, ReadingWhileWriting) {
     w.close();
     expect_samples(RecordingReader::open(w.path()), samples, iota(6));
   }
+}
+
+// readers in other threads open the recording while a thread appends to it: each sees
+// a prefix of what was appended, whole and checked (the files of an append under way
+// show as orphans, and nothing else), never fewer samples than before
+// (ThreadSanitizer runs this too: scripts/sanitize.sh with SANITIZE=thread)
+TEST(Recording, ReadersInOtherThreadsWhileOneWrites) {
+  testing::TempDir dir;
+  const Schema schema = every_dtype_schema();
+  constexpr int kSamples = 120, kReaders = 2;
+  Rng rng(43);
+  std::vector<Sample> samples;
+  for (int i = 0; i < kSamples; ++i) samples.push_back(random_sample(schema, rng, 10.0 + i * 0.25));
+  RecordingWriter w = RecordingWriter::create(dir.path().string(), schema, "threads", 0, "", Durability::parse("every"));
+  const std::string path = w.path();
+  std::thread writer([&] {
+    for (const Sample& s : samples) w.append(s.pointers(), s.time_stamp);
+  });
+  std::vector<std::thread> readers;
+  for (int t = 0; t < kReaders; ++t) {
+    readers.emplace_back([&] {
+      int64_t last = 0;
+      while (last < kSamples) {
+        const RecordingReader r = RecordingReader::open(path);
+        std::vector<RecordingIssue> damage = r.check();  // files of the append under way are no damage
+        std::erase_if(damage, [](const RecordingIssue& i) { return i.kind == RecordingIssue::Kind::kOrphanFile; });
+        EXPECT_TRUE(damage.empty()) << describe(damage);
+        EXPECT_GE(r.size(), last);
+        last = r.size();
+        expect_samples(r, samples, iota(last));
+      }
+    });
+  }
+  writer.join();
+  for (auto& r : readers) r.join();
+  w.close();
+  expect_samples(RecordingReader::open(path), samples, iota(kSamples));
 }
 
 // the folder's name: the given label, or the local time with _2, _3 ... if taken

@@ -4,6 +4,8 @@
 
 #include <gtest/gtest.h>
 
+#include <nlohmann/json.hpp>
+
 #include <algorithm>
 #include <cstdint>
 #include <stdexcept>
@@ -128,6 +130,31 @@ TEST(Schema, ChannelsAndDuplicates) {
   EXPECT_NE(s, Schema({Channel::image("b", 2, 2), Channel::numeric("a", {1}),
                        Channel::numeric("c", {2}, "int32")}));
   EXPECT_EQ(Schema().channels().size(), 0u);
+}
+
+// a record's size is bounded, whatever the channels: 32 channels of 2^24 float64 would
+// sum to 2^32 + 28 bytes, which an int of the journal's would wrap to 28
+TEST(Schema, ASamplesSizeAndChannelCountAreBounded) {
+  std::vector<Channel> big;
+  for (int i = 0; i < 32; ++i) big.push_back(Channel::numeric("c" + std::to_string(i), {1 << 24}, "float64"));
+  EXPECT_TRUE(throws_with<std::invalid_argument>([&] { Schema{big}; },
+                                                 "hold 4294967296 bytes a sample together, more than 2^28"));
+  big.resize(2);  // 2 x 128 MiB: exactly the bound
+  EXPECT_EQ(Schema(big).numeric_bytes(), Schema::kMaxSampleBytes);
+  std::vector<Channel> many;
+  for (size_t i = 0; i <= Schema::kMaxChannels; ++i) many.push_back(Channel::numeric("c" + std::to_string(i), {1}));
+  EXPECT_TRUE(throws_with<std::invalid_argument>([&] { Schema{many}; }, "at most 256 channels, got 257"));
+  // and from a recording.json alike: the bound is the constructor's
+  nlohmann::json j = nlohmann::json::parse(Schema({Channel::numeric("a", {1})}).to_json());
+  nlohmann::json one = j["channels"][0];
+  j["channels"] = nlohmann::json::array();
+  for (int i = 0; i < 32; ++i) {
+    one["name"] = "c" + std::to_string(i);
+    one["shape"] = {1 << 24};
+    one["dtype"] = "float64";
+    j["channels"].push_back(one);
+  }
+  EXPECT_TRUE(throws_with<std::invalid_argument>([&] { (void)Schema::from_json(j.dump()); }, "more than 2^28"));
 }
 
 // the forklift of the paper: camera, 8 infra-red distances, pose and action (the command)

@@ -50,7 +50,7 @@ def test_load_images_names_the_odd_one(tmp_path, rng):
     for i, shape in enumerate([(8, 8, 3), (8, 8, 3), (9, 8, 3)]):
         paths.append(str(tmp_path / f"f{i}.png"))
         mlr.write_image(paths[-1], rng.integers(0, 256, shape, dtype=np.uint8))
-    with pytest.raises(ValueError, match=r"f2\.png.*expected an image of 8 x 8 x 3, got 9 x 8 x 3"):
+    with pytest.raises(ValueError, match=r"f2\.png.*expected an image of 8 x 8 x 3, got 9 x 8 \(its header\)"):
         _core.load_images(paths, mlr.Preprocess.image(8, 8, 3))
 
 

@@ -406,7 +406,7 @@ def test_the_python_crc_is_the_journals(rec):
 
 
 @pytest.mark.parametrize("image, message", [
-    (np.zeros((H - 1, W, 3), np.uint8), f"is {H - 1} x {W} x 3, the schema says {H} x {W} x 3"),
+    (np.zeros((H - 1, W, 3), np.uint8), f"is {H - 1} x {W} by its header, the schema says {H} x {W} x 3"),
     (np.zeros((H, W), np.uint8), f"is {H} x {W} x 1, the schema says {H} x {W} x 3"),
     (None, "not a decodable image"),
 ])

@@ -18,12 +18,17 @@ struct Image {
   std::vector<uint8_t> pixels;
 };
 
-/// Reads an image file (8-bit; alpha is dropped; colour comes back as RGB).
+/// Reads an image file (8-bit; alpha is dropped; colour comes back as RGB): PNG, JPEG,
+/// BMP, PNM, TIFF or WebP, of at most 2^26 pixels by its header (checked before
+/// decoding, so a short hostile file cannot make the decoder allocate gigabytes).
 /// Throws IoError if it cannot be read, FormatError if it is not a decodable 8-bit image.
 Image read_image(const std::string& path);
 
-/// Decodes an image file's bytes (`name` goes into errors). Throws FormatError.
-Image decode_image(const std::string& bytes, const std::string& name);
+/// Decodes an image file's bytes (`name` goes into errors), as read_image. With
+/// expected_height > 0 the header must say expected_height x expected_width, checked
+/// before decoding. Throws FormatError.
+Image decode_image(const std::string& bytes, const std::string& name, int expected_height = 0,
+                   int expected_width = 0);
 
 /// What a PNG file's header (IHDR) says, read without decoding.
 struct PngHeader {

@@ -7,6 +7,7 @@
 #include "mlr/error.h"
 #include "mlr/images.h"
 #include "mlr/learn.h"
+#include "mlr/live_model.h"
 #include "mlr/memory.h"
 #include "mlr/model.h"
 #include "mlr/opencv_pca.h"

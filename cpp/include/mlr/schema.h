@@ -38,8 +38,14 @@ struct Channel {
 class Schema {
  public:
   Schema() = default;
-  /// Throws std::invalid_argument for no channels or a repeated name.
+  /// Throws std::invalid_argument for no channels, a repeated name, more than
+  /// kMaxChannels channels, or numeric channels holding more than kMaxSampleBytes a
+  /// sample together (a journal record's bound).
   explicit Schema(std::vector<Channel> channels);
+  static constexpr size_t kMaxChannels = 256;
+  static constexpr int64_t kMaxSampleBytes = int64_t{1} << 28;
+  /// The bytes the numeric channels hold a sample, together.
+  int64_t numeric_bytes() const noexcept;
 
   /// The forklift of the paper: a camera image, 8 infra-red distances (front, l, ll,
   /// lll, rear, rrr, rr, r; m), the pose (x, y in m, yaw in rad) and the command
