@@ -67,7 +67,7 @@ export build seconds seeds
 status=0
 printf '%s\n' "${targets[@]}" | xargs -P "$jobs" -I{} bash -c 'fuzz_one "$@"' _ {} || status=1
 today=$(date -u "+%Y-%m-%d %H:%M")
-header='| target | seconds | run | executions | exec/s | corpus (files) | coverage (edges) | features | result |\n|---|---:|---|---:|---:|---:|---:|---:|---|\n'
+header='| target | seconds | ended (UTC) | executions | exec/s | corpus (files) | coverage (edges) | features | result |\n|---|---:|---|---:|---:|---:|---:|---:|---|\n'
 {
   printf "$header"
   for t in "${targets[@]}"; do

@@ -60,13 +60,21 @@ def ctest_summary(log: Path) -> Optional[dict]:
 
 
 def junit_summary(path: Path) -> Optional[dict]:
-    if not path.exists():
+    """pytest's JUnit XML at path, or summed over path's siblings pytest*.xml when the suite
+    ran in parts (pytest-part1.xml, ...)."""
+    paths = [path] if path.exists() else sorted(path.parent.glob("pytest*.xml"))
+    if not paths:
         return None
-    root = ET.parse(path).getroot()
-    suite = root if root.tag == "testsuite" else root.find("testsuite")
-    a = suite.attrib
-    return {"total": int(a["tests"]), "failed": int(a["failures"]) + int(a["errors"]), "skipped": int(a["skipped"]),
-            "seconds": float(a["time"]), "date": _date(path)}
+    out = {"total": 0, "failed": 0, "skipped": 0, "seconds": 0.0, "date": _date(paths[-1])}
+    for p in paths:
+        root = ET.parse(p).getroot()
+        suite = root if root.tag == "testsuite" else root.find("testsuite")
+        a = suite.attrib
+        out["total"] += int(a["tests"])
+        out["failed"] += int(a["failures"]) + int(a["errors"])
+        out["skipped"] += int(a["skipped"])
+        out["seconds"] += float(a["time"])
+    return out
 
 
 def _date(path: Path) -> str:
@@ -93,7 +101,8 @@ def sanitizer_table() -> Optional[str]:
              ctest_summary(ROOT / "build" / "sanitize" / "ctest.log")),
             ("C++ suite (GoogleTest), `-fsanitize=thread`", "SANITIZE=thread scripts/sanitize.sh",
              ctest_summary(ROOT / "build" / "sanitize-thread" / "ctest.log")),
-            ("Python suite (pytest), the extension under `-fsanitize=address,undefined`", "scripts/sanitize_python.sh",
+            ("Python suite (pytest), the extension under `-fsanitize=address,undefined` (the browser tests "
+             "left out: chromium aborts with the ASan runtime preloaded)", "scripts/sanitize_python.sh",
              junit_summary(ROOT / "build" / "sanitize-python" / "pytest.xml"))):
         if summary is None:
             rows.append(f"| {name} | `{build}` | not run | | |")
@@ -151,10 +160,11 @@ def damaged_table() -> Optional[str]:
     for line in collected.splitlines():
         if "::" in line and DAMAGED.search(line.split("::", 1)[1]):
             python.setdefault(Path(line.split("::")[0]).name, []).append(line)
-    junit = ROOT / "build" / "sanitize-python" / "pytest.xml"
+    junits = sorted((ROOT / "build" / "sanitize-python").glob("pytest*.xml"))
+    junit = junits[0] if junits else ROOT / "build" / "sanitize-python" / "pytest.xml"
     failed_py = set()
-    if junit.exists():
-        for case in ET.parse(junit).getroot().iter("testcase"):
+    for one in junits:
+        for case in ET.parse(one).getroot().iter("testcase"):
             if case.find("failure") is not None or case.find("error") is not None:
                 failed_py.add(case.attrib.get("name", ""))
     rows = []

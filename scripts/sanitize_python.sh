@@ -33,4 +33,9 @@ export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=0:abort_on_error=1:detect_odr_
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"
 export PYTHONPATH="$PWD/$package${PYTHONPATH:+:$PYTHONPATH}"
 "$python" -c 'import mlr, sys; print("mlr from", mlr.__file__, file=sys.stderr)'
-"$python" -m pytest tests/python -q -p no:cacheprovider --junitxml="$build/pytest.xml" "$@"
+# chromium and chromedriver abort with the ASan runtime preloaded: the browser tests of the
+# teaching page are left out here (they test the page; the Python and C++ behind it run in
+# the rest of the suite)
+"$python" -m pytest tests/python -q -p no:cacheprovider --junitxml="$build/pytest.xml" \
+  --ignore=tests/python/test_teach_browser.py \
+  --deselect tests/python/test_bench.py::test_quick_teaching_page_benchmark_runs "$@"

@@ -27,7 +27,7 @@ py::array numeric_array(const RecordingReader& r, const std::string& channel) {
   std::vector<py::ssize_t> shape{r.size()};
   for (int64_t s : c.shape) shape.push_back(s);
   py::array out(dtype_named(c.dtype), shape);
-  std::memcpy(out.mutable_data(), bytes.data(), bytes.size());
+  if (!bytes.empty()) std::memcpy(out.mutable_data(), bytes.data(), bytes.size());  // an empty recording: no data
   return out;
 }
 
