@@ -9,6 +9,13 @@
 # build/sanitize/fuzz-report.md, and its rows into fuzz-report-<SECONDS>s.md (the latest run of
 # each target for that long).
 #
+# The Python importers' targets (tests/fuzz/python/importer_fuzz.py, atheris: pip install
+# atheris) are named py_<target> and run the same way, with the Python in $PYTHON
+# (default python3) and the mlr it imports.
+#
+# FUZZ_SEED fixes libFuzzer's random seed (scripts/test.sh sets 1, so that what CI
+# tries is the same on every run, up to how many inputs the machine gets through).
+#
 #   scripts/fuzz.sh              # every target, 30 s each
 #   scripts/fuzz.sh 600 model    # one target for 10 minutes
 set -euo pipefail
@@ -21,32 +28,41 @@ export CXX="${CXX:-clang++}" CC="${CC:-clang}"
 cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMLR_BUILD_TESTS=ON -DMLR_BUILD_BENCH=OFF \
   -DMLR_BUILD_PYTHON=OFF -DMLR_BUILD_FUZZERS=ON -DMLR_SANITIZE=address,undefined >/dev/null
 cmake --build "$build" -j "$(nproc)"
+python="${PYTHON:-python3}"
+importers=tests/fuzz/python/importer_fuzz.py
+if ! "$python" -c "import atheris, mlr" 2>/dev/null; then
+  echo "fuzz.sh: the py_ targets need atheris and mlr in $python (pip install atheris; pip install .)" >&2
+  exit 1
+fi
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
   for f in tests/fuzz/*_fuzz.cpp; do t=$(basename "$f" _fuzz.cpp); targets+=("$t"); done
+  for t in $("$python" "$importers" --list); do targets+=("py_$t"); done
 fi
 seeds="$build/seeds"
 rm -rf "$seeds" "$build/fuzz-rows"
 "$build/tests/fuzz/make_corpus" "$seeds" >/dev/null
+"$python" "$importers" --corpus "$seeds" --prefix py_ >/dev/null
 mkdir -p "$build/crashes" "$build/fuzz-rows"
 export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1}"
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"
 
 # one target: regressions, then SECONDS of fuzzing; its table row in fuzz-rows/<target>
 fuzz_one() {
-  local t="$1" binary="$build/tests/fuzz/$1_fuzz" corpus="$build/corpus/$1" log="$build/$1.log"
+  local t="$1" corpus="$build/corpus/$1" log="$build/$1.log" binary
+  if [[ "$t" == py_* ]]; then binary=("$python" "$importers" "${t#py_}"); else binary=("$build/tests/fuzz/$1_fuzz"); fi
   local regressions="tests/fuzz/regressions/$t" result=ok
   mkdir -p "$corpus"
   if [ -d "$regressions" ] && [ -n "$(ls -A "$regressions")" ]; then
-    if ! "$binary" "$regressions"/* >"$build/$t-regressions.log" 2>&1; then
+    if ! "${binary[@]}" "$regressions"/* >"$build/$t-regressions.log" 2>&1; then
       echo "FAIL: $t regression"; tail -30 "$build/$t-regressions.log"
       printf '| %s | | | | | | REGRESSION FAILED (see %s) |\n' "$t" "$build/$t-regressions.log" > "$build/fuzz-rows/$t"
       return 1
     fi
   fi
   echo "== $t: fuzzing for $seconds s"
-  if ! "$binary" "$corpus" "$seeds/$t" -max_total_time="$seconds" -rss_limit_mb=2048 -timeout=10 \
-      -print_final_stats=1 -artifact_prefix="$build/crashes/$t-" >"$log" 2>&1; then
+  if ! "${binary[@]}" "$corpus" "$seeds/$t" -max_total_time="$seconds" -rss_limit_mb=2048 -timeout=10 \
+      -print_final_stats=1 ${FUZZ_SEED:+-seed="$FUZZ_SEED"} -artifact_prefix="$build/crashes/$t-" >"$log" 2>&1; then
     result="CRASH (see $log)"
     grep -E "ERROR|SUMMARY|Test unit written" "$log" | head -5
   fi
@@ -62,7 +78,7 @@ fuzz_one() {
   [ "$result" = ok ]
 }
 export -f fuzz_one
-export build seconds seeds
+export build seconds seeds python importers
 
 status=0
 printf '%s\n' "${targets[@]}" | xargs -P "$jobs" -I{} bash -c 'fuzz_one "$@"' _ {} || status=1
@@ -80,9 +96,9 @@ by_length="$build/fuzz-report-${seconds}s.md"
 {
   printf "$header"
   {
-    grep -E '^\| [a-z_]+ \| [0-9]' "$build/fuzz-report.md" || true
+    grep -E '^\| [a-z0-9_]+ \| [0-9]' "$build/fuzz-report.md" || true
     if [ -f "$by_length" ]; then
-      { grep -E '^\| [a-z_]+ \| [0-9]' "$by_length" || true; } | while IFS= read -r row; do
+      { grep -E '^\| [a-z0-9_]+ \| [0-9]' "$by_length" || true; } | while IFS= read -r row; do
         t=$(echo "$row" | cut -d'|' -f2 | tr -d ' ')
         printf '%s\n' "${targets[@]}" | grep -qx "$t" || echo "$row"
       done

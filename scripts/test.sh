@@ -27,6 +27,6 @@ python3 -m pytest tests/python -q
 phase "C++: the suite under AddressSanitizer and UndefinedBehaviorSanitizer (clang)"
 scripts/sanitize.sh
 
-phase "C++: the parsers' fuzzers, ${MLR_FUZZ_SECONDS:-15} s each"
-scripts/fuzz.sh "${MLR_FUZZ_SECONDS:-15}"
+phase "the parsers' fuzzers (C++ and the Python importers), ${MLR_FUZZ_SECONDS:-15} s each"
+FUZZ_SEED="${FUZZ_SEED:-1}" scripts/fuzz.sh "${MLR_FUZZ_SECONDS:-15}"
 phase "done"

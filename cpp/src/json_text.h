@@ -1,4 +1,5 @@
-// Internal: JSON parsing with limits, for text that comes from files.
+// Internal: JSON parsing with limits, for text that comes from files, and the check
+// that text may go into a JSON string.
 #pragma once
 
 #include <nlohmann/json.hpp>
@@ -6,6 +7,40 @@
 #include <string>
 
 namespace mlr::detail {
+
+/// True if `text` is well-formed UTF-8 (no overlong forms, no surrogates): what a JSON
+/// string may hold. Every string mlr writes into a JSON file passes this first, so that
+/// bad bytes are refused with a message naming the field, not by the JSON writer.
+inline bool valid_utf8(const std::string& text) {
+  const auto byte = [&](size_t i) { return static_cast<unsigned char>(text[i]); };
+  for (size_t i = 0; i < text.size();) {
+    const unsigned char c = byte(i);
+    int extra = 0;
+    unsigned char lo = 0x80, hi = 0xBF;  // the allowed range of the second byte
+    if (c < 0x80) {
+      extra = 0;
+    } else if (c >= 0xC2 && c <= 0xDF) {
+      extra = 1;
+    } else if (c >= 0xE0 && c <= 0xEF) {
+      extra = 2;
+      if (c == 0xE0) lo = 0xA0;
+      if (c == 0xED) hi = 0x9F;
+    } else if (c >= 0xF0 && c <= 0xF4) {
+      extra = 3;
+      if (c == 0xF0) lo = 0x90;
+      if (c == 0xF4) hi = 0x8F;
+    } else {
+      return false;
+    }
+    if (text.size() - i < static_cast<size_t>(extra) + 1) return false;
+    for (int k = 1; k <= extra; ++k) {
+      const unsigned char next = byte(i + k);
+      if (k == 1 ? (next < lo || next > hi) : (next >> 6) != 0x2) return false;
+    }
+    i += static_cast<size_t>(extra) + 1;
+  }
+  return true;
+}
 
 /// Parses `text` as JSON if it is at most max_bytes long and nests at most
 /// max_depth deep; throws std::invalid_argument otherwise.

@@ -39,6 +39,8 @@ constexpr size_t kHeaderBytes = 64;
 constexpr int kRecordHeader = 24;  // magic, size, index, time stamp
 constexpr int kImageRef = 16;      // file size, crc, reserved
 constexpr const char* kMetadata = "recording.json";
+constexpr size_t kMaxMetadataBytes = size_t{1} << 20;  // what a reader reads of recording.json
+constexpr size_t kMaxSourceBytes = size_t{1} << 16;
 constexpr const char* kJournal = "journal.bin";
 
 template <typename T>
@@ -206,6 +208,22 @@ RecordingWriter RecordingWriter::create(const std::string& root, const Schema& s
   }
   if (!label.empty() && !valid_label(label)) {
     throw std::invalid_argument("Recording: a label has letters, digits, '_', '-', '.' or '+', got '" + label + "'");
+  }
+  if (!detail::valid_utf8(source) || source.size() > kMaxSourceBytes) {
+    throw std::invalid_argument("Recording: a source is UTF-8 text of at most " + std::to_string(kMaxSourceBytes) +
+                                " bytes, got " + std::to_string(source.size()) + " bytes" +
+                                (detail::valid_utf8(source) ? "" : " that are not UTF-8"));
+  }
+  {
+    // recording.json is read back only up to kMaxMetadataBytes: refuse one that would be longer
+    // (a schema of many long labels), with room for the label's "_N" suffix
+    const RecordingInfo draft{label.empty() ? now_label() : label, now_iso(), rate_hz, source, schema};
+    const size_t bytes = info_json(draft, durability).size() + 16;
+    if (bytes > kMaxMetadataBytes) {
+      throw std::invalid_argument("Recording: its recording.json would be " + std::to_string(bytes) +
+                                  " bytes, at most " + std::to_string(kMaxMetadataBytes) +
+                                  " are read back (shorten the schema's labels or the source)");
+    }
   }
   std::error_code error;
   fs::create_directories(root, error);
@@ -529,7 +547,7 @@ RecordingReader RecordingReader::open(const std::string& path) {
   }
   if (!fs::exists(meta_path, error)) throw FormatError(path, "not a recording: it has no recording.json");
   try {
-    const nlohmann::json j = detail::parse_json(detail::read_file(meta_path, 1 << 20), 1 << 20, 8);
+    const nlohmann::json j = detail::parse_json(detail::read_file(meta_path, kMaxMetadataBytes), kMaxMetadataBytes, 8);
     if (j.at("format").get<std::string>() != "mlr-recording") throw FormatError(meta_path, "not an mlr recording");
     const uint32_t version = j.at("version").get<uint32_t>();
     if (version == 0 || version > kFormatVersion) {

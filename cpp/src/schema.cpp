@@ -21,39 +21,6 @@ bool valid_name(const std::string& name) {
   return true;
 }
 
-// Units and labels go into recording.json as JSON strings: well-formed UTF-8 only
-// (no overlong forms, no surrogates), as the JSON writer demands.
-bool valid_utf8(const std::string& text) {
-  const auto byte = [&](size_t i) { return static_cast<unsigned char>(text[i]); };
-  for (size_t i = 0; i < text.size();) {
-    const unsigned char c = byte(i);
-    int extra = 0;
-    unsigned char lo = 0x80, hi = 0xBF;  // the allowed range of the second byte
-    if (c < 0x80) {
-      extra = 0;
-    } else if (c >= 0xC2 && c <= 0xDF) {
-      extra = 1;
-    } else if (c >= 0xE0 && c <= 0xEF) {
-      extra = 2;
-      if (c == 0xE0) lo = 0xA0;
-      if (c == 0xED) hi = 0x9F;
-    } else if (c >= 0xF0 && c <= 0xF4) {
-      extra = 3;
-      if (c == 0xF0) lo = 0x90;
-      if (c == 0xF4) hi = 0x8F;
-    } else {
-      return false;
-    }
-    if (text.size() - i < static_cast<size_t>(extra) + 1) return false;
-    for (int k = 1; k <= extra; ++k) {
-      const unsigned char next = byte(i + k);
-      if (k == 1 ? (next < lo || next > hi) : (next >> 6) != 0x2) return false;
-    }
-    i += static_cast<size_t>(extra) + 1;
-  }
-  return true;
-}
-
 int dtype_bytes(const std::string& dtype) {
   if (dtype == "uint8") return 1;
   if (dtype == "int32" || dtype == "float32") return 4;
@@ -75,9 +42,9 @@ Channel Channel::numeric(std::string name, std::vector<int64_t> shape, std::stri
     size *= s;
     if (size > (int64_t{1} << 24)) fail("channel '" + name + "': more than 2^24 values a sample");
   }
-  if (!valid_utf8(unit) || unit.size() > 256) fail("channel '" + name + "': a unit is UTF-8 text of at most 256 bytes");
+  if (!detail::valid_utf8(unit) || unit.size() > 256) fail("channel '" + name + "': a unit is UTF-8 text of at most 256 bytes");
   for (const std::string& label : labels) {
-    if (!valid_utf8(label) || label.size() > 256) {
+    if (!detail::valid_utf8(label) || label.size() > 256) {
       fail("channel '" + name + "': a label is UTF-8 text of at most 256 bytes");
     }
   }

@@ -18,6 +18,7 @@
 
 #include "archive.h"
 #include "input_file.h"
+#include "json_text.h"
 #include "mlr/error.h"
 #include "mlr/images.h"
 #include "opencv_xml.h"
@@ -124,6 +125,9 @@ SeedSample read_sample(const std::string& file, const std::string& folder) {
   const std::string bytes = detail::read_file(file, kMaxXmlBytes);
   const auto root = detail::parse_opencv_xml(bytes, file);
   s.label = detail::opencv_string(field(*root, "time_stamp_string_label", file));
+  if (!detail::valid_utf8(s.label) || s.label.size() > 256) {
+    throw FormatError(file, "<time_stamp_string_label> must be UTF-8 text of at most 256 bytes");
+  }
   (void)field(*root, "dir_name", file);
   const double index = number(*root, "data_index", file);
   if (index < 0 || index > 1e15 || index != std::floor(index)) {

@@ -360,6 +360,17 @@ TEST(Recording, CreateValidation) {
   EXPECT_TRUE(
       throws_with<std::invalid_argument>([&] { RecordingWriter::create(dir.path().string(), Schema(), "r"); },
                                          "expected a schema with channels"));
+  // a source goes into recording.json as a JSON string: UTF-8, and short enough to read back
+  EXPECT_TRUE(throws_with<std::invalid_argument>(
+      [&] { RecordingWriter::create(dir.path().string(), schema, "r", 10, "seed layout: f\xe0"); },
+      "a source is UTF-8 text of at most 65536 bytes, got 15 bytes that are not UTF-8"));
+  EXPECT_TRUE(throws_with<std::invalid_argument>(
+      [&] { RecordingWriter::create(dir.path().string(), schema, "r", 10, std::string(70000, 'x')); },
+      "got 70000 bytes"));
+  // a schema of many long labels would make a recording.json no reader reads back
+  const Schema labelled({Channel::numeric("v", {8192}, "float32", "", std::vector<std::string>(8192, std::string(200, 'a')))});
+  EXPECT_TRUE(throws_with<std::invalid_argument>([&] { RecordingWriter::create(dir.path().string(), labelled, "r"); },
+                                                 "are read back"));
   EXPECT_TRUE(fs::is_empty(dir.path()));
   // a root that is a file
   write_bytes(dir.file("file"), "x");

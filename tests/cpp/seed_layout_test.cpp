@@ -6,6 +6,7 @@
 #include <gtest/gtest.h>
 
 #include <cmath>
+#include <cstring>
 #include <filesystem>
 #include <limits>
 #include <opencv2/core.hpp>
@@ -298,6 +299,14 @@ TEST(SeedLayout, BadSamplesAreNamedOrSkipped) {
          write_bytes((f / "data_0002.xml").string(), x);
        },
        "<desired_velocity> must be a number"},
+      {"a label that is not UTF-8",
+       [](const fs::path& f) {
+         std::string x = read_bytes((f / "data_0002.xml").string());
+         const size_t at = x.find("<time_stamp_string_label>") + std::strlen("<time_stamp_string_label>");
+         x.replace(at, x.find("</time_stamp_string_label>") - at, "b\xe0");
+         write_bytes((f / "data_0002.xml").string(), x);
+       },
+       "<time_stamp_string_label> must be UTF-8 text"},
       {"a missing key",
        [](const fs::path& f) {
          std::string x = read_bytes((f / "data_0002.xml").string());

@@ -1,10 +1,11 @@
 """HDF5 demonstrations: a robomimic-layout file and a Minari dataset built by the tests,
 imported with their values, demos, filter keys and episodes; files cut short refused
-with the memory left as it was."""
+with the memory left as it was; files libhdf5 hangs or crashes on refused from a child."""
 
 import json
 import sys
 import warnings
+from pathlib import Path
 
 import h5py
 import numpy as np
@@ -201,3 +202,30 @@ def test_the_command_line(tmp_path, mlr_cli, minari_dataset):
     assert "imported 2 recording(s), 10 samples" in out.stdout
     bad = mlr_cli("import", "hdf5", tmp_path / "lift.hdf5", tmp_path / "m", "--episodes", "1", check=False)
     assert bad.returncode == 1 and "does not apply to a robomimic file" in bad.stderr
+
+
+REGRESSIONS = Path(__file__).resolve().parents[1] / "fuzz" / "regressions" / "py_robomimic"
+
+
+def test_a_file_libhdf5_hangs_on_is_refused_and_never_opened_here(tmp_path, monkeypatch):
+    """A file the fuzzer made, on which libhdf5 reads an attribute forever: the child
+    that reads its structure first is stopped, and the import says why."""
+    from mlr.interop import hdf5
+
+    monkeypatch.setattr(hdf5, "PROBE_TIMEOUT_S", 2.0)
+    hanging = next(REGRESSIONS.glob("timeout-*"))
+    with pytest.raises(mlr.FormatError, match="still reading its structure after 2 s"):
+        import_robomimic(hanging, tmp_path / "memory")
+    assert not (tmp_path / "memory").exists() or not any((tmp_path / "memory").iterdir())
+
+
+def test_a_crash_in_libhdf5_is_a_format_error_naming_the_signal(tmp_path, monkeypatch):
+    from mlr.interop import hdf5
+
+    robomimic_file(tmp_path / "demos.hdf5")
+    monkeypatch.setattr(hdf5, "_PROBE", "import os, signal; os.kill(os.getpid(), signal.SIGSEGV)")
+    with pytest.raises(mlr.FormatError, match=r"libhdf5 crashed reading its structure \(SIGSEGV"):
+        import_robomimic(tmp_path / "demos.hdf5", tmp_path / "memory")
+    monkeypatch.undo()
+    assert import_robomimic(tmp_path / "demos.hdf5", tmp_path / "memory")["samples"] == sum(LENGTHS)
+

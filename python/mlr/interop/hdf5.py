@@ -14,6 +14,13 @@ becomes a recording <dataset>-ep<N>: the observation (a Box: "observation"; a Di
 a channel per key) at each step before the action taken, the action "action", the
 reward "reward", terminations and truncations. The episode's last observation, which
 no action follows, is left out.
+
+libhdf5 parses a file's structure in C, and a damaged or crafted file can make it crash
+or loop forever (seen by the fuzzer: an attribute whose read never returns). So before
+mlr reads a robomimic file (or a Minari dataset's), a child process reads its structure first: every group,
+every attribute, every dataset's shape, type and first element. A child killed by a
+signal, or still reading after PROBE_TIMEOUT_S, is a FormatError, and this process never
+opens the file.
 """
 
 from __future__ import annotations
@@ -21,6 +28,9 @@ from __future__ import annotations
 import json
 import os
 import re
+import signal
+import subprocess
+import sys
 from pathlib import Path
 from typing import Dict, Iterator, Optional, Sequence, Tuple, Union
 
@@ -32,6 +42,39 @@ from mlr.interop.staging import Episode, channel_dtype, convert, positive_rate, 
 _PathLike = Union[str, "os.PathLike[str]"]
 
 DEFAULT_RATE_HZ = 20.0  # robosuite's default control frequency
+PROBE_TIMEOUT_S = 60.0  # a file's structure is small: seconds even for a file of many GB
+
+# what the child reads: the structure libhdf5 parses (object headers, attributes, types,
+# the chunk index through each dataset's first element), not the bulk of the data
+_PROBE = """
+import sys, h5py
+def read(name, obj):
+    for key in obj.attrs:
+        obj.attrs[key]
+    if isinstance(obj, h5py.Dataset) and obj.size:
+        obj[(0,) * obj.ndim] if obj.ndim else obj[()]
+with h5py.File(sys.argv[1], "r") as f:
+    read("/", f)
+    f.visititems(read)
+"""
+
+
+def _probe(path: Path) -> None:
+    """Reads the file's structure in a child process first (see the module's docstring);
+    raises FormatError if libhdf5 crashed or hung there. A Python error in the child is
+    left for this process's own read to report."""
+    try:
+        child = subprocess.run([sys.executable, "-c", _PROBE, str(path)], capture_output=True,
+                               timeout=PROBE_TIMEOUT_S, check=False)
+    except subprocess.TimeoutExpired:
+        raise _core.FormatError(f"{path}: libhdf5 was still reading its structure after {PROBE_TIMEOUT_S:g} s "
+                                "(a damaged or crafted file)") from None
+    if child.returncode < 0:
+        try:
+            name = signal.Signals(-child.returncode).name
+        except ValueError:
+            name = f"signal {-child.returncode}"
+        raise _core.FormatError(f"{path}: libhdf5 crashed reading its structure ({name}; a damaged or crafted file)")
 
 
 def _h5py():
@@ -96,7 +139,8 @@ def import_robomimic(source: _PathLike, root: _PathLike, *, demos: Optional[Sequ
         return _robomimic(path, root, demos, filter_key, obs, rate_hz, label, progress)
     except (_core.FormatError, FileNotFoundError, FileExistsError, ValueError, ImportError):
         raise
-    except (TypeError, KeyError, AttributeError, IndexError, OverflowError, OSError, RecursionError) as e:
+    except (TypeError, KeyError, AttributeError, IndexError, OverflowError, OSError, RecursionError,
+            RuntimeError) as e:  # RuntimeError: h5py on a damaged structure ("bad symbol table node")
         raise _core.FormatError(f"{path}: not robomimic's layout ({type(e).__name__}: {e})") from None
 
 
@@ -104,6 +148,7 @@ def _robomimic(path: Path, root, demos, filter_key, obs, rate_hz, label, progres
     h5py = _h5py()
     if not path.is_file():
         raise FileNotFoundError(f"{path}: no such HDF5 file")
+    _probe(path)
     try:
         f = h5py.File(path, "r")
     except OSError as e:
@@ -211,8 +256,15 @@ def _minari_dataset(source: _PathLike):
         raise ImportError("mlr: Minari datasets need minari: pip install 'mlr[hdf5]'") from None
     path = Path(source)
     folder = path / "data" if (path / "data" / "metadata.json").is_file() else path
+    given_folder = (folder / "metadata.json").is_file()
     try:
-        if (folder / "metadata.json").is_file():
+        if not given_folder:  # an id: its folder under MINARI_DATASETS_PATH
+            from minari.storage import get_dataset_path
+
+            folder = Path(get_dataset_path(str(source))) / "data"
+        for file in sorted(folder.glob("*.hdf5")):
+            _probe(file)
+        if given_folder:
             return MinariDataset(folder), str(path)
         return minari.load_dataset(str(source)), str(source)
     except FileNotFoundError as e:

@@ -64,7 +64,7 @@ def _rosbags():
 
 def _open(path: Path):
     _rosbags()
-    from rosbags.highlevel import AnyReader, AnyReaderError
+    from rosbags.highlevel import AnyReader
     from rosbags.typesys import Stores, get_typestore
 
     if not path.exists():
@@ -74,8 +74,8 @@ def _open(path: Path):
         reader.open()
     except FileNotFoundError as e:
         raise FileNotFoundError(f"{path}: not a bag ({e})") from None
-    except (AnyReaderError, ValueError, KeyError, OverflowError, UnicodeDecodeError, OSError) as e:
-        raise _core.FormatError(f"{path}: not a readable bag ({e})") from None
+    except Exception as e:  # AnyReaderError, and whatever the storage readers raise on damaged data
+        raise _core.FormatError(f"{path}: not a readable bag ({type(e).__name__}: {e})") from None
     return reader
 
 
