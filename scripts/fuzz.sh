@@ -50,7 +50,10 @@ export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"
 # one target: regressions, then SECONDS of fuzzing; its table row in fuzz-rows/<target>
 fuzz_one() {
   local t="$1" corpus="$build/corpus/$1" log="$build/$1.log" binary
-  if [[ "$t" == py_* ]]; then binary=("$python" "$importers" "${t#py_}"); else binary=("$build/tests/fuzz/$1_fuzz"); fi
+  # an input over `timeout` seconds is a finding; Python's are slower, and a busy machine
+  # made a 0.25 s input take 11 s once
+  local timeout=10
+  if [[ "$t" == py_* ]]; then binary=("$python" "$importers" "${t#py_}"); timeout=30; else binary=("$build/tests/fuzz/$1_fuzz"); fi
   local regressions="tests/fuzz/regressions/$t" result=ok
   mkdir -p "$corpus"
   if [ -d "$regressions" ] && [ -n "$(ls -A "$regressions")" ]; then
@@ -61,7 +64,7 @@ fuzz_one() {
     fi
   fi
   echo "== $t: fuzzing for $seconds s"
-  if ! "${binary[@]}" "$corpus" "$seeds/$t" -max_total_time="$seconds" -rss_limit_mb=2048 -timeout=10 \
+  if ! "${binary[@]}" "$corpus" "$seeds/$t" -max_total_time="$seconds" -rss_limit_mb=2048 -timeout="$timeout" \
       -print_final_stats=1 ${FUZZ_SEED:+-seed="$FUZZ_SEED"} -artifact_prefix="$build/crashes/$t-" >"$log" 2>&1; then
     result="CRASH (see $log)"
     grep -E "ERROR|SUMMARY|Test unit written" "$log" | head -5

@@ -17,6 +17,7 @@
 #include <stdexcept>
 
 #include "archive.h"
+#include "image_header.h"
 #include "input_file.h"
 #include "json_text.h"
 #include "mlr/error.h"
@@ -269,6 +270,11 @@ SeedImportReport import_seed(const std::string& folder, const std::string& root,
   std::optional<RecordingWriter> writer;
   Channel camera;
   const int64_t n = static_cast<int64_t>(samples.size());
+  // an image whose size is not the first's: one message, whichever batch finds it
+  auto other_size = [&camera](const std::string& image, const std::string& size) {
+    return "its camera image " + image + " is " + size + ", the first was " + std::to_string(camera.shape[1]) + " x " +
+           std::to_string(camera.shape[0]) + " x " + std::to_string(camera.shape[2]);
+  };
   for (int64_t batch = 0; batch < n; batch += kBatch) {
     const int64_t batch_end = std::min(n, batch + kBatch);
     // decode the batch's images on all threads: each must be an image, of one size
@@ -278,7 +284,16 @@ SeedImportReport import_seed(const std::string& folder, const std::string& root,
         if (!s.problem.empty()) continue;
         try {
           s.png = detail::read_file(s.image, kMaxImageBytes);
-          // after the first batch, the camera's size is known: checked before decoding
+          // after the first batch, the camera's size is known: checked before decoding, with
+          // the message a first-batch image of another size gets below
+          if (writer) {
+            const detail::ImageHeader header = detail::read_image_header(s.png);
+            if (header.known && (header.height != static_cast<uint64_t>(camera.shape[0]) ||
+                                 header.width != static_cast<uint64_t>(camera.shape[1]))) {
+              s.problem = other_size(s.image, std::to_string(header.width) + " x " + std::to_string(header.height));
+              continue;
+            }
+          }
           s.pixels = decode_image(s.png, s.image, writer ? static_cast<int>(camera.shape[0]) : 0,
                                   writer ? static_cast<int>(camera.shape[1]) : 0);
           // 8-bit gray or RGB PNGs are stored as they are; others are re-encoded
@@ -307,10 +322,8 @@ SeedImportReport import_seed(const std::string& folder, const std::string& root,
       }
       if (s.pixels.height != camera.shape[0] || s.pixels.width != camera.shape[1] ||
           s.pixels.channels != camera.shape[2]) {
-        reject(s, "its camera image " + s.image + " is " + std::to_string(s.pixels.width) + " x " +
-                      std::to_string(s.pixels.height) + " x " + std::to_string(s.pixels.channels) + ", the first was " +
-                      std::to_string(camera.shape[1]) + " x " + std::to_string(camera.shape[0]) + " x " +
-                      std::to_string(camera.shape[2]));
+        reject(s, other_size(s.image, std::to_string(s.pixels.width) + " x " + std::to_string(s.pixels.height) +
+                                          " x " + std::to_string(s.pixels.channels)));
         continue;
       }
       float ir32[8], pose32[3], command32[3];

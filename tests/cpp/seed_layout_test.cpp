@@ -351,6 +351,29 @@ TEST(SeedLayout, BadSamplesAreNamedOrSkipped) {
   }
 }
 
+// images are decoded 32 at a time; after the first batch the size is checked from the
+// header, before decoding: the message is the same in either batch
+TEST(SeedLayout, AnImageOfAnotherSizeGetsOneMessageWhicheverBatchFindsIt) {
+  for (const int odd : {3, 40}) {
+    SCOPED_TRACE(odd);
+    TempDir dir;
+    const fs::path seed = write_seed_folder(dir.path(), "b", 45, 0);
+    char name[64];
+    std::snprintf(name, sizeof name, "camera_images/camera_image_%04d.png", odd);
+    cv::imwrite((seed / name).string(), cv::Mat(5, 7, CV_8UC3, cv::Scalar(1)));
+    const std::string expected = "is 7 x 5";
+    EXPECT_TRUE(throws_with<FormatError>([&] { import_seed(seed.string(), dir.file("strict")); },
+                                         "the first was 18 x 14 x 3"));
+    SeedImportOptions options;
+    options.skip_bad = true;
+    const SeedImportReport report = import_seed(seed.string(), dir.file("lenient"), options);
+    ASSERT_EQ(report.skipped.size(), 1u);
+    EXPECT_NE(report.skipped[0].find(expected), std::string::npos) << report.skipped[0];
+    EXPECT_NE(report.skipped[0].find("the first was 18 x 14 x 3"), std::string::npos) << report.skipped[0];
+    EXPECT_EQ(report.samples, 44);
+  }
+}
+
 TEST(SeedLayout, ImportRefusesWhatIsNotThere) {
   TempDir dir;
   fs::create_directories(dir.path() / "empty");

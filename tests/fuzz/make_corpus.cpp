@@ -92,7 +92,10 @@ int main(int argc, char** argv) {
   fs::remove_all(scratch);
   const fs::path recording = fuzz::valid_recording(scratch);
   put(out, "journal", "three", fuzz::read_file(recording / "journal.bin"));
-  put(out, "recording_json", "three", fuzz::read_file(recording / "recording.json"));
+  // recording_json's inputs: recording.json, a NUL, then journal.bin
+  put(out, "recording_json", "three", fuzz::read_file(recording / "recording.json") + std::string(1, '\0') +
+                                          fuzz::read_file(recording / "journal.bin"));
+  put(out, "recording_json", "schema-only", fuzz::read_file(recording / "recording.json"));
 
   // a seed-layout sample: a forklift recording exported with OpenCV's own writer
   {
