@@ -30,19 +30,23 @@ cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMLR_BUILD_TESTS=ON -D
 cmake --build "$build" -j "$(nproc)"
 python="${PYTHON:-python3}"
 importers=tests/fuzz/python/importer_fuzz.py
-if ! "$python" -c "import atheris, mlr" 2>/dev/null; then
-  echo "fuzz.sh: the py_ targets need atheris and mlr in $python (pip install atheris; pip install .)" >&2
-  exit 1
-fi
 targets=("$@")
 if [ ${#targets[@]} -eq 0 ]; then
   for f in tests/fuzz/*_fuzz.cpp; do t=$(basename "$f" _fuzz.cpp); targets+=("$t"); done
-  for t in $("$python" "$importers" --list); do targets+=("py_$t"); done
+  mapfile -t listed < <("$python" "$importers" --list)
+  [ ${#listed[@]} -gt 0 ] || { echo "fuzz.sh: $importers --list named no targets" >&2; exit 1; }
+  for t in "${listed[@]}"; do targets+=("py_$t"); done
 fi
 seeds="$build/seeds"
 rm -rf "$seeds" "$build/fuzz-rows"
 "$build/tests/fuzz/make_corpus" "$seeds" >/dev/null
-"$python" "$importers" --corpus "$seeds" --prefix py_ >/dev/null
+if printf '%s\n' "${targets[@]}" | grep -q '^py_'; then
+  if ! "$python" -c "import atheris, mlr" 2>/dev/null; then
+    echo "fuzz.sh: the py_ targets need atheris and mlr in $python (pip install atheris; pip install .)" >&2
+    exit 1
+  fi
+  "$python" "$importers" --corpus "$seeds" --prefix py_ >/dev/null
+fi
 mkdir -p "$build/crashes" "$build/fuzz-rows"
 export ASAN_OPTIONS="${ASAN_OPTIONS:-detect_leaks=1}"
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1:halt_on_error=1}"

@@ -162,19 +162,20 @@ def damaged_table() -> Optional[str]:
             python.setdefault(Path(line.split("::")[0]).name, []).append(line)
     junits = sorted((ROOT / "build" / "sanitize-python").glob("pytest*.xml"))
     junit = junits[0] if junits else ROOT / "build" / "sanitize-python" / "pytest.xml"
-    failed_py = set()
+    passed_py = set()  # a test counts only where an ASan run passed it (one added since counts as not run)
     for one in junits:
         for case in ET.parse(one).getroot().iter("testcase"):
-            if case.find("failure") is not None or case.find("error") is not None:
-                failed_py.add(case.attrib.get("name", ""))
+            if all(case.find(k) is None for k in ("failure", "error", "skipped")):
+                passed_py.add(case.attrib.get("name", ""))
     rows = []
     for suite, names in sorted(cpp.items()):
         passed = sum(results.get(n, ("?",))[0] == "Passed" for n in names)
         state = f"{passed}/{len(names)} pass under ASan + UBSan" if results else "not run under ASan"
         rows.append(f"| C++ `{suite}` | {len(names)} | {state} |")
     for file, names in sorted(python.items()):
-        bad = sum(n.split("::")[-1] in failed_py for n in names)
-        state = "not run under ASan" if not junit.exists() else f"{len(names) - bad}/{len(names)} pass under ASan + UBSan"
+        good = sum(n.split("::")[-1] in passed_py for n in names)
+        state = "not run under ASan" if not junit.exists() else f"{good}/{len(names)} pass under ASan + UBSan" + (
+            "" if good == len(names) else f" ({len(names) - good} skipped there or added since that run)")
         rows.append(f"| Python `{file}` | {len(names)} | {state} |")
     total = sum(map(len, cpp.values())) + sum(map(len, python.values()))
     return (f"{total} tests feed damaged, foreign or hostile input (found by their names: {DAMAGED.pattern!r}) "

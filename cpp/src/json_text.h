@@ -2,15 +2,19 @@
 // that text may go into a JSON string.
 #pragma once
 
+#include <cstdint>
+#include <limits>
 #include <nlohmann/json.hpp>
 #include <stdexcept>
+#include <type_traits>
 #include <string>
 
 namespace mlr::detail {
 
 /// True if `text` is well-formed UTF-8 (no overlong forms, no surrogates): what a JSON
-/// string may hold. Every string mlr writes into a JSON file passes this first, so that
-/// bad bytes are refused with a message naming the field, not by the JSON writer.
+/// string may hold. Strings that come from callers or files (a schema's units and labels,
+/// a recording's source) pass this before they reach the JSON writer, so that bad bytes
+/// are refused with a message naming the field, not by the writer's own exception.
 inline bool valid_utf8(const std::string& text) {
   const auto byte = [&](size_t i) { return static_cast<unsigned char>(text[i]); };
   for (size_t i = 0; i < text.size();) {
@@ -40,6 +44,31 @@ inline bool valid_utf8(const std::string& text) {
     i += static_cast<size_t>(extra) + 1;
   }
   return true;
+}
+
+/// j as a whole number in [lo, hi]; throws std::invalid_argument naming `key` otherwise.
+/// nlohmann's own get<int64_t>() turns 2.5 into 2, wraps -1 into a huge unsigned, and
+/// converts 1e300 with undefined behaviour: whole numbers read from files come through here.
+template <typename T>
+T json_integer(const nlohmann::json& j, const std::string& key, T lo = std::numeric_limits<T>::min(),
+               T hi = std::numeric_limits<T>::max()) {
+  const auto fail = [&] {
+    throw std::invalid_argument("'" + key + "' must be a whole number in [" + std::to_string(lo) + ", " +
+                                std::to_string(hi) + "], got " + j.dump().substr(0, 32));
+  };
+  if (!j.is_number_integer()) fail();
+  if (j.is_number_unsigned()) {
+    const uint64_t u = j.get<uint64_t>();
+    if (u > static_cast<uint64_t>(hi)) fail();
+    if (lo > 0 && u < static_cast<uint64_t>(lo)) fail();
+    return static_cast<T>(u);
+  }
+  const int64_t i = j.get<int64_t>();
+  const bool below = std::is_unsigned_v<T> ? i < 0 || static_cast<uint64_t>(i) < static_cast<uint64_t>(lo)
+                                           : i < static_cast<int64_t>(lo);
+  const bool above = i >= 0 && static_cast<uint64_t>(i) > static_cast<uint64_t>(hi);  // hi >= 0 here
+  if (below || above) fail();
+  return static_cast<T>(i);
 }
 
 /// Parses `text` as JSON if it is at most max_bytes long and nests at most

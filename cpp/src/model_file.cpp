@@ -38,7 +38,7 @@ Eigenspace from_reader(const detail::ArchiveReader& r) {
   double total = 0;
   try {
     const nlohmann::json meta = detail::parse_json(r.text("meta"));
-    n_samples = meta.at("n_samples").get<int64_t>();
+    n_samples = detail::json_integer<int64_t>(meta.at("n_samples"), "n_samples", 0);
     total = meta.at("total_variance").get<double>();
   } catch (const nlohmann::json::exception& e) {
     r.fail(std::string("bad metadata (") + e.what() + ")");

@@ -109,10 +109,10 @@ static Recognizer from_reader(const detail::ArchiveReader& r, std::shared_ptr<co
   bool has_provenance = false;
   try {
     meta = detail::parse_json(r.text("meta"));
-    count = meta.at("n_samples").get<int64_t>();
-    n = meta.at("n_components").get<int64_t>();
-    m = meta.at("output_size").get<int64_t>();
-    fingerprint = meta.at("eigenspace_fingerprint").get<uint32_t>();
+    count = detail::json_integer<int64_t>(meta.at("n_samples"), "n_samples", 0);
+    n = detail::json_integer<int64_t>(meta.at("n_components"), "n_components", 0);
+    m = detail::json_integer<int64_t>(meta.at("output_size"), "output_size", 0);
+    fingerprint = detail::json_integer<uint32_t>(meta.at("eigenspace_fingerprint"), "eigenspace_fingerprint");
     has_provenance = meta.at("has_provenance").get<bool>();
     options = options_from(meta.at("options"));
   } catch (const nlohmann::json::exception& e) {

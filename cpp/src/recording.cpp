@@ -549,7 +549,7 @@ RecordingReader RecordingReader::open(const std::string& path) {
   try {
     const nlohmann::json j = detail::parse_json(detail::read_file(meta_path, kMaxMetadataBytes), kMaxMetadataBytes, 8);
     if (j.at("format").get<std::string>() != "mlr-recording") throw FormatError(meta_path, "not an mlr recording");
-    const uint32_t version = j.at("version").get<uint32_t>();
+    const uint32_t version = detail::json_integer<uint32_t>(j.at("version"), "version");
     if (version == 0 || version > kFormatVersion) {
       throw FormatError(meta_path, "format version " + std::to_string(version) + " is not supported (this mlr reads " +
                                        std::to_string(kFormatVersion) + ")");

@@ -127,7 +127,9 @@ SeedSample read_sample(const std::string& file, const std::string& folder) {
   const auto root = detail::parse_opencv_xml(bytes, file);
   s.label = detail::opencv_string(field(*root, "time_stamp_string_label", file));
   if (!detail::valid_utf8(s.label) || s.label.size() > 256) {
-    throw FormatError(file, "<time_stamp_string_label> must be UTF-8 text of at most 256 bytes");
+    throw FormatError(file, "<time_stamp_string_label> must be UTF-8 text of at most 256 bytes, got " +
+                                std::to_string(s.label.size()) + " bytes" +
+                                (detail::valid_utf8(s.label) ? "" : " that are not UTF-8"));
   }
   (void)field(*root, "dir_name", file);
   const double index = number(*root, "data_index", file);
@@ -291,6 +293,7 @@ SeedImportReport import_seed(const std::string& folder, const std::string& root,
             if (header.known && (header.height != static_cast<uint64_t>(camera.shape[0]) ||
                                  header.width != static_cast<uint64_t>(camera.shape[1]))) {
               s.problem = other_size(s.image, std::to_string(header.width) + " x " + std::to_string(header.height));
+              s.png = std::string();  // a rejected sample's bytes are not kept to the end
               continue;
             }
           }
@@ -302,6 +305,7 @@ SeedImportReport import_seed(const std::string& folder, const std::string& root,
           }
         } catch (const std::exception& e) {
           s.problem = std::string("its camera image: ") + e.what();
+          s.png = std::string();
         }
       }
     });

@@ -1164,7 +1164,9 @@ TEST(RecognizerFile, InconsistentContentsAreFormatErrors) {
   add([](IndexParts& p) { p.skip = "time_stamp"; }, "entry 'time_stamp' is missing");
   add([](IndexParts& p) { p.projections_shape = {3, 2}; }, "inconsistent shapes");
   add([](IndexParts& p) { p.n_samples = "0"; }, "inconsistent shapes");
-  add([](IndexParts& p) { p.n_samples = "-2"; }, "inconsistent shapes");
+  add([](IndexParts& p) { p.n_samples = "-2"; }, "bad metadata ('n_samples' must be a whole number in [0, ");
+  add([](IndexParts& p) { p.n_samples = "2.5"; }, "bad metadata ('n_samples' must be a whole number in [0, ");
+  add([](IndexParts& p) { p.n_samples = "1e300"; }, "bad metadata ('n_samples' must be a whole number in [0, ");
   add(
       [](IndexParts& p) {
         p.residuals = {1};

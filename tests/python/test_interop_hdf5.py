@@ -204,19 +204,35 @@ def test_the_command_line(tmp_path, mlr_cli, minari_dataset):
     assert bad.returncode == 1 and "does not apply to a robomimic file" in bad.stderr
 
 
-REGRESSIONS = Path(__file__).resolve().parents[1] / "fuzz" / "regressions" / "py_robomimic"
-
-
-def test_a_file_libhdf5_hangs_on_is_refused_and_never_opened_here(tmp_path, monkeypatch):
-    """A file the fuzzer made, on which libhdf5 reads an attribute forever: the child
-    that reads its structure first is stopped, and the import says why."""
+def test_a_file_libhdf5_would_read_forever_is_refused_and_never_opened_here(tmp_path, monkeypatch):
+    """The fuzzer made a file on which libhdf5 reads an attribute forever
+    (tests/fuzz/regressions/py_robomimic/timeout-*); a child standing in for that read
+    is stopped at the limit, and the import says why."""
     from mlr.interop import hdf5
 
-    monkeypatch.setattr(hdf5, "PROBE_TIMEOUT_S", 2.0)
-    hanging = next(REGRESSIONS.glob("timeout-*"))
-    with pytest.raises(mlr.FormatError, match="still reading its structure after 2 s"):
-        import_robomimic(hanging, tmp_path / "memory")
+    robomimic_file(tmp_path / "demos.hdf5")
+    monkeypatch.setattr(hdf5, "PROBE_TIMEOUT_S", 1.0)
+    monkeypatch.setattr(hdf5, "_PROBE", "import time; time.sleep(60)")
+    with pytest.raises(mlr.FormatError, match=r"still reading its structure after 1 s \(mlr.interop.hdf5.PROBE_TIMEOUT_S"):
+        import_robomimic(tmp_path / "demos.hdf5", tmp_path / "memory")
     assert not (tmp_path / "memory").exists() or not any((tmp_path / "memory").iterdir())
+
+
+def test_the_child_walks_every_group_and_dataset(tmp_path):
+    """The child's walk reaches every object, attributes of odd types on the way
+    included (each read is on its own: one Python error does not end the walk)."""
+    import subprocess
+
+    from mlr.interop import hdf5
+
+    path = tmp_path / "odd.hdf5"
+    with h5py.File(path, "w") as f:
+        f.attrs.create("odd", data=np.zeros(1), dtype=h5py.enum_dtype({"a": 0}, basetype="i1"))
+        f["a/b"] = np.arange(3)
+        f["a"].attrs["fine"] = 1
+    traced = hdf5._PROBE.replace("    seen += 1", "    seen += 1\n    print(obj.name)")
+    out = subprocess.run([sys.executable, "-c", traced, str(path)], capture_output=True, text=True, check=True).stdout
+    assert out.split() == ["/", "/a", "/a/b"]
 
 
 def test_a_crash_in_libhdf5_is_a_format_error_naming_the_signal(tmp_path, monkeypatch):

@@ -41,7 +41,7 @@ struct RecordingInfo {
   std::string label;    ///< the folder's name: a time-stamp label such as 2026-12-13_10-00-00
   std::string created;  ///< ISO 8601 time of creation
   double rate_hz = 0;   ///< the nominal sample rate, 0 if none
-  std::string source;   ///< what recorded it (free text)
+  std::string source;   ///< what recorded it (UTF-8 text, at most 64 KiB)
   Schema schema;
 };
 
@@ -56,7 +56,9 @@ class RecordingWriter {
  public:
   /// Creates ROOT/label (label empty: the current local time, 2026-12-13_10-00-00;
   /// a suffix _2, _3 ... if taken) with its metadata written and flushed before
-  /// anything else. Throws std::invalid_argument or IoError.
+  /// anything else. Throws std::invalid_argument (a rate, label or source it cannot
+  /// keep: a source is UTF-8 of at most 64 KiB, and recording.json at most the 1 MiB a
+  /// reader reads back) or IoError.
   static RecordingWriter create(const std::string& root, const Schema& schema, std::string label = "",
                                 double rate_hz = 0, std::string source = "", Durability durability = {});
   RecordingWriter(RecordingWriter&&) noexcept;

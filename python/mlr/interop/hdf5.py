@@ -44,37 +44,61 @@ _PathLike = Union[str, "os.PathLike[str]"]
 DEFAULT_RATE_HZ = 20.0  # robosuite's default control frequency
 PROBE_TIMEOUT_S = 60.0  # a file's structure is small: seconds even for a file of many GB
 
-# what the child reads: the structure libhdf5 parses (object headers, attributes, types,
-# the chunk index through each dataset's first element), not the bulk of the data
+# what the child reads: the structure libhdf5 parses (object headers, links, attributes,
+# types, the chunk index through each dataset's first element), not the bulk of the data.
+# A Python error on one object is left for the importer's own read to report; the walk
+# goes on, through at most 32 levels and 100,000 objects (soft links can make cycles).
 _PROBE = """
-import sys, h5py
-def read(name, obj):
-    for key in obj.attrs:
-        obj.attrs[key]
-    if isinstance(obj, h5py.Dataset) and obj.size:
-        obj[(0,) * obj.ndim] if obj.ndim else obj[()]
+import sys
+sys.path = [p for p in sys.path if p not in ("", ".")]  # nothing in the current folder shadows h5py
+import h5py
+seen = 0
+def walk(obj, depth):
+    global seen
+    seen += 1
+    if depth > 32 or seen > 100000:
+        return
+    for key in list(obj.attrs):
+        try:
+            obj.attrs[key]
+        except Exception:
+            pass
+    if isinstance(obj, h5py.Dataset):
+        try:
+            if obj.size:
+                obj[(0,) * obj.ndim] if obj.ndim else obj[()]
+        except Exception:
+            pass
+    elif isinstance(obj, h5py.Group):
+        for key in list(obj):
+            try:
+                child = obj[key]
+            except Exception:
+                continue
+            walk(child, depth + 1)
 with h5py.File(sys.argv[1], "r") as f:
-    read("/", f)
-    f.visititems(read)
+    walk(f, 0)
 """
 
 
 def _probe(path: Path) -> None:
     """Reads the file's structure in a child process first (see the module's docstring);
-    raises FormatError if libhdf5 crashed or hung there. A Python error in the child is
-    left for this process's own read to report."""
+    raises FormatError if libhdf5 crashed or hung there. A child that could not open the
+    file at all leaves that for this process's own open to report."""
     try:
-        child = subprocess.run([sys.executable, "-c", _PROBE, str(path)], capture_output=True,
-                               timeout=PROBE_TIMEOUT_S, check=False)
+        child = subprocess.run([sys.executable, "-c", _PROBE, str(path)], stdin=subprocess.DEVNULL,
+                               capture_output=True, timeout=PROBE_TIMEOUT_S, check=False)
     except subprocess.TimeoutExpired:
         raise _core.FormatError(f"{path}: libhdf5 was still reading its structure after {PROBE_TIMEOUT_S:g} s "
-                                "(a damaged or crafted file)") from None
+                                "(mlr.interop.hdf5.PROBE_TIMEOUT_S): a damaged or crafted file, or one whose "
+                                "structure is larger than that limit allows for") from None
     if child.returncode < 0:
         try:
             name = signal.Signals(-child.returncode).name
         except ValueError:
             name = f"signal {-child.returncode}"
-        raise _core.FormatError(f"{path}: libhdf5 crashed reading its structure ({name}; a damaged or crafted file)")
+        raise _core.FormatError(f"{path}: libhdf5 crashed reading its structure ({name}; a damaged or crafted file, "
+                                "unless something else killed the reading process)")
 
 
 def _h5py():
@@ -137,8 +161,13 @@ def import_robomimic(source: _PathLike, root: _PathLike, *, demos: Optional[Sequ
         rate_hz = positive_rate(rate_hz, "import hdf5")
     try:
         return _robomimic(path, root, demos, filter_key, obs, rate_hz, label, progress)
-    except (_core.FormatError, FileNotFoundError, FileExistsError, ValueError, ImportError):
+    except (_core.FormatError, FileNotFoundError, FileExistsError, ImportError):
         raise
+    except ValueError as e:
+        if str(e).startswith("import hdf5:"):  # a demo or key asked for that is not there
+            raise
+        # h5py's own, on a damaged file ("Insufficient precision in available types")
+        raise _core.FormatError(f"{path}: not robomimic's layout (ValueError: {e})") from None
     except (TypeError, KeyError, AttributeError, IndexError, OverflowError, OSError, RecursionError,
             RuntimeError) as e:  # RuntimeError: h5py on a damaged structure ("bad symbol table node")
         raise _core.FormatError(f"{path}: not robomimic's layout ({type(e).__name__}: {e})") from None
@@ -258,11 +287,15 @@ def _minari_dataset(source: _PathLike):
     folder = path / "data" if (path / "data" / "metadata.json").is_file() else path
     given_folder = (folder / "metadata.json").is_file()
     try:
-        if not given_folder:  # an id: its folder under MINARI_DATASETS_PATH
-            from minari.storage import get_dataset_path
+        files = sorted(folder.glob("*.hdf5")) if given_folder else []
+        if not given_folder:  # an id: its folder under MINARI_DATASETS_PATH, as minari 0.5 finds it
+            try:
+                from minari.storage import get_dataset_path
 
-            folder = Path(get_dataset_path(str(source))) / "data"
-        for file in sorted(folder.glob("*.hdf5")):
+                files = sorted((Path(get_dataset_path(str(source))) / "data").glob("*.hdf5"))
+            except (ImportError, AttributeError):  # another minari's layout: its files are not read first
+                pass
+        for file in files:
             _probe(file)
         if given_folder:
             return MinariDataset(folder), str(path)

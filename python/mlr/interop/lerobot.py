@@ -374,18 +374,22 @@ def read_lerobot(source: _PathLike, *, episodes: Optional[Sequence[int]] = None,
     names = _channel_names(dataset)
     shapes = {k: dataset.image_shape(k) for k in dataset.videos + dataset.images}
     channels = []
-    for key in dataset.videos + dataset.images:
-        h, w, c = shapes[key]
-        channels.append(_core.Channel.image(names[key], h, w, c))
     sizes = {}
-    for key in dataset.numeric:
-        f = dataset.features[key]
-        shape = [int(v) for v in (f.get("shape") or [1])]
-        sizes[key] = int(np.prod(shape))
-        labels = f.get("names")
-        labels = [str(n) for n in labels] if isinstance(labels, list) and len(labels) == sizes[key] \
-            and all(isinstance(n, (str, int)) for n in labels) else []
-        channels.append(_core.Channel.numeric(names[key], [sizes[key]], DTYPES[f["dtype"]], labels=labels))
+    key = None
+    try:  # a feature's name, shape or labels that a channel cannot have: info.json is wrong
+        for key in dataset.videos + dataset.images:
+            h, w, c = shapes[key]
+            channels.append(_core.Channel.image(names[key], h, w, c))
+        for key in dataset.numeric:
+            f = dataset.features[key]
+            shape = [int(v) for v in (f.get("shape") or [1])]
+            sizes[key] = int(np.prod(shape))
+            labels = f.get("names")
+            labels = [str(n) for n in labels] if isinstance(labels, list) and len(labels) == sizes[key] \
+                and all(isinstance(n, (str, int)) for n in labels) else []
+            channels.append(_core.Channel.numeric(names[key], [sizes[key]], DTYPES[f["dtype"]], labels=labels))
+    except (ValueError, TypeError, OverflowError) as e:
+        raise _bad(dataset.root / "meta" / "info.json", f"feature {key!r}: {e}") from None
     channels.append(_core.Channel.numeric("frame_index", [1], "int64"))
     channels.append(_core.Channel.numeric("task_index", [1], "int64"))
     by_index = {e["episode_index"]: e for e in dataset.episodes}

@@ -74,6 +74,8 @@ def _open(path: Path):
         reader.open()
     except FileNotFoundError as e:
         raise FileNotFoundError(f"{path}: not a bag ({e})") from None
+    except ImportError:  # a compression library rosbags needs for this bag
+        raise
     except Exception as e:  # AnyReaderError, and whatever the storage readers raise on damaged data
         raise _core.FormatError(f"{path}: not a readable bag ({type(e).__name__}: {e})") from None
     return reader
@@ -328,6 +330,10 @@ def _messages(reader, connections, path: Path, topic: str):
             return
         except Exception as e:
             raise _core.FormatError(f"{path}: {topic} message {number}: damaged bag ({type(e).__name__}: {e})") from None
+        bag_ns = item[1]  # sqlite3 stores whatever a damaged file holds, bytes included
+        if not isinstance(bag_ns, int) or isinstance(bag_ns, bool):
+            raise _core.FormatError(f"{path}: {topic} message {number}: damaged bag (its time is a "
+                                    f"{type(bag_ns).__name__}, expected whole nanoseconds)")
         number += 1
         yield item
 

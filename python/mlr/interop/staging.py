@@ -212,8 +212,11 @@ def write_episodes(root: _PathLike, episodes: Iterable[Episode], *, what: str, t
             check(episode.label, done)
             done.append(episode.label)
             schema = _core.Schema(episode.channels)
-            recording = Recording.create(staging, schema, label=episode.label, rate_hz=float(episode.rate_hz),
-                                         source=json.dumps(episode.source, sort_keys=True), durability="close")
+            try:
+                recording = Recording.create(staging, schema, label=episode.label, rate_hz=float(episode.rate_hz),
+                                             source=json.dumps(episode.source, sort_keys=True), durability="close")
+            except ValueError as e:  # a source or a schema from the input that a recording cannot hold
+                raise _core.FormatError(f"{what}: {episode.label}: {e}") from None
             samples = iter(episode.samples)
             count = 0
             try:

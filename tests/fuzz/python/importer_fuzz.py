@@ -5,8 +5,10 @@ ROS 2 bag in MCAP and in sqlite3, a LeRobot v3.0 dataset with image columns, a r
 HDF5 file), replaces one of its files by the fuzzer's input, and imports it into a new
 memory.
 
-What an importer may answer bad input with: mlr.FormatError, ValueError (FormatError is
-one) and OSError (a missing or unreadable part). Anything else escaping is a finding, as
+What an importer may answer bad input with: mlr.FormatError, FileNotFoundError (a
+missing part), and its own ValueError for something asked for that is not there (its
+message starts "import "). Anything else escaping is a finding, a library's bare
+ValueError or OSError included, as
 is a recording in the memory after an import that failed (imports are all or nothing),
 or a recording that does not pass its own check after one that succeeded.
 
@@ -14,7 +16,7 @@ or a recording that does not pass its own check after one that succeeded.
     python tests/fuzz/python/importer_fuzz.py --corpus DIR [--prefix P]  # seeds, DIR/<P><target>/
     python tests/fuzz/python/importer_fuzz.py TARGET [libFuzzer options] [corpus dirs or files]
 
-scripts/fuzz_python.sh runs them as scripts/fuzz.sh runs the C++ targets.
+scripts/fuzz.sh runs them as its py_<target> targets, beside the C++ ones.
 """
 
 from __future__ import annotations
@@ -129,6 +131,18 @@ class Finding(AssertionError):
     """What the fuzzer reports: an import that broke its contract."""
 
 
+def answers_bad_input(e: BaseException) -> bool:
+    """Whether e is what an importer documents for bad input: a FormatError (naming the
+    file), a missing part (FileNotFoundError), or a ValueError of its own for something
+    asked for that is not there ("import rosbag: ... has no topic '/cmd_vel'"). A bare
+    ValueError or OSError from a library underneath is not."""
+    import mlr
+
+    if isinstance(e, (mlr.FormatError, FileNotFoundError)):
+        return True
+    return type(e) is ValueError and str(e).startswith("import ")
+
+
 def main(argv) -> None:
     if len(argv) >= 2 and argv[1] == "--list":
         print("\n".join(TARGETS))
@@ -164,7 +178,9 @@ def main(argv) -> None:
         memory = scratch / "memory"
         try:
             target.run(scratch / "source" / relative, memory)
-        except (ValueError, OSError):  # mlr.FormatError is a ValueError
+        except (ValueError, OSError) as e:
+            if not answers_bad_input(e):
+                raise
             if memory.exists() and len(mlr.Memory.open(memory).recordings) > 0:
                 raise Finding("an import that failed left recordings in the memory") from None
             return
