@@ -37,7 +37,8 @@ from typing import Dict, Iterator, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from mlr import _core
-from mlr.interop.staging import Episode, channel_dtype, convert, positive_rate, safe_label, write_episodes
+from mlr.interop.staging import (Episode, RequestError, channel_dtype, convert, positive_rate, safe_label,
+                                 write_episodes)
 
 _PathLike = Union[str, "os.PathLike[str]"]
 
@@ -163,10 +164,9 @@ def import_robomimic(source: _PathLike, root: _PathLike, *, demos: Optional[Sequ
         return _robomimic(path, root, demos, filter_key, obs, rate_hz, label, progress)
     except (_core.FormatError, FileNotFoundError, FileExistsError, ImportError):
         raise
-    except ValueError as e:
-        if str(e).startswith("import hdf5:"):  # a demo or key asked for that is not there
-            raise
-        # h5py's own, on a damaged file ("Insufficient precision in available types")
+    except RequestError:  # a demo or key asked for that is not there
+        raise
+    except ValueError as e:  # h5py's own, on a damaged file ("Insufficient precision in available types")
         raise _core.FormatError(f"{path}: not robomimic's layout (ValueError: {e})") from None
     except (TypeError, KeyError, AttributeError, IndexError, OverflowError, OSError, RecursionError,
             RuntimeError) as e:  # RuntimeError: h5py on a damaged structure ("bad symbol table node")
@@ -191,7 +191,7 @@ def _robomimic(path: Path, root, demos, filter_key, obs, rate_hz, label, progres
         if filter_key is not None:
             if "mask" not in f or filter_key not in f["mask"]:
                 keys = ", ".join(f["mask"].keys()) if "mask" in f else "none"
-                raise ValueError(f"import hdf5: {path} has no filter key {filter_key!r} (it has {keys})")
+                raise RequestError(f"import hdf5: {path} has no filter key {filter_key!r} (it has {keys})")
             chosen = [s.decode() if isinstance(s, bytes) else str(s) for s in f["mask"][filter_key][()]]
         elif demos is not None:
             chosen = []
@@ -201,12 +201,12 @@ def _robomimic(path: Path, root, demos, filter_key, obs, rate_hz, label, progres
                 elif isinstance(d, (int, np.integer)) or (isinstance(d, str) and d.isdigit()):
                     chosen.append(f"demo_{int(d)}")
                 else:
-                    raise ValueError(f"import hdf5: expected demos as names (demo_3) or numbers, got {d!r}")
+                    raise RequestError(f"import hdf5: expected demos as names (demo_3) or numbers, got {d!r}")
         else:
             chosen = names
         missing = [d for d in chosen if d not in names]
         if missing:
-            raise ValueError(f"import hdf5: {path} has no {missing[0]} (it has {len(names)} demos: "
+            raise RequestError(f"import hdf5: {path} has no {missing[0]} (it has {len(names)} demos: "
                              f"{', '.join(names[:5])}{', ...' if len(names) > 5 else ''})")
         chosen = sorted(set(chosen), key=_demo_number)
         try:
@@ -220,14 +220,14 @@ def _robomimic(path: Path, root, demos, filter_key, obs, rate_hz, label, progres
         rate = float(rate_hz or control or DEFAULT_RATE_HZ)
         first = data[chosen[0]] if chosen else None
         if first is None:
-            raise ValueError(f"import hdf5: {path} holds no demos")
+            raise RequestError(f"import hdf5: {path} holds no demos")
         if "obs" not in first:
             raise _core.FormatError(f"{path}: data/{chosen[0]} has no obs group (a raw robosuite file: run "
                                     "robomimic's dataset_states_to_obs.py first)")
         keys = list(obs) if obs is not None else sorted(first["obs"].keys())
         for key in keys:
             if key not in first["obs"]:
-                raise ValueError(f"import hdf5: data/{chosen[0]}/obs has no {key!r} (it has "
+                raise RequestError(f"import hdf5: data/{chosen[0]}/obs has no {key!r} (it has "
                                  f"{', '.join(first['obs'].keys())})")
         layout = [(key, f"obs/{key}") for key in keys] + [("action", "actions"), ("reward", "rewards"),
                                                            ("done", "dones")]
@@ -319,7 +319,7 @@ def import_minari(source: _PathLike, root: _PathLike, *, episodes: Optional[Sequ
     chosen = indices if episodes is None else [int(e) for e in episodes]
     missing = sorted(set(chosen) - set(indices))
     if missing:
-        raise ValueError(f"import hdf5: Minari dataset {name} has no episode {missing[0]} (it has {len(indices)})")
+        raise RequestError(f"import hdf5: Minari dataset {name} has no episode {missing[0]} (it has {len(indices)})")
     dataset_id = str(getattr(dataset.spec, "dataset_id", "") or Path(name).name)
     base = safe_label(label or dataset_id.replace("/", "-"))
     total = int(dataset.total_steps) if episodes is None else None
@@ -356,7 +356,7 @@ def import_minari(source: _PathLike, root: _PathLike, *, episodes: Optional[Sequ
 
     first = columns(read(chosen[0])) if chosen else None
     if first is None:
-        raise ValueError(f"import hdf5: Minari dataset {name} holds no episodes")
+        raise RequestError(f"import hdf5: Minari dataset {name} holds no episodes")
     channels = [_channel(key, value.shape, value.dtype, f"Minari dataset {name}: {key}") for key, value in first.items()]
     channels.append(_core.Channel.numeric("frame_index", [1], "int64"))
 
@@ -389,6 +389,6 @@ def import_hdf5(source: _PathLike, root: _PathLike, **options) -> dict:
     given = {k: v for k, v in options.items() if v is not None}
     wrong = sorted(set(given) - allowed)
     if wrong:
-        raise ValueError(f"import hdf5: {wrong[0]} does not apply to {'a robomimic file' if robomimic else 'Minari'} "
+        raise RequestError(f"import hdf5: {wrong[0]} does not apply to {'a robomimic file' if robomimic else 'Minari'} "
                          f"(it takes {', '.join(sorted(allowed))})")
     return (import_robomimic if robomimic else import_minari)(source, root, **given)

@@ -39,7 +39,8 @@ from typing import Dict, Iterator, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from mlr import _core
-from mlr.interop.staging import DTYPES, Episode, convert, fsync_tree, safe_label, staging_folder, write_episodes
+from mlr.interop.staging import (DTYPES, Episode, RequestError, convert, fsync_tree, safe_label,
+                                 staging_folder, write_episodes)
 from mlr.interop.video import DEFAULT_CODEC, DEFAULT_CRF, VideoReader, VideoWriter
 from mlr.memory import Memory
 
@@ -369,7 +370,7 @@ def read_lerobot(source: _PathLike, *, episodes: Optional[Sequence[int]] = None,
     the recordings' labels."""
     root = Path(source)
     if not (isinstance(tolerance_s, (int, float)) and 0 <= tolerance_s < 1):
-        raise ValueError(f"import lerobot: expected a tolerance in [0, 1) s, got {tolerance_s!r}")
+        raise RequestError(f"import lerobot: expected a tolerance in [0, 1) s, got {tolerance_s!r}")
     dataset = _Dataset(root)
     names = _channel_names(dataset)
     shapes = {k: dataset.image_shape(k) for k in dataset.videos + dataset.images}
@@ -395,7 +396,7 @@ def read_lerobot(source: _PathLike, *, episodes: Optional[Sequence[int]] = None,
     by_index = {e["episode_index"]: e for e in dataset.episodes}
     wanted = None if episodes is None else {int(e) for e in episodes}
     if wanted is not None and not wanted <= set(by_index):
-        raise ValueError(f"import lerobot: {root} has no episode {sorted(wanted - set(by_index))[0]} "
+        raise RequestError(f"import lerobot: {root} has no episode {sorted(wanted - set(by_index))[0]} "
                          f"(it has {len(by_index)}: {min(by_index, default=0)}..{max(by_index, default=-1)})")
     base = safe_label(label or root.resolve().name)
     has_time = TIME_STAMP in dataset.features

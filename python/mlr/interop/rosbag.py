@@ -28,7 +28,7 @@ from typing import Dict, List, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from mlr import _core
-from mlr.interop.staging import Episode, positive_rate, safe_label, write_episodes
+from mlr.interop.staging import Episode, RequestError, positive_rate, safe_label, write_episodes
 
 _PathLike = Union[str, "os.PathLike[str]"]
 
@@ -171,7 +171,7 @@ def _parse_topic(spec: str) -> Tuple[str, str, Optional[List[str]]]:
     """'NAME=TOPIC' or 'NAME=TOPIC:FIELD,FIELD' -> (name, topic, fields or None)."""
     name, sep, rest = spec.partition("=")
     if not sep or not name or not rest:
-        raise ValueError(f"import rosbag: expected a topic as NAME=TOPIC[:FIELD,...], got {spec!r}")
+        raise RequestError(f"import rosbag: expected a topic as NAME=TOPIC[:FIELD,...], got {spec!r}")
     topic, _, fields = rest.partition(":")
     return name, topic, [f.strip() for f in fields.split(",") if f.strip()] or None
 
@@ -193,11 +193,11 @@ def import_rosbag(source: _PathLike, root: _PathLike, *, image: str, command: Op
     """
     path = Path(source)
     if clock not in ("header", "bag"):
-        raise ValueError(f"import rosbag: expected clock 'header' or 'bag', got {clock!r}")
+        raise RequestError(f"import rosbag: expected clock 'header' or 'bag', got {clock!r}")
     if rate_hz is not None:
         rate_hz = positive_rate(rate_hz, "import rosbag")
     if not (isinstance(tolerance_s, (int, float)) and 0 < tolerance_s < 1e6):
-        raise ValueError(f"import rosbag: expected a tolerance > 0 s, got {tolerance_s!r}")
+        raise RequestError(f"import rosbag: expected a tolerance > 0 s, got {tolerance_s!r}")
     wanted: List[Tuple[str, str, Optional[List[str]]]] = []
     if command is not None:
         topic, _, fields = command.partition(":")
@@ -205,7 +205,7 @@ def import_rosbag(source: _PathLike, root: _PathLike, *, image: str, command: Op
     wanted += [_parse_topic(t) for t in topics]
     names = [image_channel] + [n for n, _, _ in wanted]
     if len(set(names)) != len(names):
-        raise ValueError(f"import rosbag: a channel is named twice in {', '.join(names)}")
+        raise RequestError(f"import rosbag: a channel is named twice in {', '.join(names)}")
     reader = _open(path)
     try:
         available = {c.topic: c.msgtype for c in reader.connections}
@@ -214,13 +214,13 @@ def import_rosbag(source: _PathLike, root: _PathLike, *, image: str, command: Op
             chosen = [c for c in reader.connections if c.topic == topic]
             if not chosen:
                 listed = ", ".join(f"{t} ({m})" for t, m in sorted(available.items())) or "none"
-                raise ValueError(f"import rosbag: {path} has no topic {topic!r}; it has {listed}")
+                raise RequestError(f"import rosbag: {path} has no topic {topic!r}; it has {listed}")
             return chosen
 
         image_connections = connections(image)
         image_type = image_connections[0].msgtype
         if image_type not in IMAGE_TYPES:
-            raise ValueError(f"import rosbag: {image!r} is {image_type}, expected one of {', '.join(IMAGE_TYPES)}")
+            raise RequestError(f"import rosbag: {image!r} is {image_type}, expected one of {', '.join(IMAGE_TYPES)}")
         # pass 1: the other topics' values and times (small), kept in time order
         series: Dict[str, Tuple[List[float], List[List[float]]]] = {}
         used: Dict[str, set] = {}
@@ -229,7 +229,7 @@ def import_rosbag(source: _PathLike, root: _PathLike, *, image: str, command: Op
             msgtype = chosen[0].msgtype
             fields = fields or DEFAULT_FIELDS.get(msgtype)
             if not fields:
-                raise ValueError(f"import rosbag: name the fields of {topic!r} ({msgtype}), e.g. {name}={topic}:FIELD")
+                raise RequestError(f"import rosbag: name the fields of {topic!r} ({msgtype}), e.g. {name}={topic}:FIELD")
             times, values = [], []
             for number, (connection, bag_ns, raw) in enumerate(_messages(reader, chosen, path, topic)):
                 where = f"{path}: {topic} message {number}"
@@ -242,7 +242,7 @@ def import_rosbag(source: _PathLike, root: _PathLike, *, image: str, command: Op
                 times.append(_stamp(message, bag_ns, clock))
                 values.append(row)
             if not values:
-                raise ValueError(f"import rosbag: {path}: topic {topic!r} has no messages")
+                raise RequestError(f"import rosbag: {path}: topic {topic!r} has no messages")
             order = np.argsort(times, kind="stable")
             series[name] = ([times[i] for i in order], [values[i] for i in order])
             used[name] = set()
@@ -349,7 +349,7 @@ def _first_image(reader, connections, msgtype: str, path: Path, topic: str) -> n
     for connection, _, raw in _messages(reader, connections, path, topic):
         return _image(_deserialize(reader, raw, connection.msgtype, f"{path}: {topic} message 0"),
                       connection.msgtype, f"{path}: {topic} message 0")
-    raise ValueError(f"import rosbag: {path}: topic {topic!r} has no messages")
+    raise RequestError(f"import rosbag: {path}: topic {topic!r} has no messages")
 
 
 def _rate(reader, connections) -> float:

@@ -149,14 +149,20 @@ def convert(values, dtype: str, where: str) -> np.ndarray:
     return out
 
 
+class RequestError(ValueError):
+    """An import asked for what its source does not have (a topic, field, demo, episode
+    or key) or gave an option out of range: the caller's to change, where a FormatError
+    is the file's fault. A ValueError, as before."""
+
+
 def positive_rate(rate_hz, what: str) -> float:
     """rate_hz as a float > 0 and finite, or a ValueError naming what."""
     try:
         rate = float(rate_hz)
     except (TypeError, ValueError):
-        raise ValueError(f"{what}: expected a rate in Hz, got {rate_hz!r}") from None
+        raise RequestError(f"{what}: expected a rate in Hz, got {rate_hz!r}") from None
     if not (rate > 0 and math.isfinite(rate)):
-        raise ValueError(f"{what}: expected a rate > 0 Hz, got {rate_hz!r}")
+        raise RequestError(f"{what}: expected a rate > 0 Hz, got {rate_hz!r}")
     return rate
 
 

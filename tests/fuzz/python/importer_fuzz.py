@@ -6,8 +6,8 @@ HDF5 file), replaces one of its files by the fuzzer's input, and imports it into
 memory.
 
 What an importer may answer bad input with: mlr.FormatError, FileNotFoundError (a
-missing part), and its own ValueError for something asked for that is not there (its
-message starts "import "). Anything else escaping is a finding, a library's bare
+missing part), and a RequestError (a ValueError) for something asked for that is not
+there. Anything else escaping is a finding, a library's bare
 ValueError or OSError included, as
 is a recording in the memory after an import that failed (imports are all or nothing),
 or a recording that does not pass its own check after one that succeeded.
@@ -133,14 +133,13 @@ class Finding(AssertionError):
 
 def answers_bad_input(e: BaseException) -> bool:
     """Whether e is what an importer documents for bad input: a FormatError (naming the
-    file), a missing part (FileNotFoundError), or a ValueError of its own for something
-    asked for that is not there ("import rosbag: ... has no topic '/cmd_vel'"). A bare
+    file), a missing part (FileNotFoundError), or a RequestError for something asked for
+    that is not there ("import rosbag: ... has no topic '/cmd_vel'"). A bare
     ValueError or OSError from a library underneath is not."""
     import mlr
+    from mlr.interop.staging import RequestError
 
-    if isinstance(e, (mlr.FormatError, FileNotFoundError)):
-        return True
-    return type(e) is ValueError and str(e).startswith("import ")
+    return isinstance(e, (mlr.FormatError, RequestError, FileNotFoundError))
 
 
 def main(argv) -> None:
