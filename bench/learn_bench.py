@@ -1,8 +1,12 @@
 #!/usr/bin/env python3
-"""Learning benchmark: mlr.learn against the seed's cv::PCA and scikit-learn's PCA.
+"""Learning benchmark: mlr.learn (exact, randomized, auto) against the seed's cv::PCA and
+scikit-learn's PCA.
 
 Runs the paper's workload (t = 600 uint8 samples of 900 x 700 values, 5 components) once per
-engine and repeat, each in a fresh child process so that its peak memory is its own.
+engine and repeat, each in a fresh child process so that its peak memory is its own. A second
+table compares the methods: passes over the data, certified bound, eigenvalues against mlr's
+exact ones, and multiply-adds a second against this machine's AVX2 integer peak
+(bench/cpp/madd_peak.cpp).
 
     python bench/learn_bench.py             # the paper's workload: about 8 minutes on 2 cores
     python bench/learn_bench.py --quick     # t = 200 samples of 160 x 120: about 20 seconds
@@ -17,6 +21,7 @@ from __future__ import annotations
 import argparse
 import shutil
 import statistics
+import subprocess
 import sys
 import tempfile
 import time
@@ -50,6 +55,7 @@ from _common import (
 
 set_log_name("learn_bench")
 SEED_TARGET = "mlr_seed_pca_learn"
+PEAK_TARGET = "mlr_madd_peak"  # AVX2 vpmaddwd + vpaddd from registers: the integer products' ceiling
 
 # the goals this benchmark checks (bench/README.md says where they come from)
 GOAL_VS_SEED = 10.0  # mlr at least this many times faster than cv::PCA
@@ -58,7 +64,10 @@ GOAL_MEMORY_X_INPUT = 1.5  # peak RSS <= this x the uint8 input + t^2 doubles
 AGREEMENT_RTOL = 1e-3  # top singular values, relative, between any two engines
 
 SKLEARN_SOLVERS = ("auto", "full", "randomized", "arpack", "covariance_eigh")
-ENGINES = ("mlr", "mlr-avx2", "cv", "sklearn")
+ENGINES = ("mlr", "mlr-avx2", "mlr-randomized", "mlr-auto", "cv", "sklearn")
+GOAL_RANDOMIZED_S = 0.5  # mlr's randomized method on the paper workload, at most
+GOAL_RANDOMIZED_AGREEMENT = 1e-6  # its eigenvalues against mlr's exact ones, relative, at most
+RANDOMIZED_TOLERANCE = 1e-6  # what it is asked to certify
 
 
 # --------------------------------------------------------------------------------------------
@@ -81,18 +90,21 @@ def child_load_only(path: str) -> dict:
     return {"load_seconds": load_s, "shape": list(X.shape), "cpu_info": mlr.cpu_info()}
 
 
-def child_mlr(path: str, workload: Workload, max_isa: str | None) -> dict:
+def child_mlr(path: str, workload: Workload, max_isa: str | None, method: str = "exact") -> dict:
     import mlr
 
     if max_isa is not None:
         mlr._core.set_max_isa(max_isa)
     X, load_s = _load(path)
     start = time.perf_counter()
-    space = mlr.learn(X, n_components=workload.n_components, method="exact")
+    space, report = mlr.learn(X, n_components=workload.n_components, method=method,
+                              tolerance=RANDOMIZED_TOLERANCE, return_report=True)
     seconds = time.perf_counter() - start
     return {
         "seconds": seconds,
         "load_seconds": load_s,
+        "report": report,
+        "eigenvalues": [float(v) for v in space.eigenvalues],
         "singular_values": [float(v) for v in space.singular_values],
         "cpu_info": mlr.cpu_info(),
         "mlr_version": mlr.__version__,
@@ -141,6 +153,7 @@ CHILDREN = {
     "generate": lambda args, _: generate_samples(args.data, workload_of(args)),
     "load-only": lambda args, _: child_load_only(args.data),
     "mlr": lambda args, isa: child_mlr(args.data, workload_of(args), isa or None),
+    "mlr-method": lambda args, method: child_mlr(args.data, workload_of(args), None, method),
     "sklearn": sklearn_child,
 }
 
@@ -295,6 +308,76 @@ def measure_sklearn(data: str, workload: Workload, args: argparse.Namespace):
     return row, trial_rows, trials
 
 
+def measure_peak(args: argparse.Namespace) -> dict | None:
+    """The AVX2 integer multiply-add peak of this machine on 1 and 2 threads (None without
+    AVX2 or a compiler); mlr's products are reported as a fraction of it."""
+    try:
+        binary = build_targets(args.build_dir, [PEAK_TARGET])[PEAK_TARGET]
+    except (OSError, subprocess.CalledProcessError) as error:
+        log(f"{PEAK_TARGET} not built ({error}): no peak to compare with")
+        return None
+    run = run_child([str(binary), "--threads", "1,2", "--repeats", "5"])
+    if not run.ok:
+        log(f"{PEAK_TARGET} failed: {run.error}")
+        return None
+    best = {r["threads"]: r["best_macs_per_s"] for r in run.result["results"]}
+    log(f"AVX2 vpmaddwd peak: {best.get(1, 0) / 1e9:.1f} G multiply-adds/s on 1 thread, "
+        f"{best.get(2, 0) / 1e9:.1f} on 2")
+    return {"kernel": run.result["kernel"], "macs_per_s": best}
+
+
+def method_rows(rows: list, trials: list, peak: dict | None) -> list:
+    """mlr's methods and scikit-learn's randomized solver: time, passes over the data, the
+    eigenvalues' largest relative difference from mlr's exact ones (worst over the runs), and
+    mlr's multiply-adds a second against the AVX2 peak on the cores used."""
+    exact = next((row for row in rows if row.key == "mlr" and row.good), None)
+    reference = [v * v for v in exact.good[0].result["singular_values"]] if exact else None
+    out = []
+    candidates = [row for row in rows if row.key.startswith("mlr")]
+    candidates += [row for row in trials if row.key.startswith("sklearn:randomized")]
+    for row in candidates:
+        if not row.good:
+            continue
+        values = [[v * v for v in run.result["singular_values"]] for run in row.good]
+        reports = [run.result.get("report") or {} for run in row.good]
+        median = statistics.median(run.result["seconds"] for run in row.good)
+        macs = reports[0].get("multiply_adds")
+        top = (peak or {}).get("macs_per_s", {})
+        top = top.get(2) or top.get("2")
+        out.append({
+            "key": row.key,
+            "configuration": row.config or row.key,
+            "median_s": median,
+            "multiply_adds": macs,
+            "of_peak": macs / median / top if (macs and top) else None,
+            "runs": len(row.good),
+            "method": reports[0].get("method", "scikit-learn randomized"),
+            "passes": reports[0].get("passes"),
+            "blocks": reports[0].get("blocks"),
+            "bound": max((r.get("bound", 0.0) for r in reports), default=None) if reports[0] else None,
+            "vs_exact": max(relative_difference(v, reference) for v in values) if reference else None,
+            "peak_rss_bytes": row.peak_rss_bytes,
+        })
+    return out
+
+
+def methods_table(methods: list, mlr_s: float | None) -> str:
+    lines = [
+        "| engine | method used | median s | vs exact time | passes over the data | blocks "
+        "| certified bound | eigenvalues vs exact | multiply-adds | of the AVX2 peak | peak RSS MB |",
+        "|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|",
+    ]
+    for m in methods:
+        ratio = m["median_s"] / mlr_s if mlr_s else None
+        lines.append(
+            f"| {m['configuration']} | {m['method']} | {m['median_s']:.3f} | {fmt(ratio, '.2f', 'x')} | "
+            f"{fmt(m['passes'], 'd')} | {fmt(m['blocks'], 'd')} | {fmt(m['bound'], '.1e')} | "
+            f"{fmt(m['vs_exact'], '.1e')} | {fmt(m['multiply_adds'], '.2e')} | {fmt(m['of_peak'] and 100 * m['of_peak'], '.0f', '%')} | "
+            f"{fmt(m['peak_rss_bytes'] and m['peak_rss_bytes'] / MB, '.0f')} |"
+        )
+    return "\n".join(lines)
+
+
 def run_benchmark(args: argparse.Namespace) -> int:
     workload = workload_of(args)
     engines = args.engines
@@ -335,6 +418,8 @@ def run_benchmark(args: argparse.Namespace) -> int:
         floor.measure(python_child("load-only", data, workload), 1)
         cpu_info = floor.good[0].result["cpu_info"] if floor.good else None
 
+        madd_peak = measure_peak(args) if any(e.startswith("mlr") for e in engines) else None
+
         rows: list[Row] = []
         mlr_row = None
         if "mlr" in engines:
@@ -347,6 +432,12 @@ def run_benchmark(args: argparse.Namespace) -> int:
             else:
                 row = Row("mlr-avx2", "mlr", 'learn(method="exact"), set_max_isa("avx2")', [])
                 rows.append(row.measure(python_child("mlr:avx2", data, workload), args.repeats))
+        for method in ("randomized", "auto"):
+            if f"mlr-{method}" in engines:
+                row = Row(f"mlr-{method}", "mlr",
+                          f'learn(method="{method}", tolerance={RANDOMIZED_TOLERANCE:g})', [])
+                rows.append(row.measure(python_child(f"mlr-method:{method}", data, workload),
+                                        args.repeats))
 
         for i, folder in enumerate(seed_setups):
             env = with_library_path(folder)
@@ -414,12 +505,31 @@ def run_benchmark(args: argparse.Namespace) -> int:
             }
         )
 
+    methods = method_rows(rows, trials, madd_peak)
+    randomized = next((m for m in methods if m["key"] == "mlr-randomized"), None)
+    if randomized and randomized["median_s"] is not None:
+        goals.append({
+            "goal": f"mlr randomized <= {GOAL_RANDOMIZED_S:g} s",
+            "value": randomized["median_s"],
+            "display": f"{randomized['median_s']:.3f} s",
+            "passed": randomized["median_s"] <= GOAL_RANDOMIZED_S,
+        })
+    if randomized and randomized["vs_exact"] is not None:
+        goals.append({
+            "goal": f"mlr randomized eigenvalues within {GOAL_RANDOMIZED_AGREEMENT:g} of exact",
+            "value": randomized["vs_exact"],
+            "display": f"{randomized['vs_exact']:.1e}",
+            "passed": randomized["vs_exact"] <= GOAL_RANDOMIZED_AGREEMENT,
+        })
+
     print(
         f"## mlr learning benchmark: {workload.name} workload, t = {workload.t}, "
         f"d = {workload.height} x {workload.width} = {workload.d}, n = {workload.n_components}, "
         f"uint8 input {workload.input_bytes / MB:.1f} MB\n"
     )
     print(table([floor] + rows, workload, mlr_s))
+    print()
+    print(methods_table(methods, mlr_s))
     print()
     machine = machine_info(cpu_info)
     print(
@@ -480,6 +590,8 @@ def run_benchmark(args: argparse.Namespace) -> int:
         "rows": [row_json(row) for row in [floor] + rows],
         "sklearn_solver_trials": selection,
         "agreement": agree,
+        "methods": methods,
+        "avx2_peak": madd_peak,
         "goals": goals,
     }
     session.write_report(args.json, report)

@@ -17,7 +17,9 @@ to command) and of the recording's appends since the last sample. After the warm
 (the first --warmup seconds) memory must stay flat: the growth from the end of the
 warm-up to the end, and the slope of a least-squares line through the samples, are
 reported, as are p50 and p99 of every call after the warm-up (kept in a histogram, so
-the benchmark's own statistics do not grow either). It passes when the
+the benchmark's own statistics do not grow either). Beside them, a control: a fixed
+matrix-vector product of about a policy call's length, timed in the same loop, whose
+p99/p50 is the machine's own jitter at that scale. It passes when the
 memory grows by less than --max-growth-mb, the open files end where they were after the
 warm-up, and p99 is within 2x of p50 for the policy's calls.
 
@@ -163,6 +165,11 @@ def run(args) -> int:
         samples: list = []
         calls, appends = Latencies(), Latencies()  # this window's
         all_calls, all_appends = Latencies(), Latencies()  # after the warm-up
+        # the control: a fixed computation of about a policy call's length, timed in the same
+        # loop right after it, so that the machine's own jitter shows beside the policy's
+        control_a = np.random.default_rng(0).standard_normal((400, 400))
+        control_v = np.ones(400)
+        all_controls = Latencies()
         episodes = steps = successes = collisions = 0
         seed = 10000
         start = time.perf_counter()
@@ -186,8 +193,12 @@ def run(args) -> int:
                     recording.append(time_stamp=step / rate, action=np.asarray(action).reshape(-1),
                                      **_values(observation, schema))
                     t2 = time.perf_counter()
+                    control_a @ control_v
+                    t3 = time.perf_counter()
                     calls.add(t1 - t0)
                     appends.add(t2 - t1)
+                    if t2 - start >= warmup:
+                        all_controls.add(t3 - t2)
                     observation, _, terminated, truncated, info = env.step(action)
                     steps += 1
                     step += 1
@@ -229,6 +240,7 @@ def run(args) -> int:
     slope = slope_per_hour([s["t"] for s in after], [s["rss_mb"] for s in after])
     p50, p99 = all_calls.percentile(50), all_calls.percentile(99)
     a50, a99 = all_appends.percentile(50), all_appends.percentile(99)
+    c50, c99 = all_controls.percentile(50), all_controls.percentile(99)
     files_after, files_end = after[0]["open_files"], after[-1]["open_files"]
     checks = {
         "memory flat": growth < args.max_growth_mb,
@@ -250,6 +262,8 @@ def run(args) -> int:
         ("threads", f"{after[0]['threads']} after the warm-up, {after[-1]['threads']} at the end"),
         ("policy call (observation to command)", f"p50 {p50 * 1e3:.3f} ms, p99 {p99 * 1e3:.3f} ms "
                                                  f"(p99/p50 {p99 / p50:.2f})"),
+        ("control (a fixed 400 x 400 matrix-vector product, same loop)",
+         f"p50 {c50 * 1e3:.3f} ms, p99 {c99 * 1e3:.3f} ms (p99/p50 {c99 / c50:.2f})"),
         ("recording append", f"p50 {a50 * 1e3:.3f} ms, p99 {a99 * 1e3:.3f} ms"),
     ]
     text = "| measure | result |\n|---|---|\n" + "\n".join(f"| {k} | {v} |" for k, v in rows)
@@ -261,6 +275,7 @@ def run(args) -> int:
                                      "swap_seconds": relearner.seconds, "growth_mb": growth,
                                      "slope_mb_per_hour": slope, "call_p50_ms": p50 * 1e3, "call_p99_ms": p99 * 1e3,
                                      "append_p50_ms": a50 * 1e3, "append_p99_ms": a99 * 1e3,
+                                     "control_p50_ms": c50 * 1e3, "control_p99_ms": c99 * 1e3,
                                      "checks": checks, "table": text})
     return 0 if all(checks.values()) else 1
 

@@ -1,6 +1,7 @@
 # mlr::core, the C++ library: learning (eigenspace), its file formats and kernels.
 add_library(mlr_core
   src/archive.cpp
+  src/centred_data.cpp
   src/cpu.cpp
   src/crc32c.cpp
   src/eigenspace.cpp
@@ -23,9 +24,12 @@ add_library(mlr_core
   src/kernels/thin_avx2.cpp
   src/kernels/thin_avx512.cpp
   src/kernels/thin_scalar.cpp
+  src/kernels/thin_i16_avx2.cpp
+  src/kernels/thin_i16_scalar.cpp
   src/image_header.cpp
   src/images.cpp
   src/input_file.cpp
+  src/krylov.cpp
   src/learn.cpp
   src/live_model.cpp
   src/memory.cpp
@@ -36,6 +40,7 @@ add_library(mlr_core
   src/parallel.cpp
   src/preprocess.cpp
   src/projector.cpp
+  src/quantized_products.cpp
   src/recognizer.cpp
   src/recognizer_file.cpp
   src/recording.cpp

@@ -19,3 +19,11 @@ target_compile_features(mlr_read_bandwidth PRIVATE cxx_std_20)
 target_link_libraries(mlr_read_bandwidth PRIVATE nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_options(mlr_read_bandwidth PRIVATE -Wall -Wextra -O3
   $<$<BOOL:${MLR_BENCH_HAS_MARCH_NATIVE}>:-march=native>)
+
+# the integer-multiply peak the exact Gram and the thin int16 products are measured against
+if(CMAKE_SYSTEM_PROCESSOR MATCHES "x86_64|AMD64")
+  add_executable(mlr_madd_peak madd_peak.cpp)
+  target_compile_features(mlr_madd_peak PRIVATE cxx_std_20)
+  target_link_libraries(mlr_madd_peak PRIVATE nlohmann_json::nlohmann_json Threads::Threads)
+  target_compile_options(mlr_madd_peak PRIVATE -Wall -Wextra -O2)
+endif()

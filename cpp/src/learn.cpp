@@ -1,21 +1,23 @@
 // learn(): validates, picks the method, and assembles the Eigenspace. Exact:
 // centred Gram of the smaller side -> top eigenpairs -> (samples side) a second
-// pass nu = phi V / Lambda. Randomized: Halko et al., streaming over features.
+// pass nu = phi V / Lambda. Randomized: block Krylov over products with the data
+// (krylov.h), certified by residuals, and the same second pass.
 #include "mlr/learn.h"
 
-#include <Eigen/QR>
-#include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
 #include <limits>
+#include <optional>
 #include <type_traits>
-#include <random>
 #include <sstream>
 #include <stdexcept>
 #include <string>
 
 #include "block_products.h"
+#include "mlr/cpu.h"
+#include "centred_data.h"
 #include "gram.h"
+#include "krylov.h"
 #include "parallel_for.h"
 #include "symmetric_eigen.h"
 
@@ -83,22 +85,11 @@ void fix_signs(Eigen::MatrixXd& y) {
   }
 }
 
-Eigen::MatrixXd orthonormal_columns(const Eigen::MatrixXd& y) {
-  Eigen::HouseholderQR<Eigen::MatrixXd> qr(y);
-  return qr.householderQ() * Eigen::MatrixXd::Identity(y.rows(), y.cols());
-}
-
-Eigen::MatrixXd gaussian_matrix(int64_t rows, int64_t cols, uint64_t seed) {
-  std::mt19937_64 rng(seed ^ 0x6d6c722d72616e64ULL);
-  Eigen::MatrixXd g(rows, cols);
-  for (int64_t i = 0; i < g.size(); i += 2) {
-    const double u1 = (static_cast<double>(rng() >> 11) + 1.0) * 0x1.0p-53;
-    const double u2 = static_cast<double>(rng() >> 11) * 0x1.0p-53;
-    const double r = std::sqrt(-2.0 * std::log(u1));
-    g.data()[i] = r * std::cos(2 * M_PI * u2);
-    if (i + 1 < g.size()) g.data()[i + 1] = r * std::sin(2 * M_PI * u2);
+void check_variance(double total, int64_t t) {
+  if (total <= 0) {
+    throw std::invalid_argument("learn: all " + std::to_string(t) +
+                                " samples are identical (zero variance): there is no eigenspace to learn");
   }
-  return g;
 }
 
 struct Result {
@@ -112,10 +103,7 @@ template <typename T>
 Result exact(SampleView<T> x, int64_t n, double fraction, uint64_t seed, const Progress& progress) {
   detail::CentredGram gram = detail::centred_gram(x, progress.slice(0, 0.8));
   if (!std::isfinite(gram.trace)) throw_not_finite(x);
-  if (gram.trace <= 0) {
-    throw std::invalid_argument("learn: all " + std::to_string(x.samples) +
-                                " samples are identical (zero variance): there is no eigenspace to learn");
-  }
+  check_variance(gram.trace, x.samples);
   detail::TopEigen top = detail::top_eigenpairs(gram.matrix(), n, fraction, gram.trace, seed,
                                                 progress.slice(0.8, 0.85));
   const int64_t max_n = std::min(x.samples - 1, x.features);
@@ -141,63 +129,69 @@ Result exact(SampleView<T> x, int64_t n, double fraction, uint64_t seed, const P
   return r;
 }
 
+// The block size: the components wanted (a fraction's first guess: 32, or its cap)
+// and the oversampling.
+int64_t block_of(int64_t n, int64_t max_n, int oversampling) {
+  return (n > 0 ? n : std::min<int64_t>(max_n, 32)) + oversampling;
+}
+
+// nullopt when a budget (work_limit > 0) ran out before every eigenvalue was certified
 template <typename T>
-Result randomized(SampleView<T> x, int64_t n, double fraction, const LearnOptions& o,
-                  const Progress& progress) {
-  const int64_t t = x.samples, d = x.features, side = std::min(t, d), max_n = std::min(t - 1, d);
+std::optional<Result> randomized(SampleView<T> x, const detail::CentredData& phi, int64_t n, double fraction,
+                                 const LearnOptions& o, double work_limit, LearnReport& report,
+                                 const Progress& progress) {
+  if (!std::isfinite(phi.total())) throw_not_finite(x);
+  check_variance(phi.total(), x.samples);
+  detail::KrylovOptions k;
+  k.n = n;
+  k.fraction = fraction > 0 ? fraction : 1.0;
+  k.block = block_of(n, std::min(x.samples - 1, x.features), o.oversampling);
+  k.tolerance = o.tolerance;
+  k.blocks = o.power_iterations >= 0 ? o.power_iterations + 1 : 0;
+  k.work_limit = work_limit;
+  k.seed = o.seed;
+  const detail::KrylovResult kr = detail::block_krylov(phi, k, progress.slice(0, 0.9));
+  report.passes += kr.passes;
+  report.blocks = kr.blocks;
+  report.multiply_adds += kr.work;
+  report.certified = kr.certified;
+  report.bound = 0;
+  // relative to each value; numerically zero values are certified as zero instead
+  const double zero = kr.values.size() > 0 ? detail::kZero * std::max(kr.values[0], 0.0) : 0.0;
+  for (int64_t i = 0; i < kr.values.size(); ++i) {
+    if (kr.values[i] <= zero && kr.bounds[i] <= zero) continue;
+    report.bound = std::max(report.bound, kr.values[i] > 0 ? kr.bounds[i] / kr.values[i]
+                                                           : std::numeric_limits<double>::infinity());
+  }
+  if (!kr.certified && work_limit > 0) return std::nullopt;
+  const int64_t kept = std::min<int64_t>(kr.values.size(), std::min(x.samples - 1, x.features));
   Result r;
-  detail::feature_moments(x, r.mean, r.total);
-  if (!std::isfinite(r.total)) throw_not_finite(x);
-  if (r.total <= 0) {
-    throw std::invalid_argument("learn: all " + std::to_string(t) +
-                                " samples are identical (zero variance): there is no eigenspace to learn");
-  }
-  int64_t guess = n > 0 ? n : std::min<int64_t>(max_n, 32);
-  for (;;) {
-    const int64_t l = std::min(side, guess + o.oversampling);
-    // fixed power iterations when asked for; otherwise iterate until the leading
-    // singular values settle (to 1e-10, which puts the subspace within about 1e-5 rad)
-    const bool adaptive = o.power_iterations < 0;
-    const int max_iterations = adaptive ? 40 : o.power_iterations;
-    const int64_t watched = std::min<int64_t>(l, n > 0 ? n : guess);
-    Eigen::MatrixXd basis = orthonormal_columns(
-        detail::centred_times(x, gaussian_matrix(t, l, o.seed), r.mean, progress.slice(0, 0.05)));
-    Eigen::MatrixXd bt;  // phi^T basis (t x l)
-    Eigen::VectorXd previous;
-    for (int it = 0;; ++it) {
-      const double at = 0.05 + 0.9 * it / (max_iterations + 1.0);
-      const double step = 0.9 / (max_iterations + 1.0);
-      bt = detail::centred_transpose_times(x, r.mean, basis, progress.slice(at, at + step / 2));
-      if (it == max_iterations) break;
-      if (adaptive) {
-        const Eigen::VectorXd s = Eigen::JacobiSVD<Eigen::MatrixXd>(bt).singularValues().head(watched);
-        if (previous.size() == s.size() &&
-            ((s - previous).cwiseAbs().array() <= 1e-10 * s[0]).all()) {
-          break;
-        }
-        previous = s;
-      }
-      basis = orthonormal_columns(
-          detail::centred_times(x, orthonormal_columns(bt), r.mean, progress.slice(at + step / 2, at + step)));
+  r.mean = phi.mean();
+  r.total = phi.total();
+  r.sigma = kr.values.head(kept).cwiseMax(0.0).cwiseSqrt();
+  if (kr.samples_side) {  // nu = phi v / sigma, from the images the iteration kept
+    if (kr.images.rows() != x.features) throw std::logic_error("learn: the randomized method kept no images");
+    r.components = kr.images.leftCols(kept);
+    for (int64_t c = 0; c < kept; ++c) {
+      if (r.sigma[c] > 0) r.components.col(c) /= r.sigma[c];
     }
-    // phi ~ basis B with B^T = phi^T basis; B = U S V^T gives nu = basis U
-    Eigen::BDCSVD<Eigen::MatrixXd> svd(bt, Eigen::ComputeThinV);
-    const Eigen::VectorXd sigma = svd.singularValues();
-    int64_t k = n;
-    if (k == 0) {
-      k = detail::count_for_fraction(sigma.array().square().matrix(), fraction, r.total);
-      if (k == l && l < side && guess < max_n) {  // the sketch holds too little: widen it
-        guess = std::min(max_n, 2 * guess);
-        continue;
-      }
-    }
-    k = std::min({k, l, max_n});
-    r.sigma = sigma.head(k);
-    r.components = basis * svd.matrixV().leftCols(k);
-    complete_basis(r.components, r.sigma, 1e-6 * r.sigma[0]);
-    progress.report(1.0);
-    return r;
+    // phi v_i / sigma_i are orthogonal only to within the residuals: orthonormalise all
+    complete_basis(r.components, r.sigma, std::numeric_limits<double>::infinity());
+  } else {
+    r.components = kr.vectors.leftCols(kept);
   }
+  progress.report(1.0);
+  return r;
+}
+
+// Multiply-adds of the exact method (the Gram of the smaller side, and for wide data
+// the pass mapping n eigenvectors back) and of kAutoBlocks randomized blocks.
+double exact_work(int64_t t, int64_t d, int64_t n) {
+  const double s = static_cast<double>(std::min(t, d)), l = static_cast<double>(std::max(t, d));
+  return s * s * l / 2 + (t <= d ? static_cast<double>(t) * static_cast<double>(d) * static_cast<double>(n) : 0.0);
+}
+double randomized_work(int64_t t, int64_t d, int64_t block) {
+  return kAutoBlocks * 3.0 * static_cast<double>(t) * static_cast<double>(d) * static_cast<double>(block);
 }
 
 template <typename T>
@@ -233,6 +227,11 @@ Eigenspace learn_impl(SampleView<T> x, const LearnOptions& o) {
     msg << "learn: retained_variance must be in (0, 1], got " << o.retained_variance;
     throw std::invalid_argument(msg.str());
   }
+  if (!(o.tolerance > 0 && o.tolerance < 1)) {
+    std::ostringstream msg;
+    msg << "learn: tolerance must be in (0, 1), got " << o.tolerance;
+    throw std::invalid_argument(msg.str());
+  }
   if (o.oversampling < 0 || o.power_iterations < -1) {
     throw std::invalid_argument("learn: oversampling must be >= 0 and power_iterations >= -1, got " +
                                 std::to_string(o.oversampling) + " and " +
@@ -250,22 +249,52 @@ Eigenspace learn_impl(SampleView<T> x, const LearnOptions& o) {
   const int64_t cap = std::min(o.max_components, max_n);
   const int64_t n = o.n_components > 0 ? o.n_components : cap;
   const double fraction = o.n_components > 0 ? 0.0 : (o.retained_variance > 0 ? o.retained_variance : 0.95);
-  LearnMethod method = o.method;
-  if (method == LearnMethod::kAuto) {
-    method = std::min(t, d) <= kExactLimit ? LearnMethod::kExact : LearnMethod::kRandomized;
-  }
   const Progress progress{&o.progress, 0.0, 1.0};
   progress.report(0.0);
-  Result r = method == LearnMethod::kExact ? exact(x, n, fraction, o.seed, progress)
-                                           : randomized(x, n, fraction, o, progress);
-  if (cap > 0) {
-    const int64_t k = detail::count_for_fraction(r.sigma.array().square().matrix(), fraction, r.total);
-    r.sigma.conservativeResize(k);
-    r.components.conservativeResize(Eigen::NoChange, k);
+  LearnReport report;
+  std::optional<Result> r;
+  const int64_t block = block_of(n, max_n, o.oversampling);
+  const double exact_cost = exact_work(t, d, n > 0 ? n : std::min<int64_t>(max_n, 32));
+  bool randomized_first = o.method == LearnMethod::kRandomized;
+  double budget = 0;
+  if (o.method == LearnMethod::kAuto) {
+    if (std::min(t, d) > kExactLimit) {
+      randomized_first = true;
+    } else if (std::is_same_v<T, uint8_t> && active_isa() <= Isa::kAvx2 &&
+               randomized_work(t, d, block) < 0.5 * exact_cost) {
+      // (above AVX2 the exact Gram has faster kernels of its own, AVX-512 VNNI or AMX,
+      // and the randomized products do not: there the prediction would not hold)
+      randomized_first = true;
+      budget = 0.5 * exact_cost;
+    }
   }
-  fix_signs(r.components);
+  if (randomized_first) {
+    const std::unique_ptr<detail::CentredData> phi = detail::centred_data(x);
+    report.passes = 1;  // the moments
+    report.method = LearnMethod::kRandomized;
+    r = randomized(x, *phi, n, fraction, o, budget, report,
+                   budget > 0 ? progress.slice(0, 0.5) : progress);
+    report.fell_back = !r.has_value();
+  }
+  if (!r) {
+    const Progress rest = report.fell_back ? progress.slice(0.5, 1.0) : progress;
+    r = exact(x, n, fraction, o.seed, rest);
+    report.method = LearnMethod::kExact;
+    report.passes += std::min(t, d) == t ? 2 : 1;
+    report.multiply_adds += exact_work(t, d, static_cast<int64_t>(r->sigma.size()));
+    report.certified = true;
+    report.bound = 0;
+    report.blocks = report.fell_back ? report.blocks : 0;
+  }
+  if (cap > 0) {
+    const int64_t k = detail::count_for_fraction(r->sigma.array().square().matrix(), fraction, r->total);
+    r->sigma.conservativeResize(k);
+    r->components.conservativeResize(Eigen::NoChange, k);
+  }
+  fix_signs(r->components);
   progress.report(1.0);
-  return Eigenspace(r.mean.cast<float>(), r.components.cast<float>(), r.sigma, t, r.total,
+  if (o.report != nullptr) *o.report = report;
+  return Eigenspace(r->mean.cast<float>(), r->components.cast<float>(), r->sigma, t, r->total,
                     std::move(preprocess));
 }
 

@@ -877,7 +877,7 @@ def is_seed_recording(folder: str) -> bool:
     """
     Whether folder holds seed-layout sample files (data_<digits>.xml).
     """
-def learn(X: typing.Any, n_components: typing.SupportsInt | typing.SupportsIndex = 0, retained_variance: typing.SupportsFloat | typing.SupportsIndex = 0.0, max_components: typing.SupportsInt | typing.SupportsIndex = 0, method: str = 'auto', oversampling: typing.SupportsInt | typing.SupportsIndex = 10, power_iterations: typing.SupportsInt | typing.SupportsIndex = -1, seed: typing.SupportsInt | typing.SupportsIndex = 0, preprocess: Preprocess = None, progress: typing.Any = None) -> Eigenspace:
+def learn(X: typing.Any, n_components: typing.SupportsInt | typing.SupportsIndex = 0, retained_variance: typing.SupportsFloat | typing.SupportsIndex = 0.0, max_components: typing.SupportsInt | typing.SupportsIndex = 0, method: str = 'auto', oversampling: typing.SupportsInt | typing.SupportsIndex = 4, power_iterations: typing.SupportsInt | typing.SupportsIndex = -1, tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-06, seed: typing.SupportsInt | typing.SupportsIndex = 0, preprocess: Preprocess = None, progress: typing.Any = None, report: bool = False) -> typing.Any:
     ...
 def load_images(paths: collections.abc.Sequence[str], preprocess: Preprocess, progress: typing.Any = None) -> numpy.typing.NDArray[numpy.uint8]:
     ...

@@ -3,7 +3,8 @@
 from __future__ import annotations
 
 import numbers
-from typing import Callable, Optional, Union
+import warnings
+from typing import Any, Callable, Dict, Optional, Tuple, Union
 
 import numpy as np
 
@@ -20,12 +21,14 @@ def learn(
     method: str = "auto",
     max_components: Optional[int] = None,
     *,
-    oversampling: int = 10,
+    oversampling: int = 4,
     power_iterations: Optional[int] = None,
+    tolerance: float = 1e-6,
     seed: int = 0,
     preprocess: Optional[_core.Preprocess] = None,
     progress: Union[bool, Callable[[float], None]] = False,
-) -> _core.Eigenspace:
+    return_report: bool = False,
+) -> Union[_core.Eigenspace, Tuple[_core.Eigenspace, Dict[str, Any]]]:
     """Learn the eigenspace of t samples.
 
     Parameters
@@ -48,14 +51,26 @@ def learn(
         "exact" builds the Gram matrix of the smaller side of X (exactly
         centred; for uint8 in integer arithmetic), finds its top eigenpairs and
         maps them back; its cost is about min(t, d)**2 * max(t, d) / 2
-        multiply-adds. "randomized" (Halko et al.) streams over the features in
-        2 passes per power iteration with memory O((t + d) * (n + oversampling)).
-        "auto" is exact while min(t, d) <= 20000.
+        multiply-adds. "randomized" is block Krylov iteration: each block of l
+        columns (the components wanted plus `oversampling`) costs two passes
+        over the data, 3 * t * d * l multiply-adds (for uint8, exact integer
+        products), with memory O((t + d) * l); blocks are added until every
+        kept eigenvalue is certified to `tolerance`. "auto" predicts both costs
+        and, for uint8 data on an AVX2 (or scalar) CPU where the randomized one
+        is below half the exact one, tries it within that budget, falling back
+        to exact if it is not certified by then; otherwise exact while
+        min(t, d) <= 20000.
     oversampling : int
-        Randomized: extra columns of the random sketch.
+        Randomized: columns of a block beyond the components wanted.
     power_iterations : int, optional
-        Randomized: a fixed number of power iterations. By default it iterates
-        until the leading singular values settle (at most 40 iterations).
+        Randomized: stop after this many blocks beyond the first, certified or
+        not. By default blocks are added until certified.
+    tolerance : float
+        Randomized: the relative eigenvalue error to certify, in (0, 1). For
+        each kept eigenvalue its residual bounds |lambda - value| (Kato-Temple
+        where the next value is separated, else Bauer-Fike), the products'
+        rounding (about 1e-9 relative) included. Below what that rounding
+        allows, it stops uncertified and warns.
     seed : int
         Seed of the random start vectors; results are reproducible.
     preprocess : mlr.Preprocess, optional
@@ -63,17 +78,24 @@ def learn(
     progress : bool or callable
         True shows a progress bar on stderr; a callable receives the fraction
         done (it may raise to cancel). Ctrl-C cancels in any case.
+    return_report : bool
+        Also return what learning did: a dict with "method" (the one that
+        produced the model), "fell_back" (auto's randomized try was not
+        certified in its budget), "passes" (over the data), "blocks",
+        "certified", "bound" (the largest certified relative eigenvalue
+        error; 0 for exact) and "multiply_adds" (of the passes over the data).
 
     Returns
     -------
-    mlr.Eigenspace
+    mlr.Eigenspace, or (mlr.Eigenspace, dict) with return_report
 
     Raises
     ------
     ValueError
         Naming expected and actual values: X empty or with fewer than 2 rows,
         wrong ndim or dtype, n_components out of range, retained_variance
-        outside (0, 1], both given, NaN or Inf values, zero variance.
+        outside (0, 1], both given, tolerance outside (0, 1), NaN or Inf
+        values, zero variance.
     """
     if n_components is not None and retained_variance is not None:
         raise ValueError(
@@ -100,6 +122,10 @@ def learn(
             raise ValueError(f"learn: retained_variance must be in (0, 1], got {retained_variance}")
     if method not in _METHODS:
         raise ValueError(f"learn: method must be one of {_METHODS}, got {method!r}")
+    if isinstance(tolerance, bool) or not isinstance(tolerance, numbers.Real):
+        raise TypeError(f"learn: tolerance must be a number, got {tolerance!r}")
+    if not 0 < tolerance < 1:
+        raise ValueError(f"learn: tolerance must be in (0, 1), got {tolerance}")
     if power_iterations is not None and power_iterations < 0:
         raise ValueError(f"learn: power_iterations must be >= 0, got {power_iterations}")
     if not isinstance(X, np.ndarray):
@@ -112,7 +138,7 @@ def learn(
     elif callable(progress):
         callback = progress
     try:
-        return _core.learn(
+        space, report = _core.learn(
             X,
             n_components=int(n_components or 0),
             retained_variance=float(retained_variance or 0.0),
@@ -120,10 +146,20 @@ def learn(
             method=method,
             oversampling=int(oversampling),
             power_iterations=-1 if power_iterations is None else int(power_iterations),
+            tolerance=float(tolerance),
             seed=int(seed),
             preprocess=preprocess,
             progress=callback,
+            report=True,
         )
     finally:
         if bar is not None:
             bar.close()
+    if not report["certified"]:
+        warnings.warn(
+            f"learn: the randomized method stopped at a certified relative eigenvalue error of "
+            f"{report['bound']:.2g} after {report['blocks']} blocks, not the {tolerance:g} asked for",
+            RuntimeWarning,
+            stacklevel=2,
+        )
+    return (space, report) if return_report else space

@@ -309,7 +309,8 @@ class Model:
         if all(v is None for v in keep.values()):
             images = any(p.kind == "image" for p in preprocess.parts)
             keep = dict(DEFAULT_IMAGE_RULE if images else DEFAULT_NUMERIC_RULE)
-        eigenspace = learn(X, method=method, seed=seed, preprocess=preprocess, progress=learn_progress, **keep)
+        eigenspace, learned = learn(X, method=method, seed=seed, preprocess=preprocess, progress=learn_progress,
+                                    return_report=True, **keep)
         Y = memory.outputs(output_names)
         threshold = float("inf") if novelty_threshold is None else float(novelty_threshold)
         recognizer = _core.Recognizer(eigenspace, inputs=X, outputs=Y, provenance=memory.provenance, rule=rule,
@@ -337,7 +338,9 @@ class Model:
             "task": env_kwargs.get("task"),
             "learned": {"n_components": eigenspace.n_components,
                         "retained_variance": float(eigenspace.explained_variance_ratio.sum()),
-                        "method": method, "seconds": round(time.perf_counter() - started, 3)},
+                        "method": method, "seconds": round(time.perf_counter() - started, 3),
+                        "report": {k: None if isinstance(v, float) and not math.isfinite(v) else v
+                                   for k, v in learned.items()}},
             "mlr_version": _core.__version__,
         }
         if watcher is not None:
@@ -376,7 +379,8 @@ class Model:
     def card(self) -> Dict:
         """Where the model came from: memory, recordings, samples, inputs (channel, kind,
         weight), outputs, env, env_kwargs, task, learned (components, retained variance,
-        method, seconds). A copy."""
+        the method asked for, seconds, and mlr.learn's report: the method used, passes over
+        the data, certified bound). A copy."""
         return json.loads(json.dumps(self._card))
 
     @property

@@ -16,4 +16,7 @@ endif()
 # the tests reach the internal headers (kernels, archive) on purpose
 target_include_directories(mlr_tests PRIVATE ${PROJECT_SOURCE_DIR}/cpp/src)
 target_compile_options(mlr_tests PRIVATE -Wall -Wextra -Wno-psabi)
+# GoogleTest and Eigen, parsed once for the whole suite instead of once a file
+target_precompile_headers(mlr_tests PRIVATE <gtest/gtest.h> <Eigen/Core> <Eigen/QR> <Eigen/SVD>
+  <algorithm> <cmath> <filesystem> <functional> <random> <string> <vector>)
 gtest_discover_tests(mlr_tests DISCOVERY_TIMEOUT 60)

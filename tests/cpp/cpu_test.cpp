@@ -5,6 +5,7 @@
 
 #include <gtest/gtest.h>
 
+#include <algorithm>
 #include <stdexcept>
 #include <tuple>
 #include <type_traits>
@@ -14,6 +15,7 @@
 #include "kernels/gram_kernels.h"
 #include "kernels/project_kernels.h"
 #include "kernels/scan_kernels.h"
+#include "kernels/thin_i16_kernels.h"
 #include "kernels/thin_kernels.h"
 #include "mlr/version.h"
 #include "test_data.h"
@@ -70,7 +72,8 @@ std::vector<Isa> selected_levels() {
 
 // the cap (MLR_MAX_ISA, set_max_isa) governs every kernel family: capped at scalar,
 // each hands out its scalar kernels; capped at a level, none hands out a higher one,
-// and each one its own kernels of that level where it has them (AMX: the Gram alone)
+// and each one its own kernels of that level where it has them (AMX: the Gram alone;
+// the exact int16 thin products stop at AVX2)
 TEST(Cpu, CapGovernsEveryKernelFamily) {
   {
     testing::ScopedIsa cap(Isa::kScalar);
@@ -80,6 +83,7 @@ TEST(Cpu, CapGovernsEveryKernelFamily) {
     EXPECT_EQ(&detail::select_kernels<detail::ScanKernel>(), &detail::kScanScalar);
     EXPECT_EQ(&detail::select_kernels<detail::ThinKernels>(), &detail::kThinScalar);
     EXPECT_EQ(&detail::select_kernels<detail::ChunkKernels>(), &detail::kChunkScalar);
+    EXPECT_EQ(&detail::select_kernels<detail::ThinI16Kernels>(), &detail::kThinI16Scalar);
     const std::vector<Isa> levels = selected_levels();
     EXPECT_EQ(levels.size(), std::tuple_size_v<detail::KernelLevel>);
     for (size_t f = 0; f < levels.size(); ++f) EXPECT_EQ(levels[f], Isa::kScalar) << "family " << f;
@@ -87,8 +91,11 @@ TEST(Cpu, CapGovernsEveryKernelFamily) {
   for (Isa isa : supported_isas()) {
     testing::ScopedIsa cap(isa);
     const std::vector<Isa> levels = selected_levels();
+    constexpr size_t kThinI16 = 6;  // its place in detail::KernelLevel
+    static_assert(std::is_same_v<std::tuple_element_t<kThinI16, detail::KernelLevel>, const detail::ThinI16Kernels*>);
     for (size_t f = 0; f < levels.size(); ++f) {
-      EXPECT_EQ(levels[f], isa == Isa::kAmx && f != 0 ? Isa::kAvx512 : isa)
+      const Isa expected = f == kThinI16 ? std::min(isa, Isa::kAvx2) : (isa == Isa::kAmx && f != 0 ? Isa::kAvx512 : isa);
+      EXPECT_EQ(levels[f], expected)
           << "family " << f << " capped at " << isa_name(isa);
     }
   }

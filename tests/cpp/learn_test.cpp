@@ -5,6 +5,7 @@
 #include <gtest/gtest.h>
 
 #include <Eigen/SVD>
+#include <algorithm>
 #include <cmath>
 #include <limits>
 #include <stdexcept>
@@ -63,7 +64,9 @@ struct Tolerance {
 // about 1e-7); randomized learning sums the variance in double in its own pass
 constexpr Tolerance kExact{1e-6, 1e-4, 1e-12};
 constexpr Tolerance kExactFloat{1e-6, 1e-4, 1e-6};
-constexpr Tolerance kRandomized{1e-4, 1e-4, 1e-12};
+// randomized: eigenvalues certified to 1e-6 put the components within about the
+// square root of that (the residual over the gap)
+constexpr Tolerance kRandomized{1e-4, 1e-3, 1e-12};
 
 // everything learn() promises about a model of the samples whose truth is `truth`
 void expect_model(const Eigenspace& e, const Truth& truth, int64_t t, int64_t n, Tolerance tol,
@@ -164,6 +167,56 @@ TEST(Learn, AutoIsExactBelowTheLimit) {
   EXPECT_EQ(a.singular_values(), b.singular_values());
   EXPECT_EQ(a.components(), b.components());
   EXPECT_EQ(a.mean(), b.mean());
+}
+
+// kAuto on uint8 predicts the randomized method cheaper for wide data with few
+// components, runs it within half the exact cost and reports it; when that budget
+// cannot certify, the model is the exact method's, bit for bit; float data are exact,
+// and so is uint8 on the levels above AVX2
+TEST(Learn, AutoPredictsTheFasterMethodAndFallsBack) {
+  // auto weighs the randomized method on the AVX2 and scalar levels
+  testing::ScopedIsa cap(std::min(detected_isa(), Isa::kAvx2));
+  const Eigen::MatrixXd raw = decaying_data(3000, 700, 13);
+  const MatrixU8 x = as_u8(raw);
+  const Truth truth = truth_of(x.cast<double>());
+  LearnReport report;
+  LearnOptions o = options(2, LearnMethod::kAuto);
+  o.report = &report;
+  const Eigenspace a = learn(x, o);
+  EXPECT_EQ(report.method, LearnMethod::kRandomized);
+  EXPECT_FALSE(report.fell_back);
+  EXPECT_TRUE(report.certified);
+  EXPECT_LE(report.bound, 1e-6);
+  EXPECT_EQ(report.passes, 1 + 2 * report.blocks);  // moments and blocks
+  expect_model(a, truth, 700, 2, kRandomized, true);
+  for (int i = 0; i < 2; ++i) {
+    const double lambda = truth.sigma[i] * truth.sigma[i];
+    EXPECT_LE(lambda - a.eigenvalues()[i], 1e-6 * lambda * (1 + 1e-9)) << "within the tolerance, " << i;
+  }
+
+  o.tolerance = 1e-12;
+  o.power_iterations = 0;  // one block: not certified to 1e-12
+  const Eigenspace b = learn(x, o);
+  EXPECT_EQ(report.method, LearnMethod::kExact);
+  EXPECT_TRUE(report.fell_back);
+  EXPECT_EQ(report.blocks, 1);
+  EXPECT_EQ(report.passes, 1 + 2 + 2);
+  const Eigenspace exact = learn(x, options(2, LearnMethod::kExact));
+  EXPECT_EQ(b.singular_values(), exact.singular_values());
+  EXPECT_EQ(b.components(), exact.components());
+
+  LearnOptions f = options(2, LearnMethod::kAuto);
+  f.report = &report;
+  learn(as_f32(raw), f);
+  EXPECT_EQ(report.method, LearnMethod::kExact);
+  EXPECT_FALSE(report.fell_back);
+  EXPECT_EQ(report.passes, 2);
+  for (Isa isa : supported_isas()) {
+    if (isa <= Isa::kAvx2) continue;
+    testing::ScopedIsa above(isa);
+    learn(x, f);
+    EXPECT_EQ(report.method, LearnMethod::kExact) << isa_name(isa);
+  }
 }
 
 // samples further apart than their length (a view into a wider buffer), through
@@ -308,8 +361,11 @@ TEST(Learn, RetainedVarianceChoosesTheSmallestCount) {
         LearnOptions o;
         o.retained_variance = fraction;
         o.method = method;
+        LearnReport report;
+        o.report = &report;
         const Eigenspace e = learn(x, o);
-        EXPECT_EQ(e.n_components(), expected);
+        EXPECT_EQ(e.n_components(), expected) << "certified " << report.certified << ", bound " << report.bound
+                                              << ", blocks " << report.blocks;
         const Eigen::VectorXd ratio = e.explained_variance_ratio();
         EXPECT_GE(ratio.sum(), fraction);
         EXPECT_LT(ratio.head(expected - 1).sum(), fraction);
@@ -409,6 +465,11 @@ TEST(Learn, RejectsBadRetainedVariance) {
   o.oversampling = 0;
   o.power_iterations = -2;
   EXPECT_TRUE(throws_with<std::invalid_argument>([&] { learn(x, o); }, "got 0 and -2"));
+  o.power_iterations = -1;
+  for (double tolerance : {0.0, 1.0, -1e-6, std::nan("")}) {
+    o.tolerance = tolerance;
+    EXPECT_TRUE(throws_with<std::invalid_argument>([&] { learn(x, o); }, "tolerance must be in (0, 1)"));
+  }
   // a preprocessing that does not produce d features
   LearnOptions p;
   p.preprocess = Preprocess::vector(12);

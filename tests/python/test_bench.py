@@ -119,3 +119,13 @@ def test_quick_interop_benchmark_runs(tmp_path):
     for timing in report["results"].values():
         assert all(t > 0 for t in timing["mlr_s"] + timing["plain_s"] + timing["record_only_s"])
     assert "| ROS 2 MCAP import |" in report["table"]
+
+
+def test_quick_jitter_benchmark_runs(tmp_path):
+    command = [sys.executable, str(ROOT / "bench" / "jitter_bench.py"), "--quick", "--json", str(tmp_path / "j.json")]
+    subprocess.run(command, check=True, capture_output=True, text=True, timeout=600)
+    report = json.loads((tmp_path / "j.json").read_text())
+    assert report["observations"] > 0 and report["repeats"] == 3
+    assert [r["latency"] for r in report["rows"]][:3] == [
+        "policy call, every call", "policy call, each observation's median", "policy call, each observation's minimum"]
+    assert all(r["p50_ms"] > 0 and r["p99_over_p50"] >= 1 for r in report["rows"])

@@ -188,3 +188,57 @@ def test_threads_give_the_same_answer(rng):
     assert mlr.num_threads() == before
     np.testing.assert_array_equal(one.singular_values, three.singular_values)
     np.testing.assert_array_equal(one.components, three.components)
+
+
+@pytest.mark.parametrize("shape", [(300, 4000), (4000, 300)], ids=["wide", "tall"])
+@pytest.mark.parametrize("dtype", [np.uint8, np.float32])
+@pytest.mark.parametrize("tolerance", [1e-4, 1e-8])
+def test_randomized_is_certified_against_svd(rng, shape, dtype, tolerance):
+    X = structured(rng, *shape, dtype=dtype)
+    e, report = mlr.learn(X, n_components=5, method="randomized", tolerance=tolerance, return_report=True)
+    _, s, vt = centred_svd(X)
+    ev = s[:5] ** 2
+    assert report["method"] == "randomized" and report["certified"] and not report["fell_back"]
+    assert 0 < report["bound"] <= tolerance
+    assert np.all(e.eigenvalues <= ev * (1 + 1e-9)), "the values found are lower bounds"
+    assert np.max((ev - e.eigenvalues) / ev) <= tolerance * (1 + 1e-6)
+    # moments and two passes a block
+    assert report["passes"] == 1 + 2 * report["blocks"]
+    assert principal_angle(e.components, vt[:5]) <= 1e-2
+
+
+@pytest.fixture
+def avx2_at_most():
+    """Caps the kernels at AVX2 (where auto weighs the randomized method) for one test."""
+    levels = mlr._core.supported_isas()
+    mlr._core.set_max_isa("avx2" if "avx2" in levels else "scalar")
+    yield
+    mlr._core.set_max_isa("amx")
+
+
+def test_auto_reports_its_choice(rng, avx2_at_most):
+    # wide uint8 data, few components: predicted cheaper randomized, and certified
+    X = structured(rng, 700, 3000)
+    e, report = mlr.learn(X, n_components=2, return_report=True)
+    assert report["method"] == "randomized" and report["certified"] and report["bound"] <= 1e-6
+    exact, exact_report = mlr.learn(X, n_components=2, method="exact", return_report=True)
+    assert exact_report == {"method": "exact", "fell_back": False, "passes": 2, "blocks": 0,
+                            "certified": True, "bound": 0.0,
+                            "multiply_adds": 700**2 * 3000 / 2 + 700 * 3000 * 2}
+    np.testing.assert_allclose(e.eigenvalues, exact.eigenvalues, rtol=1e-6)
+    # one block cannot certify 1e-12: the model is the exact method's
+    fallback, fallback_report = mlr.learn(X, n_components=2, tolerance=1e-12, power_iterations=0,
+                                          return_report=True)
+    assert fallback_report["fell_back"] and fallback_report["method"] == "exact"
+    np.testing.assert_array_equal(fallback.components, exact.components)
+    # float data are exact at this size
+    assert mlr.learn(X.astype(np.float32), n_components=2, return_report=True)[1]["method"] == "exact"
+
+
+def test_an_unreachable_tolerance_stops_and_warns(rng):
+    X = structured(rng, 200, 3000)
+    with pytest.warns(RuntimeWarning, match="stopped at a certified relative eigenvalue error"):
+        e, report = mlr.learn(X, n_components=3, method="randomized", tolerance=1e-15, return_report=True)
+    assert not report["certified"] and report["bound"] > 1e-15
+    _, s, _ = centred_svd(X)
+    np.testing.assert_allclose(e.eigenvalues, s[:3] ** 2, rtol=1e-8)

@@ -85,3 +85,14 @@ def test_constant_data(dtype, method):
 def test_preprocess_must_match(X):
     with pytest.raises(ValueError, match="produces 12 features, the data has 50"):
         mlr.learn(X, preprocess=mlr.Preprocess.vector(12))
+
+
+@pytest.mark.parametrize("tolerance", [0.0, 1.0, -1e-6, float("nan")])
+def test_tolerance_out_of_range(X, tolerance):
+    with pytest.raises(ValueError, match=r"tolerance must be in \(0, 1\)"):
+        mlr.learn(X, method="randomized", tolerance=tolerance)
+
+
+def test_tolerance_not_a_number(X):
+    with pytest.raises(TypeError, match="tolerance must be a number"):
+        mlr.learn(X, tolerance="tight")

@@ -32,6 +32,8 @@ def test_one_file_round_trip_and_recognition(memory, tmp_path):
     card = model.card
     assert card["samples"] == 60 and card["recordings"] == 2 and card["outputs"] == ["action"]
     assert card["learned"]["n_components"] == 5
+    assert card["learned"]["report"]["method"] in ("exact", "randomized")
+    assert card["learned"]["report"]["certified"]
     path = model.save(tmp_path / "m.mlr")
     assert sorted(p.name for p in tmp_path.iterdir()) == ["m.mlr"]  # one file
     back = mlr.Model.load(path)

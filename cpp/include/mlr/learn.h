@@ -12,13 +12,36 @@
 namespace mlr {
 
 enum class LearnMethod {
-  kAuto,        ///< exact when min(t, d) <= kExactLimit, else randomized
+  kAuto,        ///< the one predicted to be faster (see learn()), exact where in doubt
   kExact,       ///< Gram matrix of the smaller side, top eigenpairs, exact to rounding
-  kRandomized,  ///< Halko et al. range finder with power iterations, streaming over pixels
+  kRandomized,  ///< block Krylov over products with the data, certified to `tolerance`
 };
 
-/// Above this min(t, d), kAuto chooses the randomized method.
+/// Above this min(t, d), kAuto chooses the randomized method whatever the cost model says.
 inline constexpr int64_t kExactLimit = 20000;
+/// kAuto's prediction of the randomized method's blocks (the paper's workload takes 2
+/// at 1e-6: bench/learn_bench.py).
+inline constexpr int kAutoBlocks = 3;
+/// Randomized: the default columns of a block beyond the components wanted (on the
+/// paper's workload 3 and 4 were fastest, 2 and 6 to 10 slower: bench/learn_bench.py).
+inline constexpr int kDefaultOversampling = 4;
+
+/// What learning did (LearnOptions::report).
+struct LearnReport {
+  LearnMethod method = LearnMethod::kExact;  ///< the method that produced the model
+  /// kAuto tried the randomized method, which was not certified within its budget, so
+  /// the model is the exact method's.
+  bool fell_back = false;
+  int passes = 0;          ///< passes over the data (products; the exact method: 1 or 2)
+  int blocks = 0;          ///< randomized: Krylov blocks
+  bool certified = true;   ///< every kept eigenvalue within `tolerance` (exact: true)
+  /// Randomized: the largest certified bound on |lambda - value| / value over the kept
+  /// eigenvalues (exact: 0).
+  double bound = 0;
+  /// Multiply-adds of the passes over the data (exact: the Gram's min(t, d)^2 max(t, d)
+  /// / 2 and the mapping back; randomized: its products), both methods' when one fell back.
+  double multiply_adds = 0;
+};
 
 struct LearnOptions {
   /// Components to keep; 0 chooses by retained_variance.
@@ -31,11 +54,19 @@ struct LearnOptions {
   /// min(t - 1, d) is that bound.
   int64_t max_components = 0;
   LearnMethod method = LearnMethod::kAuto;
-  /// Randomized: extra columns of the random sketch.
-  int oversampling = 10;
-  /// Randomized: power iterations; -1 iterates until the leading singular values
-  /// change by less than 1e-10 of the largest (at most 40 iterations).
+  /// Randomized: columns of a block beyond the components wanted (a retained_variance
+  /// rule first wants min(32, max_components or min(t - 1, d))).
+  int oversampling = kDefaultOversampling;
+  /// Randomized: -1 adds blocks until every kept eigenvalue is certified to `tolerance`;
+  /// q >= 0 stops after q + 1 blocks, certified or not.
   int power_iterations = -1;
+  /// Randomized: the relative eigenvalue error to certify, in (0, 1): for each kept
+  /// eigenvalue, a bound from its residual (Kato-Temple, else Bauer-Fike) and the
+  /// products' rounding (about 1e-9 relative) on |lambda - value| <= tolerance * value
+  /// (a value below 2^-20 of the largest, as in rank-deficient data, is certified as
+  /// numerically zero: its bound below 2^-20 of the largest).
+  /// Below what the rounding allows, learning stops uncertified (LearnReport says so).
+  double tolerance = 1e-6;
   /// Seed of the random start vectors (randomized sketch, Lanczos start).
   uint64_t seed = 0;
   /// Recorded in the model as the transform that produced the samples; not applied.
@@ -44,14 +75,26 @@ struct LearnOptions {
   /// Called on the calling thread with the fraction of work done, in [0, 1]. It may
   /// throw to cancel learning; the exception reaches the caller.
   std::function<void(double)> progress;
+  /// If not null, receives what learning did.
+  LearnReport* report = nullptr;
 };
 
 /// Learns the eigenspace of t samples given as the columns of x (d x t; the bytes of
 /// a C-order numpy array (t, d)); x is read in place, never copied whole.
 ///
+/// kAuto, for uint8 data on the AVX2 and scalar kernel levels, predicts both costs in
+/// multiply-adds: the exact Gram's min(t, d)^2 max(t, d) / 2 (plus t d n for mapping
+/// back) against kAutoBlocks blocks of 3 t d l (l columns a block). Where the
+/// randomized method's is below half the exact one's, it runs with that half as its
+/// budget, and the exact method takes over if it is not certified within it. Float
+/// data, uint8 where the prediction says otherwise, and every level above AVX2 (whose
+/// exact Gram kernels are faster, the randomized products being AVX2's) learn exactly
+/// up to min(t, d) = kExactLimit.
+///
 /// Throws std::invalid_argument, naming expected and actual values, for t < 2, d < 1,
 /// n_components outside [1, min(t - 1, d)], retained_variance outside (0, 1], both
-/// given, n_components with max_components or max_components < 0, NaN or Inf values, or data with zero variance.
+/// given, n_components with max_components or max_components < 0, oversampling < 0,
+/// power_iterations < -1, tolerance outside (0, 1), NaN or Inf values, or data with zero variance.
 Eigenspace learn(const SamplesRef<uint8_t>& x, const LearnOptions& options = {});
 Eigenspace learn(const SamplesRef<float>& x, const LearnOptions& options = {});
 Eigenspace learn(SampleView<uint8_t> x, const LearnOptions& options = {});

@@ -1,0 +1,60 @@
+// Internal: the top eigenpairs of phi^T phi (t <= d) or phi phi^T (d < t) by block
+// Krylov iteration over products with the centred data, stopped when every kept
+// eigenvalue is certified by its residual to a relative tolerance.
+#pragma once
+
+#include <Eigen/Core>
+#include <cstdint>
+
+#include "centred_data.h"
+#include "progress.h"
+
+namespace mlr::detail {
+
+/// Values below this fraction of the largest are numerically zero: certified as zero
+/// once their bound is below it too, not relative to themselves.
+inline constexpr double kZero = 0x1p-20;
+
+struct KrylovOptions {
+  /// Eigenpairs to certify; 0: the fewest whose values reach `fraction` of the total.
+  int64_t n = 0;
+  double fraction = 0.95;
+  /// Columns of a block (at least n + 1 when n is given).
+  int64_t block = 16;
+  /// Relative bound to certify: |lambda_i - value_i| <= tolerance * value_i (for a value
+  /// numerically zero, see kZero).
+  double tolerance = 1e-6;
+  /// > 0: exactly this many blocks, certified or not. Otherwise blocks are added until
+  /// certified, or until the bounds stall (a tolerance below the rounding's reach).
+  int blocks = 0;
+  /// > 0: give up (uncertified) before a block would pass this many multiply-adds.
+  double work_limit = 0;
+  uint64_t seed = 0;
+};
+
+struct KrylovResult {
+  /// Ritz values (eigenvalues of the short side's Gram), descending, k of them.
+  Eigen::VectorXd values;
+  /// Their Ritz vectors on the short side (samples when t <= d), orthonormal.
+  Eigen::MatrixXd vectors;
+  /// t <= d: phi vectors (d x k), from the images the iteration kept (no further pass);
+  /// empty when a budget stopped it right after a restart.
+  Eigen::MatrixXd images;
+  /// Upper bounds on |lambda_i - values_i|. The Ritz values are lower bounds but for
+  /// the products' rounding, whose share (about 1e-9 relative) the bounds include.
+  Eigen::VectorXd bounds;
+  /// Residual norms |A v_i - values_i v_i|, rounding of the products included.
+  Eigen::VectorXd residuals;
+  bool samples_side = true;
+  bool certified = false;
+  int passes = 0;  ///< products with the data (each one pass over it)
+  int blocks = 0;
+  double work = 0;  ///< multiply-adds of those products
+};
+
+KrylovResult block_krylov(const CentredData& phi, const KrylovOptions& options, const Progress& progress);
+
+/// rows x cols standard normal values from `seed` (the same on every platform).
+Eigen::MatrixXd gaussian_matrix(int64_t rows, int64_t cols, uint64_t seed);
+
+}  // namespace mlr::detail
