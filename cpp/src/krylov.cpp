@@ -285,7 +285,8 @@ KrylovResult block_krylov(const CentredData& phi, const KrylovOptions& o, const 
       const int64_t keep = std::min<int64_t>(l, ritz.vectors.cols());
       start.leftCols(keep) = ritz.vectors.leftCols(keep);
       u = next_block(start, Eigen::MatrixXd(s, 0), rng);
-    } else if (m >= cap_of(l)) {  // the space is full: restart from the best l Ritz vectors
+    } else if (m >= cap_of(l)) {  // the space is full: restart from the best Ritz vectors,
+      l = std::min(s, std::max(l, k + 1));  // as many as are wanted and one beyond
       ub.resize(s, 0);
       yb.resize(s, 0);
       images.clear();

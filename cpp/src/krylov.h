@@ -40,8 +40,9 @@ struct KrylovResult {
   /// t <= d: phi vectors (d x k), from the images the iteration kept (no further pass);
   /// empty when a budget stopped it right after a restart.
   Eigen::MatrixXd images;
-  /// Upper bounds on |lambda_i - values_i|. The Ritz values are lower bounds but for
-  /// the products' rounding, whose share (about 1e-9 relative) the bounds include.
+  /// Upper bounds on |lambda_i - values_i|, if the space missed no eigenvalue above the
+  /// kept ones. The Ritz values are lower bounds but for the products' rounding, whose
+  /// share the bounds include.
   Eigen::VectorXd bounds;
   /// Residual norms |A v_i - values_i v_i|, rounding of the products included.
   Eigen::VectorXd residuals;

@@ -257,10 +257,6 @@ Eigen::MatrixXd quantized_transpose_times(SampleView<uint8_t> x, const IntegerMo
                                           const RoundedColumns& q, const Progress& progress) {
   const int64_t t = x.samples, d = x.features, l = q.cols, columns = l * q.digits;
   check_rows(q, d, "q");
-  if (t >= (int64_t{1} << 29)) {
-    throw std::invalid_argument("learn: the randomized method's integer products hold up to 2^29 samples, got " +
-                                std::to_string(t));
-  }
   const ThinI16Kernels& kernel = select_kernels<ThinI16Kernels>();
   const int groups = groups_of(columns);
   const int64_t blocks = (d + kTransposeBlock - 1) / kTransposeBlock;
@@ -273,8 +269,7 @@ Eigen::MatrixXd quantized_transpose_times(SampleView<uint8_t> x, const IntegerMo
       for (int64_t c = 0; c < columns; ++c) std::memcpy(out + c * n, q.values.data() + c * d + p0, len * sizeof(int16_t));
     }
   });
-  // sum_p sums_p * digit(p, c), by blocks (each |term| < 255 t 2^15: int64 while the
-  // block's sum stays below 2^63)
+  // sum_p sums_p * digit(p, c), by blocks, in 128 bits (each |term| < 255 t 2^15)
   std::vector<__int128> weighted_sums(columns, 0);
   {
     std::vector<std::vector<__int128>> partial_sums(blocks, std::vector<__int128>(columns, 0));
@@ -283,8 +278,8 @@ Eigen::MatrixXd quantized_transpose_times(SampleView<uint8_t> x, const IntegerMo
         const int64_t p0 = b * kTransposeBlock, len = std::min(kTransposeBlock, d - p0);
         for (int64_t c = 0; c < columns; ++c) {
           const int16_t* column = q.values.data() + c * d + p0;
-          int64_t s = 0;  // 2048 terms of < 2^8 t 2^15: fits while t < 2^29
-          for (int64_t p = 0; p < len; ++p) s += moments.sums[p0 + p] * column[p];
+          __int128 s = 0;
+          for (int64_t p = 0; p < len; ++p) s += static_cast<__int128>(moments.sums[p0 + p] * column[p]);
           partial_sums[b][c] = s;
         }
       }

@@ -69,8 +69,10 @@ def learn(
         Randomized: the relative eigenvalue error to certify, in (0, 1). For
         each kept eigenvalue its residual bounds |lambda - value| (Kato-Temple
         where the next value is separated, else Bauer-Fike), the products'
-        rounding (about 1e-9 relative) included. Below what that rounding
-        allows, it stops uncertified and warns.
+        rounding included. Below what that rounding allows, it stops
+        uncertified and warns. The certificate assumes the space found every
+        eigenvalue above the kept ones (a random start misses one only when it
+        repeats more times than a block has columns).
     seed : int
         Seed of the random start vectors; results are reproducible.
     preprocess : mlr.Preprocess, optional

@@ -62,10 +62,14 @@ struct LearnOptions {
   int power_iterations = -1;
   /// Randomized: the relative eigenvalue error to certify, in (0, 1): for each kept
   /// eigenvalue, a bound from its residual (Kato-Temple, else Bauer-Fike) and the
-  /// products' rounding (about 1e-9 relative) on |lambda - value| <= tolerance * value
+  /// products' rounding (2^-30 of each column, amplified by at most sqrt(total) / value)
+  /// on |lambda - value| <= tolerance * value
   /// (a value below 2^-20 of the largest, as in rank-deficient data, is certified as
   /// numerically zero: its bound below 2^-20 of the largest).
   /// Below what the rounding allows, learning stops uncertified (LearnReport says so).
+  /// The certificate assumes the space found every eigenvalue above the kept ones (a
+  /// random start misses one only when it repeats more than a block's columns); for
+  /// float data the double products' own rounding is not counted.
   double tolerance = 1e-6;
   /// Seed of the random start vectors (randomized sketch, Lanczos start).
   uint64_t seed = 0;
