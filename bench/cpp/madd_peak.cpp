@@ -22,6 +22,8 @@
 #include <thread>
 #include <vector>
 
+#include "thread_list.h"
+
 namespace {
 
 using Clock = std::chrono::steady_clock;
@@ -82,15 +84,7 @@ int main(int argc, char** argv) {
     for (int i = 1; i < argc; ++i) {
       const std::string arg = argv[i];
       if (arg == "--threads" && i + 1 < argc) {
-        thread_counts.clear();
-        std::stringstream in(argv[++i]);
-        std::string item;
-        while (std::getline(in, item, ',')) {
-          const int value = std::stoi(item);
-          if (value < 1 || value > 256) throw std::invalid_argument("--threads: expected 1..256, got " + item);
-          thread_counts.push_back(value);
-        }
-        if (thread_counts.empty()) throw std::invalid_argument("--threads: expected a list like 1,2");
+        thread_counts = ParseThreads(argv[++i]);
       } else if (arg == "--repeats" && i + 1 < argc) {
         repeats = std::stoi(argv[++i]);
         if (repeats < 1) throw std::invalid_argument("--repeats: expected >= 1, got " + std::to_string(repeats));

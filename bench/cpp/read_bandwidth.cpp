@@ -22,6 +22,8 @@
 #include <thread>
 #include <vector>
 
+#include "thread_list.h"
+
 #if defined(__AVX512F__) || defined(__AVX2__)
 #include <immintrin.h>
 #endif
@@ -113,19 +115,6 @@ double RunSeconds(const float* data, std::size_t count, int threads, int passes,
   const double seconds = std::chrono::duration<double>(Clock::now() - start).count();
   for (float v : partial) *sink += v;  // keeps the sums from being optimised away
   return seconds;
-}
-
-std::vector<int> ParseThreads(const std::string& text) {
-  std::vector<int> threads;
-  std::stringstream in(text);
-  std::string item;
-  while (std::getline(in, item, ',')) {
-    const int value = std::stoi(item);
-    if (value < 1 || value > 256) throw std::invalid_argument("--threads: expected 1..256, got " + item);
-    threads.push_back(value);
-  }
-  if (threads.empty()) throw std::invalid_argument("--threads: expected a list like 1,2, got '" + text + "'");
-  return threads;
 }
 
 }  // namespace
