@@ -45,6 +45,7 @@ add_library(mlr_core
   src/recognizer_file.cpp
   src/recording.cpp
   src/sample.cpp
+  src/sample_source.cpp
   src/schema.cpp
   src/seed_layout.cpp
   src/symmetric_eigen.cpp

@@ -11,9 +11,9 @@ namespace {
 
 class ByteData final : public CentredData {
  public:
-  explicit ByteData(SampleView<uint8_t> x) : x_(x), moments_(integer_moments(x)) {
-    samples_ = x.samples;
-    features_ = x.features;
+  explicit ByteData(std::unique_ptr<SampleSource> x) : x_(std::move(x)), moments_(integer_moments(*x_)) {
+    samples_ = x_->samples();
+    features_ = x_->features();
     mean_ = moments_.mean;
     total_ = moments_.total;
   }
@@ -21,13 +21,13 @@ class ByteData final : public CentredData {
                         const Progress& progress) const override {
     const RoundedColumns rounded = round_columns(w, digits);
     report(rounded, out);
-    return quantized_times(x_, moments_, rounded, progress);
+    return quantized_times(*x_, moments_, rounded, progress);
   }
   Eigen::MatrixXd transpose_times(const Eigen::MatrixXd& q, int digits, Rounded out,
                                   const Progress& progress) const override {
     const RoundedColumns rounded = round_columns(q, digits);
     report(rounded, out);
-    return quantized_transpose_times(x_, moments_, rounded, progress);
+    return quantized_transpose_times(*x_, moments_, rounded, progress);
   }
   double work(int64_t l, int digits) const override {
     return static_cast<double>(samples_) * static_cast<double>(features_) * static_cast<double>(l * digits);
@@ -39,7 +39,7 @@ class ByteData final : public CentredData {
     if (out.moved != nullptr) *out.moved = rounded.error;
   }
 
-  SampleView<uint8_t> x_;
+  std::unique_ptr<SampleSource> x_;
   IntegerMoments moments_;
 };
 
@@ -75,7 +75,12 @@ class FloatData final : public CentredData {
 
 }  // namespace
 
-std::unique_ptr<CentredData> centred_data(SampleView<uint8_t> x) { return std::make_unique<ByteData>(x); }
+std::unique_ptr<CentredData> centred_data(SampleView<uint8_t> x) {
+  return std::make_unique<ByteData>(samples_in_memory(x));
+}
+std::unique_ptr<CentredData> centred_data(std::unique_ptr<SampleSource> x) {
+  return std::make_unique<ByteData>(std::move(x));
+}
 std::unique_ptr<CentredData> centred_data(SampleView<float> x) { return std::make_unique<FloatData>(x); }
 
 }  // namespace mlr::detail

@@ -9,6 +9,7 @@
 
 #include "mlr/samples.h"
 #include "progress.h"
+#include "sample_source.h"
 
 namespace mlr::detail {
 
@@ -51,5 +52,7 @@ class CentredData {
 /// and total.
 std::unique_ptr<CentredData> centred_data(SampleView<uint8_t> x);
 std::unique_ptr<CentredData> centred_data(SampleView<float> x);
+/// uint8 samples a chunk at a time (a file larger than memory): each product one pass.
+std::unique_ptr<CentredData> centred_data(std::unique_ptr<SampleSource> x);
 
 }  // namespace mlr::detail

@@ -45,6 +45,22 @@ void InputFile::read(char* out, size_t n) {
   }
 }
 
+void InputFile::read_at(uint64_t offset, char* out, size_t n) const {
+  while (n > 0) {
+    const ssize_t got = ::pread(fd_, out, n, static_cast<off_t>(offset));
+    if (got < 0) {
+      if (errno == EINTR) continue;
+      throw IoError(path_, "read", errno);
+    }
+    if (got == 0) throw FormatError(path_, "the file shrank while it was being read");
+    out += got;
+    n -= static_cast<size_t>(got);
+    offset += static_cast<uint64_t>(got);
+  }
+}
+
+void InputFile::advise_sequential() const noexcept { ::posix_fadvise(fd_, 0, 0, POSIX_FADV_SEQUENTIAL); }
+
 std::string InputFile::read_rest(uint64_t max_bytes) {
   const uint64_t left = size_ > position_ ? size_ - position_ : 0;
   if (left > max_bytes) {

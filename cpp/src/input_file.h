@@ -19,6 +19,10 @@ class InputFile {
   /// Reads exactly n bytes at the current position; throws FormatError if the file
   /// ends first, IoError on a read error.
   void read(char* out, size_t n);
+  /// Reads exactly n bytes from `offset` (the position is not used or moved), likewise.
+  void read_at(uint64_t offset, char* out, size_t n) const;
+  /// Tells the kernel the file will be read from start to end (read-ahead).
+  void advise_sequential() const noexcept;
   /// The rest of the file, after checking it is at most max_bytes (FormatError).
   std::string read_rest(uint64_t max_bytes);
 

@@ -166,7 +166,8 @@ KrylovResult block_krylov(const CentredData& phi, const KrylovOptions& o, const 
   int64_t l = std::clamp<int64_t>(std::max(o.block, o.n + 1), 1, s);
   // the space: at most 4 blocks (or l + 64 columns), and its images on the long side
   // (doubles) within a quarter of the data's t d values or 64 MiB
-  const double budget = std::max(static_cast<double>(int64_t{64} << 20), phi.work(1, 1) / 4);
+  const double budget = o.image_budget > 0 ? o.image_budget
+                                           : std::max(static_cast<double>(int64_t{64} << 20), phi.work(1, 1) / 4);
   auto cap_of = [&](int64_t block) {
     const auto room = static_cast<int64_t>(budget / (8.0 * static_cast<double>(long_side)));
     return std::min({s, std::max(4 * block, block + 64), std::max(2 * block, room)});

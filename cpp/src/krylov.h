@@ -29,6 +29,10 @@ struct KrylovOptions {
   int blocks = 0;
   /// > 0: give up (uncertified) before a block would pass this many multiply-adds.
   double work_limit = 0;
+  /// > 0: bytes the images of the space (on the long side, in double) may take; at
+  /// least two blocks' are kept whatever it says. 0: a quarter of the data's t d
+  /// values' count, or 64 MiB, whichever is more.
+  double image_budget = 0;
   uint64_t seed = 0;
 };
 

@@ -28,18 +28,31 @@ Memory Memory::open(const std::string& root, bool verify_images) {
   }
   if (error) throw IoError(root, "list", error.value());
   std::sort(folders.begin(), folders.end());
+  m.add(folders, verify_images);
+  return m;
+}
+
+std::string Memory::where() const { return root_.empty() ? "the list of recordings" : root_; }
+
+Memory Memory::of(const std::vector<std::string>& recordings, bool verify_images) {
+  Memory m;
+  m.add(recordings, verify_images);
+  return m;
+}
+
+void Memory::add(const std::vector<std::string>& folders, bool verify_images) {
   for (const std::string& folder : folders) {
     try {
-      m.recordings_.push_back(RecordingReader::open(folder));
+      recordings_.push_back(RecordingReader::open(folder));
     } catch (const std::exception& e) {
-      m.skipped_.push_back(e.what());
+      skipped_.push_back(e.what());
     }
   }
-  for (size_t r = 0; r < m.recordings_.size(); ++r) {
-    const RecordingReader& rec = m.recordings_[r];
+  for (size_t r = 0; r < recordings_.size(); ++r) {
+    const RecordingReader& rec = recordings_[r];
     std::vector<bool> bad(rec.size(), false);
     for (const RecordingIssue& issue : verify_images ? rec.check() : rec.issues()) {
-      m.issues_.push_back(issue);
+      issues_.push_back(issue);
       if (issue.kind == RecordingIssue::Kind::kMissingImage || issue.kind == RecordingIssue::Kind::kDamagedImage) {
         for (int64_t i = 0; i < rec.size(); ++i) {
           if (rec.index(i) == issue.sample) bad[i] = true;
@@ -47,10 +60,9 @@ Memory Memory::open(const std::string& root, bool verify_images) {
       }
     }
     for (int64_t i = 0; i < rec.size(); ++i) {
-      if (!bad[i]) m.rows_.push_back(Row{static_cast<int>(r), i});
+      if (!bad[i]) rows_.push_back(Row{static_cast<int>(r), i});
     }
   }
-  return m;
 }
 
 std::vector<Provenance> Memory::provenance() const {
@@ -100,7 +112,7 @@ Sample schema_sample(const Schema& schema) {
 }  // namespace
 
 std::string Memory::resolve(const PreprocessPart& part, bool image) const {
-  if (recordings_.empty()) throw std::invalid_argument("Memory: " + root_ + " holds no recordings");
+  if (recordings_.empty()) throw std::invalid_argument("Memory: " + where() + " holds no recordings");
   if (!part.channel.empty()) {
     for (const RecordingReader& rec : recordings_) (void)rec.schema().channel(part.channel);  // names the channels
     return part.channel;
@@ -197,7 +209,7 @@ void Memory::inputs(const Preprocess& preprocess, float* out, const std::functio
 }
 
 int64_t Memory::output_size(const std::vector<std::string>& channels) const {
-  if (recordings_.empty()) throw std::invalid_argument("Memory: " + root_ + " holds no recordings");
+  if (recordings_.empty()) throw std::invalid_argument("Memory: " + where() + " holds no recordings");
   if (channels.empty()) throw std::invalid_argument("Memory: expected at least one output channel");
   int64_t total = 0;
   for (const std::string& name : channels) {

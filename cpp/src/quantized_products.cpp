@@ -13,6 +13,7 @@
 
 #include "kernels/thin_i16_kernels.h"
 #include "parallel_for.h"
+#include "sample_source.h"
 
 namespace mlr::detail {
 namespace {
@@ -22,6 +23,8 @@ constexpr int64_t kTimesBlock = 512;               // features of one times() ta
 constexpr int64_t kTimesChunk = kThinI16MaxSamples;  // samples of one times() call
 constexpr int64_t kTransposeBlock = kThinI16MaxFeatures;
 constexpr int64_t kTransposeChunk = 64;  // samples of one transpose_times() task
+static_assert(kChunkAlign % kTimesChunk == 0 && kChunkAlign % 2 == 0,
+              "a source's chunks must keep the times() calls and the sample pairs whole");
 
 int64_t round_up16(int64_t v) { return (v + 15) / 16 * 16; }
 int groups_of(int64_t columns) { return static_cast<int>((columns + kGroup - 1) / kGroup); }
@@ -51,43 +54,47 @@ void check_rows(const RoundedColumns& m, int64_t rows, const char* what) {
 
 }  // namespace
 
-IntegerMoments integer_moments(SampleView<uint8_t> x) {
-  const int64_t t = x.samples, d = x.features;
+IntegerMoments integer_moments(const SampleSource& x) {
+  const int64_t t = x.samples(), d = x.features();
   IntegerMoments m;
   m.sums.assign(d, 0);
   m.mean.resize(d);
   constexpr int64_t kBlock = 4096;
   constexpr int64_t kChunk = 32768;  // samples a 32-bit sum of squares holds: 255^2 * 32768 < 2^31
   const int64_t blocks = (d + kBlock - 1) / kBlock;
+  std::vector<int64_t> squares(d, 0);
+  x.for_each_chunk([&](SampleView<uint8_t> chunk, int64_t) {
+    parallel_for(blocks, 1, [&](int64_t b, int64_t, int) {
+      const int64_t begin = b * kBlock, len = std::min(kBlock, d - begin);
+      std::vector<int32_t> s32(len), ss32(len);
+      for (int64_t j0 = 0; j0 < chunk.samples; j0 += kChunk) {
+        std::fill(s32.begin(), s32.end(), 0);
+        std::fill(ss32.begin(), ss32.end(), 0);
+        int32_t* sp = s32.data();
+        int32_t* ssp = ss32.data();
+        for (int64_t j = j0; j < std::min(chunk.samples, j0 + kChunk); ++j) {
+          const uint8_t* in = chunk.sample(j) + begin;
+#pragma omp simd
+          for (int64_t p = 0; p < len; ++p) {
+            const int32_t v = in[p];
+            sp[p] += v;
+            ssp[p] += v * v;
+          }
+        }
+        for (int64_t p = 0; p < len; ++p) {
+          m.sums[begin + p] += s32[p];
+          squares[begin + p] += ss32[p];
+        }
+      }
+    });
+  });
   std::vector<__int128> partial(blocks, 0);
   parallel_for(blocks, 1, [&](int64_t b, int64_t, int) {
     const int64_t begin = b * kBlock, len = std::min(kBlock, d - begin);
-    std::vector<int64_t> s(len, 0), ss(len, 0);
-    std::vector<int32_t> s32(len), ss32(len);
-    for (int64_t j0 = 0; j0 < t; j0 += kChunk) {
-      std::fill(s32.begin(), s32.end(), 0);
-      std::fill(ss32.begin(), ss32.end(), 0);
-      int32_t* sp = s32.data();
-      int32_t* ssp = ss32.data();
-      for (int64_t j = j0; j < std::min(t, j0 + kChunk); ++j) {
-        const uint8_t* in = x.sample(j) + begin;
-#pragma omp simd
-        for (int64_t p = 0; p < len; ++p) {
-          const int32_t v = in[p];
-          sp[p] += v;
-          ssp[p] += v * v;
-        }
-      }
-      for (int64_t p = 0; p < len; ++p) {
-        s[p] += s32[p];
-        ss[p] += ss32[p];
-      }
-    }
     __int128 acc = 0;  // t * (sum of squared deviations)
-    for (int64_t p = 0; p < len; ++p) {
-      m.sums[begin + p] = s[p];
-      m.mean[begin + p] = static_cast<double>(s[p]) / static_cast<double>(t);
-      acc += static_cast<__int128>(t) * ss[p] - static_cast<__int128>(s[p]) * s[p];
+    for (int64_t p = begin; p < begin + len; ++p) {
+      m.mean[p] = static_cast<double>(m.sums[p]) / static_cast<double>(t);
+      acc += static_cast<__int128>(t) * squares[p] - static_cast<__int128>(m.sums[p]) * m.sums[p];
     }
     partial[b] = acc;
   });
@@ -96,6 +103,8 @@ IntegerMoments integer_moments(SampleView<uint8_t> x) {
   m.total = static_cast<double>(sum) / static_cast<double>(t);
   return m;
 }
+
+IntegerMoments integer_moments(SampleView<uint8_t> x) { return integer_moments(*samples_in_memory(x)); }
 
 // v rounded to the nearest integer (ties to even), for |v| < 2^51: adding and taking
 // away 1.5 * 2^52 leaves no fraction bits (the default rounding mode)
@@ -168,9 +177,9 @@ Eigen::MatrixXd RoundedColumns::matrix() const {
   return m;
 }
 
-Eigen::MatrixXd quantized_times(SampleView<uint8_t> x, const IntegerMoments& moments, const RoundedColumns& w,
+Eigen::MatrixXd quantized_times(const SampleSource& x, const IntegerMoments& moments, const RoundedColumns& w,
                                 const Progress& progress) {
-  const int64_t t = x.samples, d = x.features, l = w.cols, columns = l * w.digits;
+  const int64_t t = x.samples(), d = x.features(), l = w.cols, columns = l * w.digits;
   check_rows(w, t, "w");
   const ThinI16Kernels& kernel = select_kernels<ThinI16Kernels>();
   const int groups = groups_of(columns);
@@ -200,36 +209,20 @@ Eigen::MatrixXd quantized_times(SampleView<uint8_t> x, const IntegerMoments& mom
     std::vector<uint8_t> rows;
   };
   std::vector<Scratch> scratch(team_size());
+  // samples in one chunk: each block is finished as soon as its sums are; in several,
+  // every block's integer sums are kept until the last chunk (exact, so the chunks
+  // change nothing)
+  const bool one_chunk = x.chunks() == 1;
+  std::vector<int64_t> kept(one_chunk ? 0 : static_cast<size_t>(blocks * columns * kTimesBlock), 0);
   // t * integer fits in 64 bits when t^2 * 255 * 2^(15 digits) < 2^62: the fast path
   const bool narrow = static_cast<double>(t) * static_cast<double>(t) * 255.0 * std::ldexp(1.0, 15 * w.digits) <
                       std::ldexp(1.0, 62);
   std::vector<double> scales(l);
   for (int64_t c = 0; c < l; ++c) scales[c] = std::ldexp(1.0, w.unit[c]);
-  parallel_for(blocks, 1, [&](int64_t b, int64_t, int thread) {
-    const int64_t p0 = b * kTimesBlock, len = std::min(kTimesBlock, d - p0);
-    const int64_t n = round_up16(len);  // the ragged last block's tail is copied, zero padded
-    Scratch& own = scratch[thread];
-    own.acc.assign(static_cast<size_t>(columns * n), 0);
-    own.packed.resize(static_cast<size_t>((kTimesChunk / 2) * n * 2));
-    if (n != len) own.rows.assign(static_cast<size_t>(kTimesChunk * n), 0);
-    for (int64_t j0 = 0; j0 < t; j0 += kTimesChunk) {
-      const int64_t tc = std::min(kTimesChunk, t - j0);
-      const uint8_t* base = x.sample(j0) + p0;
-      int64_t stride = x.stride;
-      if (n != len) {
-        for (int64_t j = 0; j < tc; ++j) std::memcpy(own.rows.data() + j * n, base + j * x.stride, len);
-        base = own.rows.data();
-        stride = n;
-      }
-      kernel.pack_pairs(base, stride, tc, n, own.packed.data());
-      for (int g = 0; g < groups; ++g) {
-        const int width = group_width(columns, g);
-        const int16_t* wg = pairs[g].data() + (j0 / 2) * width * 2;
-        kernel.times(own.packed.data(), tc, n, width, wg, own.acc.data() + g * kGroup * n);
-      }
-    }
+  const auto finish = [&](int64_t b, const int64_t* acc) {
+    const int64_t p0 = b * kTimesBlock, len = std::min(kTimesBlock, d - p0), n = round_up16(len);
     for (int64_t c = 0; c < l; ++c) {
-      const int64_t* digits = own.acc.data() + c * w.digits * n;
+      const int64_t* digits = acc + c * w.digits * n;
       double* out = y.col(c).data() + p0;
       if (narrow) {  // the same values as the 128-bit path below, in 64 bits
         const int64_t shift = w.digits == 2 ? 32768 : 1;
@@ -247,15 +240,57 @@ Eigen::MatrixXd quantized_times(SampleView<uint8_t> x, const IntegerMoments& mom
         }
       }
     }
-    const int64_t finished = done.fetch_add(1) + 1;
-    if (thread == 0) progress.report(static_cast<double>(finished) / static_cast<double>(blocks));
+  };
+  const double steps = static_cast<double>(blocks) * static_cast<double>(x.chunks());
+  x.for_each_chunk([&](SampleView<uint8_t> chunk, int64_t first) {
+    parallel_for(blocks, 1, [&](int64_t b, int64_t, int thread) {
+      const int64_t p0 = b * kTimesBlock, len = std::min(kTimesBlock, d - p0);
+      const int64_t n = round_up16(len);  // the ragged last block's tail is copied, zero padded
+      Scratch& own = scratch[thread];
+      int64_t* acc = nullptr;
+      if (one_chunk) {
+        own.acc.assign(static_cast<size_t>(columns * n), 0);
+        acc = own.acc.data();
+      } else {
+        acc = kept.data() + b * columns * kTimesBlock;
+      }
+      own.packed.resize(static_cast<size_t>((kTimesChunk / 2) * n * 2));
+      if (n != len) own.rows.assign(static_cast<size_t>(kTimesChunk * n), 0);
+      for (int64_t j0 = 0; j0 < chunk.samples; j0 += kTimesChunk) {
+        const int64_t tc = std::min(kTimesChunk, chunk.samples - j0);
+        const uint8_t* base = chunk.sample(j0) + p0;
+        int64_t stride = chunk.stride;
+        if (n != len) {
+          for (int64_t j = 0; j < tc; ++j) std::memcpy(own.rows.data() + j * n, base + j * chunk.stride, len);
+          base = own.rows.data();
+          stride = n;
+        }
+        kernel.pack_pairs(base, stride, tc, n, own.packed.data());
+        for (int g = 0; g < groups; ++g) {
+          const int width = group_width(columns, g);
+          const int16_t* wg = pairs[g].data() + ((first + j0) / 2) * width * 2;
+          kernel.times(own.packed.data(), tc, n, width, wg, acc + g * kGroup * n);
+        }
+      }
+      if (one_chunk) finish(b, acc);
+      const int64_t finished = done.fetch_add(1) + 1;
+      if (thread == 0) progress.report(static_cast<double>(finished) / steps);
+    });
   });
+  if (!one_chunk) {
+    parallel_for(blocks, 1, [&](int64_t b, int64_t, int) { finish(b, kept.data() + b * columns * kTimesBlock); });
+  }
   return y;
 }
 
-Eigen::MatrixXd quantized_transpose_times(SampleView<uint8_t> x, const IntegerMoments& moments,
+Eigen::MatrixXd quantized_times(SampleView<uint8_t> x, const IntegerMoments& moments, const RoundedColumns& w,
+                                const Progress& progress) {
+  return quantized_times(*samples_in_memory(x), moments, w, progress);
+}
+
+Eigen::MatrixXd quantized_transpose_times(const SampleSource& x, const IntegerMoments& moments,
                                           const RoundedColumns& q, const Progress& progress) {
-  const int64_t t = x.samples, d = x.features, l = q.cols, columns = l * q.digits;
+  const int64_t t = x.samples(), d = x.features(), l = q.cols, columns = l * q.digits;
   check_rows(q, d, "q");
   const ThinI16Kernels& kernel = select_kernels<ThinI16Kernels>();
   const int groups = groups_of(columns);
@@ -288,59 +323,77 @@ Eigen::MatrixXd quantized_transpose_times(SampleView<uint8_t> x, const IntegerMo
       for (int64_t c = 0; c < columns; ++c) weighted_sums[c] += part[c];
     }
   }
-
-  // tasks: chunks of samples by segments of feature blocks, each its own partial sums
-  const int64_t chunks = (t + kTransposeChunk - 1) / kTransposeChunk;
-  const int64_t wanted = 4 * team_size();
-  const int64_t segments = std::clamp<int64_t>((wanted + chunks - 1) / chunks, 1, std::min<int64_t>(blocks, 16));
-  const int64_t per_segment = (blocks + segments - 1) / segments;
-  std::vector<std::vector<int64_t>> partial(segments, std::vector<int64_t>(static_cast<size_t>(t * columns), 0));
-  std::atomic<int64_t> done{0};
-  parallel_for(segments * chunks, 1, [&](int64_t task, int64_t, int thread) {
-    const int64_t segment = task / chunks, j0 = (task % chunks) * kTransposeChunk;
-    const int64_t tc = std::min(kTransposeChunk, t - j0);
-    std::vector<int64_t> z(static_cast<size_t>(tc * kGroup));
-    std::vector<uint8_t> rows;
-    int64_t* out = partial[segment].data();
-    for (int64_t b = segment * per_segment; b < std::min(blocks, (segment + 1) * per_segment); ++b) {
-      const int64_t p0 = b * kTransposeBlock, len = std::min(kTransposeBlock, d - p0), n = round_up16(len);
-      const uint8_t* base = x.sample(j0) + p0;
-      int64_t stride = x.stride;
-      if (n != len) {  // the ragged last block, zero padded
-        rows.assign(static_cast<size_t>(tc * n), 0);
-        for (int64_t j = 0; j < tc; ++j) std::memcpy(rows.data() + j * n, base + j * x.stride, len);
-        base = rows.data();
-        stride = n;
-      }
-      const int16_t* qb = packed.data() + b * kTransposeBlock * columns;
-      for (int g = 0; g < groups; ++g) {
-        const int width = group_width(columns, g);
-        std::fill(z.begin(), z.end(), 0);
-        kernel.transpose_times(base, stride, tc, n, width, qb + g * kGroup * n, z.data());
-        for (int64_t j = 0; j < tc; ++j) {
-          for (int c = 0; c < width; ++c) out[(g * kGroup + c) * t + j0 + j] += z[j * width + c];
-        }
-      }
-    }
-    const int64_t finished = done.fetch_add(1) + 1;
-    if (thread == 0) progress.report(static_cast<double>(finished) / static_cast<double>(segments * chunks));
-  });
+  std::vector<__int128> centres(l, 0);
+  for (int64_t c = 0; c < l; ++c) {
+    for (int k = 0; k < q.digits; ++k) centres[c] = centres[c] * 32768 + weighted_sums[c * q.digits + k];
+  }
 
   Eigen::MatrixXd z(t, l);
-  for (int64_t c = 0; c < l; ++c) {
-    __int128 centre = 0;
-    for (int k = 0; k < q.digits; ++k) centre = centre * 32768 + weighted_sums[c * q.digits + k];
-    for (int64_t j = 0; j < t; ++j) {
-      __int128 v = 0;
-      for (int k = 0; k < q.digits; ++k) {
-        int64_t s = 0;
-        for (const auto& part : partial) s += part[(c * q.digits + k) * t + j];
-        v = v * 32768 + s;
+  std::atomic<int64_t> done{0};
+  const int64_t all_tasks = [&] {
+    int64_t n = 0;
+    const int64_t rows = x.chunk_rows();
+    for (int64_t first = 0; first < t; first += rows) n += (std::min(rows, t - first) + kTransposeChunk - 1) / kTransposeChunk;
+    return n;
+  }();
+  // each chunk of samples: tasks of kTransposeChunk samples by segments of feature
+  // blocks, each segment its own partial sums; then the chunk's rows of z
+  x.for_each_chunk([&](SampleView<uint8_t> chunk, int64_t first) {
+    const int64_t tc_all = chunk.samples;
+    const int64_t chunks = (tc_all + kTransposeChunk - 1) / kTransposeChunk;
+    const int64_t wanted = 4 * team_size();
+    const int64_t segments = std::clamp<int64_t>((wanted + chunks - 1) / chunks, 1, std::min<int64_t>(blocks, 16));
+    const int64_t per_segment = (blocks + segments - 1) / segments;
+    std::vector<std::vector<int64_t>> partial(segments, std::vector<int64_t>(static_cast<size_t>(tc_all * columns), 0));
+    parallel_for(segments * chunks, 1, [&](int64_t task, int64_t, int thread) {
+      const int64_t segment = task / chunks, j0 = (task % chunks) * kTransposeChunk;
+      const int64_t tc = std::min(kTransposeChunk, tc_all - j0);
+      std::vector<int64_t> zz(static_cast<size_t>(tc * kGroup));
+      std::vector<uint8_t> rows;
+      int64_t* out = partial[segment].data();
+      for (int64_t b = segment * per_segment; b < std::min(blocks, (segment + 1) * per_segment); ++b) {
+        const int64_t p0 = b * kTransposeBlock, len = std::min(kTransposeBlock, d - p0), n = round_up16(len);
+        const uint8_t* base = chunk.sample(j0) + p0;
+        int64_t stride = chunk.stride;
+        if (n != len) {  // the ragged last block, zero padded
+          rows.assign(static_cast<size_t>(tc * n), 0);
+          for (int64_t j = 0; j < tc; ++j) std::memcpy(rows.data() + j * n, base + j * chunk.stride, len);
+          base = rows.data();
+          stride = n;
+        }
+        const int16_t* qb = packed.data() + b * kTransposeBlock * columns;
+        for (int g = 0; g < groups; ++g) {
+          const int width = group_width(columns, g);
+          std::fill(zz.begin(), zz.end(), 0);
+          kernel.transpose_times(base, stride, tc, n, width, qb + g * kGroup * n, zz.data());
+          for (int64_t j = 0; j < tc; ++j) {
+            for (int c = 0; c < width; ++c) out[(g * kGroup + c) * tc_all + j0 + j] += zz[j * width + c];
+          }
+        }
       }
-      z(j, c) = centred_value(static_cast<__int128>(t) * v - centre, t, q.unit[c]);
+      const int64_t finished = done.fetch_add(1) + 1;
+      if (thread == 0) {
+        progress.report(static_cast<double>(finished) / static_cast<double>(segments * all_tasks));
+      }
+    });
+    for (int64_t c = 0; c < l; ++c) {
+      for (int64_t j = 0; j < tc_all; ++j) {
+        __int128 v = 0;
+        for (int k = 0; k < q.digits; ++k) {
+          int64_t s = 0;
+          for (const auto& part : partial) s += part[(c * q.digits + k) * tc_all + j];
+          v = v * 32768 + s;
+        }
+        z(first + j, c) = centred_value(static_cast<__int128>(t) * v - centres[c], t, q.unit[c]);
+      }
     }
-  }
+  });
   return z;
+}
+
+Eigen::MatrixXd quantized_transpose_times(SampleView<uint8_t> x, const IntegerMoments& moments,
+                                          const RoundedColumns& q, const Progress& progress) {
+  return quantized_transpose_times(*samples_in_memory(x), moments, q, progress);
 }
 
 }  // namespace mlr::detail

@@ -9,6 +9,7 @@
 
 #include "mlr/samples.h"
 #include "progress.h"
+#include "sample_source.h"
 
 namespace mlr::detail {
 
@@ -21,6 +22,7 @@ struct IntegerMoments {
 
 /// One pass over the samples.
 IntegerMoments integer_moments(SampleView<uint8_t> x);
+IntegerMoments integer_moments(const SampleSource& x);
 
 /// A thin matrix rounded by columns to `digits` (1 or 2) int16 digits: column c is
 /// 2^unit[c] times integers of 15 (one digit) or 30 (two) significant bits of its
@@ -40,10 +42,16 @@ struct RoundedColumns {
 RoundedColumns round_columns(const Eigen::MatrixXd& w, int digits);
 
 /// phi w (d x l) for the rounded w (t x l): exact but for one rounding of each entry.
+/// From a source of several chunks, the same values (the sums are integers): one pass
+/// over it, with d x l x digits 64-bit sums kept meanwhile.
 Eigen::MatrixXd quantized_times(SampleView<uint8_t> x, const IntegerMoments& moments, const RoundedColumns& w,
                                 const Progress& progress);
-/// phi^T q (t x l) for the rounded q (d x l), likewise.
+Eigen::MatrixXd quantized_times(const SampleSource& x, const IntegerMoments& moments, const RoundedColumns& w,
+                                const Progress& progress);
+/// phi^T q (t x l) for the rounded q (d x l), likewise (one chunk's rows at a time).
 Eigen::MatrixXd quantized_transpose_times(SampleView<uint8_t> x, const IntegerMoments& moments,
+                                          const RoundedColumns& q, const Progress& progress);
+Eigen::MatrixXd quantized_transpose_times(const SampleSource& x, const IntegerMoments& moments,
                                           const RoundedColumns& q, const Progress& progress);
 
 }  // namespace mlr::detail

@@ -21,6 +21,7 @@ from mlr._core import (
     write_image,
 )
 from mlr._learn import learn
+from mlr.incremental import update
 from mlr.memory import Channel, Memory, Recording, RecordingIssue, Schema
 from mlr.model import Model
 from mlr.view import View
@@ -51,6 +52,7 @@ __all__ = [
     "export_seed",
     "import_seed",
     "learn",
+    "update",
     "num_threads",
     "encode_image",
     "read_image",

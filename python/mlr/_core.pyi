@@ -6,7 +6,7 @@ import collections.abc
 import numpy
 import numpy.typing
 import typing
-__all__: list[str] = ['Channel', 'Eigenspace', 'FormatError', 'LiveModel', 'Memory', 'Model', 'Preprocess', 'PreprocessPart', 'Provenance', 'Reason', 'Recognition', 'Recognizer', 'RecordingIssue', 'RecordingReader', 'RecordingWriter', 'Schema', 'Watch', 'active_isa', 'detected_isa', 'encode_image', 'export_seed', 'import_seed', 'is_seed_recording', 'learn', 'load_images', 'num_threads', 'read_image', 'repair_recording', 'seed_keys', 'set_max_isa', 'set_num_threads', 'sim', 'summarize_episodes', 'supported_isas', 't_quantile_975', 'wilson_interval', 'write_image']
+__all__: list[str] = ['Channel', 'Eigenspace', 'FormatError', 'LiveModel', 'Memory', 'Model', 'Preprocess', 'PreprocessPart', 'Provenance', 'Reason', 'Recognition', 'Recognizer', 'RecordingIssue', 'RecordingReader', 'RecordingWriter', 'Schema', 'Watch', 'active_isa', 'detected_isa', 'encode_image', 'export_seed', 'import_seed', 'is_seed_recording', 'learn', 'learn_file', 'load_images', 'num_threads', 'read_image', 'repair_recording', 'seed_keys', 'set_max_isa', 'set_num_threads', 'sim', 'summarize_episodes', 'supported_isas', 't_quantile_975', 'wilson_interval', 'write_image']
 class FormatError(ValueError):
     """
     A file that is not a valid mlr (or OpenCV) file: truncated, corrupted, foreign or of an unsupported version. The message names the file and the problem.
@@ -466,6 +466,11 @@ class RecordingReader:
     def time_stamps(self) -> numpy.typing.NDArray[numpy.float64]:
         ...
 class Memory:
+    @staticmethod
+    def of(recordings: collections.abc.Sequence[str], verify_images: bool = False) -> Memory:
+        """
+        The given recording folders, in that order (root is empty; nothing is cached).
+        """
     def __init__(self, root: str, verify_images: bool = False) -> None:
         ...
     def fill_inputs(self, preprocess: Preprocess, out: numpy.ndarray, progress: typing.Any = None) -> None:
@@ -608,10 +613,13 @@ class Recognizer:
     all four; ties go to the lowest index.
     
     Recognizer(eigenspace, inputs=None, outputs=..., projections=None,
-    provenance=None, *, rule="vote", novelty_threshold=3.0, safe_output=None)
+    provenance=None, *, rule="vote", novelty_threshold=3.0, safe_output=None,
+    residuals=None)
     
     Give the stored samples as raw ``inputs`` (N, d) (projected once here) or as
-    ``projections`` (N, n) float32; ``outputs`` (N, m) are the commands recorded
+    ``projections`` (N, n) float32, with their ``residuals`` (N,) (the distances from
+    the eigenspace that calibrate novelty; Recognizer.project gives both) if known;
+    ``outputs`` (N, m) are the commands recorded
     with them. ``provenance`` is a list of Provenance or (recording, index[,
     time_stamp]) tuples. ``rule`` picks the consensus: "vote" (the index most
     metrics chose; a tie goes to the earliest metric in the order msd, smsd, mncs,
@@ -634,7 +642,7 @@ class Recognizer:
         ...
     def __getstate__(self) -> tuple[bytes, bytes]:
         ...
-    def __init__(self, eigenspace: Eigenspace, inputs: typing.Any = None, outputs: typing.Any = None, projections: typing.Any = None, provenance: typing.Any = None, *, rule: str = 'vote', novelty_threshold: typing.Any = 3.0, safe_output: typing.Any = None) -> None:
+    def __init__(self, eigenspace: Eigenspace, inputs: typing.Any = None, outputs: typing.Any = None, projections: typing.Any = None, provenance: typing.Any = None, *, rule: str = 'vote', novelty_threshold: typing.Any = 3.0, safe_output: typing.Any = None, residuals: typing.Any = None) -> None:
         ...
     def __len__(self) -> int:
         ...
@@ -857,6 +865,14 @@ class LiveModel:
         """
         The current model (mlr._core.Model).
         """
+def _eigenspace_from_gram(mean: typing.Any, components: typing.Any, values: typing.Any, trace: typing.SupportsFloat | typing.SupportsIndex, t: typing.SupportsInt | typing.SupportsIndex, exact_gram: bool, n_components: typing.SupportsInt | typing.SupportsIndex = 0, retained_variance: typing.SupportsFloat | typing.SupportsIndex = 0.0, max_components: typing.SupportsInt | typing.SupportsIndex = 0, preprocess: Preprocess = None) -> Eigenspace:
+    """
+    The eigenspace from _gram_eigenpairs' values and the components (d, k): the centred data times each vector where t <= d, else the vectors (mlr.distributed).
+    """
+def _gram_eigenpairs(gram: typing.Any, trace: typing.SupportsFloat | typing.SupportsIndex, t: typing.SupportsInt | typing.SupportsIndex, d: typing.SupportsInt | typing.SupportsIndex, n_components: typing.SupportsInt | typing.SupportsIndex = 0, retained_variance: typing.SupportsFloat | typing.SupportsIndex = 0.0, max_components: typing.SupportsInt | typing.SupportsIndex = 0, seed: typing.SupportsInt | typing.SupportsIndex = 0) -> tuple[numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.float64]]:
+    """
+    The top eigenpairs (values, vectors (m, k)) of a centred Gram, by learn()'s rule (mlr.distributed).
+    """
 def active_isa() -> str:
     """
     The kernel level in use now (detected, capped by set_max_isa).
@@ -877,8 +893,12 @@ def is_seed_recording(folder: str) -> bool:
     """
     Whether folder holds seed-layout sample files (data_<digits>.xml).
     """
-def learn(X: typing.Any, n_components: typing.SupportsInt | typing.SupportsIndex = 0, retained_variance: typing.SupportsFloat | typing.SupportsIndex = 0.0, max_components: typing.SupportsInt | typing.SupportsIndex = 0, method: str = 'auto', oversampling: typing.SupportsInt | typing.SupportsIndex = 4, power_iterations: typing.SupportsInt | typing.SupportsIndex = -1, tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-06, seed: typing.SupportsInt | typing.SupportsIndex = 0, preprocess: Preprocess = None, progress: typing.Any = None, report: bool = False) -> typing.Any:
+def learn(X: typing.Any, n_components: typing.SupportsInt | typing.SupportsIndex = 0, retained_variance: typing.SupportsFloat | typing.SupportsIndex = 0.0, max_components: typing.SupportsInt | typing.SupportsIndex = 0, method: str = 'auto', oversampling: typing.SupportsInt | typing.SupportsIndex = 4, power_iterations: typing.SupportsInt | typing.SupportsIndex = -1, tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-06, seed: typing.SupportsInt | typing.SupportsIndex = 0, preprocess: Preprocess = None, progress: typing.Any = None, report: bool = False, memory_limit: typing.SupportsInt | typing.SupportsIndex = 0) -> typing.Any:
     ...
+def learn_file(path: str, offset: typing.SupportsInt | typing.SupportsIndex, t: typing.SupportsInt | typing.SupportsIndex, d: typing.SupportsInt | typing.SupportsIndex, n_components: typing.SupportsInt | typing.SupportsIndex = 0, retained_variance: typing.SupportsFloat | typing.SupportsIndex = 0.0, max_components: typing.SupportsInt | typing.SupportsIndex = 0, method: str = 'auto', oversampling: typing.SupportsInt | typing.SupportsIndex = 4, power_iterations: typing.SupportsInt | typing.SupportsIndex = -1, tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-06, seed: typing.SupportsInt | typing.SupportsIndex = 0, preprocess: Preprocess = None, progress: typing.Any = None, report: bool = False, memory_limit: typing.SupportsInt | typing.SupportsIndex = 0) -> typing.Any:
+    """
+    Out of core: t uint8 samples of d bytes, row after row from byte `offset` of the file at `path`, read a chunk at a time within memory_limit bytes (mlr.learn calls this for a memory-mapped X with memory_limit).
+    """
 def load_images(paths: collections.abc.Sequence[str], preprocess: Preprocess, progress: typing.Any = None) -> numpy.typing.NDArray[numpy.uint8]:
     ...
 def num_threads() -> int:

@@ -2,7 +2,11 @@
 
 from __future__ import annotations
 
+import functools
+import mmap
 import numbers
+import os
+import re
 import warnings
 from typing import Any, Callable, Dict, Optional, Tuple, Union
 
@@ -28,16 +32,18 @@ def learn(
     preprocess: Optional[_core.Preprocess] = None,
     progress: Union[bool, Callable[[float], None]] = False,
     return_report: bool = False,
+    memory_limit: Union[int, str, None] = None,
 ) -> Union[_core.Eigenspace, Tuple[_core.Eigenspace, Dict[str, Any]]]:
     """Learn the eigenspace of t samples.
 
     Parameters
     ----------
-    X : numpy.ndarray, shape (t, d), dtype uint8 or float32
+    X : numpy.ndarray, shape (t, d), dtype uint8 or float32, or a path
         One sample per row: the same bytes as the paper's column-major d x t
         matrix, read in place. Rows may be any distance apart (a slice of a
         larger array is not copied); rows whose own values are not contiguous
-        are copied first.
+        are copied first. The path of a .npy file of uint8 (t, d) in C order
+        learns out of core (see memory_limit), never mapping the file.
     n_components : int, optional
         Components to keep, in [1, min(t - 1, d)].
     retained_variance : float, optional
@@ -80,6 +86,15 @@ def learn(
     progress : bool or callable
         True shows a progress bar on stderr; a callable receives the fraction
         done (it may raise to cancel). Ctrl-C cancels in any case.
+    memory_limit : int or str, optional
+        Bytes of working memory learning may take beyond the data and the
+        model ("1GB", "512 MiB" or a number). For X memory-mapped from a file
+        (np.load(path, mmap_mode="r"), which is what Memory.inputs returns from
+        its cache, or np.memmap) of uint8, learning is **out of core**: the
+        file is read a chunk at a time within the limit, never through the
+        mapping, so data larger than RAM learns in bounded memory (randomized;
+        each product one pass over the file; the same model as in memory). For
+        data in memory it bounds the randomized method's space. None: no bound.
     return_report : bool
         Also return what learning did: a dict with "method" (the one that
         produced the model), "fell_back" (auto's randomized try was not
@@ -130,8 +145,14 @@ def learn(
         raise ValueError(f"learn: tolerance must be in (0, 1), got {tolerance}")
     if power_iterations is not None and power_iterations < 0:
         raise ValueError(f"learn: power_iterations must be >= 0, got {power_iterations}")
-    if not isinstance(X, np.ndarray):
-        raise TypeError(f"learn: X must be a numpy array, got {type(X).__name__}")
+    limit = parse_bytes(memory_limit, "learn: memory_limit") if memory_limit is not None else 0
+    if isinstance(X, (str, os.PathLike)):
+        X = _npy_view(X)  # a header-only view: the file itself is read a chunk at a time
+        stored = (X.path, X.offset)
+    elif not isinstance(X, np.ndarray):
+        raise TypeError(f"learn: X must be a numpy array or the path of a .npy file, got {type(X).__name__}")
+    else:
+        stored = file_layout(X) if memory_limit is not None else None
     bar = None
     callback = None
     if progress is True:
@@ -140,8 +161,12 @@ def learn(
     elif callable(progress):
         callback = progress
     try:
-        space, report = _core.learn(
-            X,
+        if stored is not None:
+            path, offset = stored
+            run = functools.partial(_core.learn_file, path, offset, X.shape[0], X.shape[1])
+        else:
+            run = functools.partial(_core.learn, X)
+        space, report = run(
             n_components=int(n_components or 0),
             retained_variance=float(retained_variance or 0.0),
             max_components=int(max_components or 0),
@@ -153,6 +178,7 @@ def learn(
             preprocess=preprocess,
             progress=callback,
             report=True,
+            memory_limit=limit,
         )
     finally:
         if bar is not None:
@@ -165,3 +191,73 @@ def learn(
             stacklevel=2,
         )
     return (space, report) if return_report else space
+
+
+_UNITS = {"": 1, "B": 1, "KB": 10**3, "MB": 10**6, "GB": 10**9, "TB": 10**12,
+          "KIB": 2**10, "MIB": 2**20, "GIB": 2**30, "TIB": 2**40}
+
+
+def parse_bytes(value: Union[int, str], what: str) -> int:
+    """A size in bytes: an integer, or a number with a unit ("1GB", "512 MiB")."""
+    if isinstance(value, bool):
+        raise TypeError(f"{what}: expected bytes (an integer or a text like '1GB'), got {value!r}")
+    if isinstance(value, numbers.Integral):
+        out = int(value)
+    elif isinstance(value, str):
+        match = re.fullmatch(r"\s*([0-9]+(?:\.[0-9]*)?)\s*([A-Za-z]*)\s*", value)
+        unit = match.group(2).upper() if match else None
+        if not match or unit not in _UNITS:
+            raise ValueError(f"{what}: expected a size like '1GB', '512MiB' or '1000000', got {value!r}")
+        out = int(float(match.group(1)) * _UNITS[unit])
+    else:
+        raise TypeError(f"{what}: expected bytes (an integer or a text like '1GB'), got {type(value).__name__}")
+    if out < 1:
+        raise ValueError(f"{what}: expected at least 1 byte, got {value!r}")
+    return out
+
+
+def file_layout(X: np.ndarray) -> Optional[Tuple[str, int]]:
+    """Where a memory-mapped uint8 X (rows contiguous, one after another) lies in its
+    file: (path, byte offset of X[0, 0]); None for an array in memory."""
+    if not isinstance(X, np.memmap) or X.dtype != np.uint8 or X.ndim != 2 or not X.flags.c_contiguous:
+        return None
+    mapping = getattr(X, "_mmap", None)
+    if not isinstance(mapping, mmap.mmap) or not X.filename:
+        return None
+    # np.memmap maps from its offset rounded down to the allocation granularity
+    start = X.offset - X.offset % mmap.ALLOCATIONGRANULARITY
+    base = np.frombuffer(mapping, np.uint8).ctypes.data
+    return os.fspath(X.filename), int(start + (X.ctypes.data - base))
+
+
+class _NpyFile:
+    """What learning needs of a .npy file without reading its data: path, data offset,
+    shape and dtype."""
+
+    def __init__(self, path: str, offset: int, shape: Tuple[int, int]):
+        self.path, self.offset, self.shape = path, offset, shape
+        self.dtype = np.dtype(np.uint8)
+
+
+def _npy_view(path: Union[str, "os.PathLike[str]"]) -> _NpyFile:
+    path = os.fspath(path)
+    try:
+        with open(path, "rb") as f:
+            version = np.lib.format.read_magic(f)
+            if version == (1, 0):
+                shape, fortran, dtype = np.lib.format.read_array_header_1_0(f)
+            else:
+                shape, fortran, dtype = np.lib.format.read_array_header_2_0(f)
+            offset = f.tell()
+            size = os.fstat(f.fileno()).st_size
+    except OSError as e:
+        raise OSError(f"learn: cannot read {path}: {e.strerror or e}") from None
+    except ValueError as e:
+        raise ValueError(f"learn: {path} is not a .npy file: {e}") from None
+    if dtype != np.uint8 or len(shape) != 2 or fortran:
+        raise ValueError(f"learn: out of core learning reads uint8 samples (t, d) in C order; {path} holds "
+                         f"{dtype} {shape}{' in Fortran order' if fortran else ''}")
+    if size < offset + shape[0] * shape[1]:
+        raise ValueError(f"learn: {path} is cut short: {size} bytes, expected {offset + shape[0] * shape[1]}")
+    return _NpyFile(path, offset, (int(shape[0]), int(shape[1])))
+

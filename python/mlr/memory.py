@@ -173,8 +173,10 @@ class Memory:
     transform, so that learning again reads at disk speed.
     """
 
-    def __init__(self, core):
+    def __init__(self, core, skip_damaged: bool = False):
         self._core = core
+        #: whether damaged samples were verified and left out (open(skip_damaged=True))
+        self.skip_damaged = bool(skip_damaged)
 
     @classmethod
     def open(cls, root: _PathLike, *, skip_damaged: bool = False) -> "Memory":
@@ -182,11 +184,21 @@ class Memory:
         listed in ``skipped``. With skip_damaged, every image is verified now and
         samples whose image is missing or damaged are left out (listed in ``issues``);
         otherwise ``inputs`` raises mlr.FormatError naming the first such sample."""
-        return cls(_core.Memory(str(root), skip_damaged))
+        return cls(_core.Memory(str(root), skip_damaged), skip_damaged)
+
+    @classmethod
+    def of(cls, recordings: Sequence[_PathLike], *, skip_damaged: bool = False) -> "Memory":
+        """The given recording folders, in the order given, wherever they lie: a memory
+        with no root, whose inputs are not cached. A folder that is not a readable
+        recording is listed in ``skipped``; skip_damaged as in open()."""
+        if isinstance(recordings, (str, os.PathLike)):
+            raise TypeError("Memory.of: expected a list of recording folders, got one path (use Memory.open for a root)")
+        return cls(_core.Memory.of([os.fspath(r) for r in recordings], skip_damaged), skip_damaged)
 
     @property
-    def root(self) -> Path:
-        return Path(self._core.root)
+    def root(self) -> Optional[Path]:
+        """The folder the recordings were found under (None for Memory.of)."""
+        return Path(self._core.root) if self._core.root else None
 
     @property
     def recordings(self) -> List[Recording]:
@@ -212,7 +224,7 @@ class Memory:
                progress: Union[bool, Callable[[float], None]] = False) -> np.ndarray:
         """Each row's feature vector under `preprocess`: (rows, d), uint8 for image
         transforms and uint8 channels, float32 otherwise. Cached (read-only, memory
-        mapped) unless cache=False. progress: True draws a bar on stderr; a callable
+        mapped) unless cache=False or the memory has no root (Memory.of). progress: True draws a bar on stderr; a callable
         receives the fraction done."""
         floats = self._core.inputs_are_float(preprocess)
         dtype = np.float32 if floats else np.uint8
@@ -220,7 +232,7 @@ class Memory:
         bar = ProgressBar("loading") if progress is True else None
         report = bar.update if bar else (progress if callable(progress) else None)
         try:
-            if not cache:
+            if not cache or self.root is None:
                 out = np.empty(shape, dtype)
                 self._core.fill_inputs(preprocess, out, report)
                 return out
@@ -262,4 +274,5 @@ class Memory:
         return self.root / ".mlr-cache" / f"inputs-{key}.npy"
 
     def __repr__(self) -> str:
-        return f"mlr.Memory({str(self.root)!r}, {len(self._core.recordings)} recordings, {len(self)} samples)"
+        where = repr(str(self.root)) if self.root is not None else "of"
+        return f"mlr.Memory({where}, {len(self._core.recordings)} recordings, {len(self)} samples)"

@@ -7,13 +7,14 @@ import json
 import math
 import os
 import time
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
 from mlr import _core
-from mlr._learn import learn
+from mlr._learn import file_layout, learn, parse_bytes
 from mlr.memory import Memory
 from mlr.view import View
 from mlr.watch import DEFAULT_STEPS as DEFAULT_WATCH_STEPS
@@ -114,12 +115,17 @@ def _crops(crop, inputs) -> Dict[str, Tuple[int, int, int, int]]:
 
 def _standardised(memory: Memory, schema, inputs: List[View], outputs: List[str], color: str,
                   resize: Optional[Tuple[int, int]], max_pixels: Optional[int], crop=None,
-                  normalize: bool = False) -> _core.Preprocess:
+                  normalize: bool = False,
+                  variance_sum: Optional[Callable[[_core.Preprocess], float]] = None) -> _core.Preprocess:
     """The transform of the inputs: one image alone stays bytes (cropped, its colour
     converted, resized) unless it is normalised; any other mix is fused, each view
     scaled by the recorded data to a total variance of 1 (numeric channels column by
     column), then multiplied by its weight. A view's own colour, crop, size and
-    normalisation come before Model.learn's."""
+    normalisation come before Model.learn's. variance_sum(preprocess): the sum of the
+    column variances of an image view's pixels (default: read here from the memory)."""
+    if variance_sum is None:
+        def variance_sum(pre: _core.Preprocess) -> float:
+            return _column_variance_sum(memory.inputs(pre))
     crops = _crops(crop, [(v.channel, v.weight) for v in inputs])
 
     def image(channel, view: View, **weights):
@@ -157,8 +163,7 @@ def _standardised(memory: Memory, schema, inputs: List[View], outputs: List[str]
         weight = 1.0 if view.weight is None else view.weight
         if channel.kind == "image":
             seen = dict(image(channel, view), normalize=normalized(view))
-            pixels = memory.inputs(_core.Preprocess.fused([_core.Preprocess.image_part(**seen, scale=1.0)]))
-            spread = np.sqrt(_column_variance_sum(pixels))
+            spread = np.sqrt(variance_sum(_core.Preprocess.fused([_core.Preprocess.image_part(**seen, scale=1.0)])))
             parts.append(_core.Preprocess.image_part(**seen, scale=1.0 / spread if spread > 0 else 1 / 255,
                                                      weight=weight))
         else:
@@ -179,6 +184,86 @@ def _card_input(part) -> dict:
         if part.normalize:
             out["normalize"] = True
     return out
+
+
+def _project_rows(x: np.ndarray, eigenspace: _core.Eigenspace) -> Tuple[np.ndarray, np.ndarray]:
+    """Rows' coordinates and distances from the eigenspace, computed as the memory index
+    computes its stored samples'."""
+    index = _core.Recognizer(eigenspace, inputs=x, outputs=np.zeros((x.shape[0], 1), np.float32),
+                             novelty_threshold=None)
+    return np.array(index.projections), np.asarray(index.residuals, np.float32)
+
+
+def _index_in_chunks(eigenspace: _core.Eigenspace, X: np.ndarray, limit: int) -> Tuple[np.ndarray, np.ndarray]:
+    """The memory index's coordinates and distances of X's rows, a chunk at a time within
+    about a quarter of `limit` bytes; a memory-mapped X is read from its file, so that
+    its pages are not kept."""
+    t, d = X.shape
+    rows = max(1, limit // 4 // max(d * X.dtype.itemsize, 1))
+    stored = file_layout(X)
+    projections = np.empty((t, eigenspace.n_components), np.float32)
+    residuals = np.empty(t, np.float32)
+    for first in range(0, t, rows):
+        count = min(rows, t - first)
+        if stored is not None:
+            chunk = np.fromfile(stored[0], np.uint8, count * d, offset=stored[1] + first * d).reshape(count, d)
+        else:
+            chunk = np.ascontiguousarray(X[first:first + count])
+        projections[first:first + count], residuals[first:first + count] = _project_rows(chunk, eigenspace)
+    return projections, residuals
+
+
+@dataclass
+class _Plan:
+    """What Model.learn decided before reading the inputs: the memory, its schema, the
+    outputs, the transform of the inputs and the rule of how many components to keep."""
+
+    memory: Memory
+    schema: _core.Schema
+    output_names: List[str]
+    preprocess: _core.Preprocess
+    keep: Dict[str, Optional[float]]
+
+
+def _plan(memory: Union[Memory, _PathLike], inputs: Optional[InputSpec], outputs: Union[str, Sequence[str], None], *,
+          n_components: Optional[int], retained_variance: Optional[float], max_components: Optional[int],
+          resize: Optional[Tuple[int, int]], max_pixels: Optional[int], crop, gray: bool, color: Optional[str],
+          normalize: bool, variance_sum: Optional[Callable[[_core.Preprocess], float]] = None,
+          caller: str = "Model.learn") -> _Plan:
+    """Model.learn's choices from its arguments and the memory's schema (see there)."""
+    if not isinstance(memory, Memory):
+        memory = Memory.open(memory)
+    if not memory.recordings:
+        where = memory.root if memory.root is not None else "the recordings given"
+        raise ValueError(f"{caller}: {where} holds no readable recordings"
+                         + (f" ({'; '.join(memory.skipped)})" if memory.skipped else ""))
+    schema = memory.recordings[0].schema
+    names = [c.name for c in schema.channels]
+    if outputs is None:
+        outputs = next((n for n in ("action", "command") if n in names), None)
+        if outputs is None:
+            raise ValueError(f"{caller}: no output channel (action or command) in {', '.join(names)}: "
+                             "name it with outputs=")
+    output_names = [outputs] if isinstance(outputs, str) else list(outputs)
+    for name in output_names:
+        if name not in names:
+            raise ValueError(f"{caller}: no output channel {name!r}: the recordings have {', '.join(names)}")
+    chosen = parse_inputs(inputs)
+    if chosen is None:
+        images = [c.name for c in schema.channels if c.kind == "image"]
+        chosen = [View(n) for n in images] if images else [
+            View(c.name) for c in schema.channels if c.kind != "image" and c.name not in output_names]
+        if not chosen:
+            raise ValueError(f"{caller}: no input channels besides the outputs in {', '.join(names)}")
+    if color is None:
+        color = "gray" if gray else "none"
+    preprocess = _standardised(memory, schema, chosen, output_names, color, resize, max_pixels, crop,
+                               bool(normalize), variance_sum)
+    keep = dict(n_components=n_components, retained_variance=retained_variance, max_components=max_components)
+    if all(v is None for v in keep.values()):
+        images = any(p.kind == "image" for p in preprocess.parts)
+        keep = dict(DEFAULT_IMAGE_RULE if images else DEFAULT_NUMERIC_RULE)
+    return _Plan(memory, schema, output_names, preprocess, keep)
 
 
 class Model:
@@ -228,6 +313,7 @@ class Model:
         method: str = "auto",
         seed: int = 0,
         progress: Union[bool, Callable[[str, float], None]] = False,
+        memory_limit: Union[int, str, None] = None,
     ) -> "Model":
         """Learns a model from a memory (an mlr.Memory or its root folder).
 
@@ -270,54 +356,51 @@ class Model:
         watching "ir" stops before an obstacle the camera's eigenspace does not tell from
         the hall. progress: True draws bars on
         stderr; a callable receives (stage, fraction) with stage "loading" or "learning".
+        memory_limit: learn out of core (see mlr.learn): the memory's input cache is
+        read from its file a chunk at a time, for learning and for the memory index,
+        within this many bytes ("1GB") of working memory.
         """
         started = time.perf_counter()
-        if not isinstance(memory, Memory):
-            memory = Memory.open(memory)
-        if not memory.recordings:
-            raise ValueError(f"Model.learn: {memory.root} holds no readable recordings"
-                             + (f" ({'; '.join(memory.skipped)})" if memory.skipped else ""))
-        schema = memory.recordings[0].schema
-        names = [c.name for c in schema.channels]
-        if outputs is None:
-            outputs = next((n for n in ("action", "command") if n in names), None)
-            if outputs is None:
-                raise ValueError(f"Model.learn: no output channel (action or command) in {', '.join(names)}: "
-                                 "name it with outputs=")
-        output_names = [outputs] if isinstance(outputs, str) else list(outputs)
-        for name in output_names:
-            if name not in names:
-                raise ValueError(f"Model.learn: no output channel {name!r}: the recordings have {', '.join(names)}")
-        chosen = parse_inputs(inputs)
-        if chosen is None:
-            images = [c.name for c in schema.channels if c.kind == "image"]
-            chosen = [View(n) for n in images] if images else [
-                View(c.name) for c in schema.channels if c.kind != "image" and c.name not in output_names]
-            if not chosen:
-                raise ValueError(f"Model.learn: no input channels besides the outputs in {', '.join(names)}")
-        if color is None:
-            color = "gray" if gray else "none"
-        preprocess = _standardised(memory, schema, chosen, output_names, color, resize, max_pixels, crop,
-                                   bool(normalize))
+        plan = _plan(memory, inputs, outputs, n_components=n_components, retained_variance=retained_variance,
+                     max_components=max_components, resize=resize, max_pixels=max_pixels, crop=crop, gray=gray,
+                     color=color, normalize=normalize)
         if callable(progress):
             report = progress
             load_progress, learn_progress = (lambda f: report("loading", f)), (lambda f: report("learning", f))
         else:
             load_progress = learn_progress = bool(progress)
-        X = memory.inputs(preprocess, progress=load_progress)
-        keep = dict(n_components=n_components, retained_variance=retained_variance, max_components=max_components)
-        if all(v is None for v in keep.values()):
-            images = any(p.kind == "image" for p in preprocess.parts)
-            keep = dict(DEFAULT_IMAGE_RULE if images else DEFAULT_NUMERIC_RULE)
-        eigenspace, learned = learn(X, method=method, seed=seed, preprocess=preprocess, progress=learn_progress,
-                                    return_report=True, **keep)
-        Y = memory.outputs(output_names)
+        X = plan.memory.inputs(plan.preprocess, progress=load_progress)
+        eigenspace, learned = learn(X, method=method, seed=seed, preprocess=plan.preprocess, progress=learn_progress,
+                                    return_report=True, memory_limit=memory_limit, **plan.keep)
+        index: dict = {"inputs": X}
+        if memory_limit is not None:
+            projections, residuals = _index_in_chunks(eigenspace, X, parse_bytes(memory_limit, "Model.learn"))
+            index = {"projections": projections, "residuals": residuals}
+        return cls._assemble(plan, eigenspace, learned, method, started, **index, rule=rule,
+                             novelty_threshold=novelty_threshold, watch=watch, watch_threshold=watch_threshold,
+                             watch_steps=watch_steps, watch_clearance=watch_clearance, seed=seed)
+
+    @classmethod
+    def _assemble(cls, plan: "_Plan", eigenspace: _core.Eigenspace, learned: dict, method: str, started: float, *,
+                  inputs: Optional[np.ndarray] = None, projections: Optional[np.ndarray] = None,
+                  residuals: Optional[np.ndarray] = None, rule: str, novelty_threshold: Optional[float], watch,
+                  watch_threshold: float, watch_steps: int, watch_clearance: float, seed: int,
+                  extra: Optional[dict] = None) -> "Model":
+        """The model of a plan's memory and the eigenspace learned from its inputs: the
+        memory index (of the inputs, or of their projections and residuals computed
+        elsewhere), the watch and the card. Model.learn and mlr.distributed.learn end here."""
+        memory = plan.memory
+        Y = memory.outputs(plan.output_names)
         threshold = float("inf") if novelty_threshold is None else float(novelty_threshold)
-        recognizer = _core.Recognizer(eigenspace, inputs=X, outputs=Y, provenance=memory.provenance, rule=rule,
-                                      novelty_threshold=threshold)
+        if inputs is not None:
+            recognizer = _core.Recognizer(eigenspace, inputs=inputs, outputs=Y, provenance=memory.provenance, rule=rule,
+                                          novelty_threshold=threshold)
+        else:
+            recognizer = _core.Recognizer(eigenspace, projections=projections, residuals=residuals, outputs=Y,
+                                          provenance=memory.provenance, rule=rule, novelty_threshold=threshold)
         watcher = None
         if watch is not None:
-            channels = watched_channels(watch, schema, output_names)
+            channels = watched_channels(watch, plan.schema, plan.output_names)
             watcher = build_watch(memory.outputs([name for name, _ in channels]), channels, recognizer.projections,
                                   memory.provenance, watch_threshold, watch_steps, seed,
                                   clearance=watch_clearance)
@@ -328,11 +411,11 @@ class Model:
             pass
         env_kwargs = source.get("env_kwargs") or {}
         card = {
-            "memory": str(memory.root.resolve()),
+            "memory": str(memory.root.resolve()) if memory.root is not None else None,
             "recordings": len(memory.recordings),
             "samples": len(memory),
-            "inputs": [_card_input(p) for p in preprocess.parts],
-            "outputs": output_names,
+            "inputs": [_card_input(p) for p in plan.preprocess.parts],
+            "outputs": plan.output_names,
             "env": source.get("env"),
             "env_kwargs": env_kwargs,
             "task": env_kwargs.get("task"),
@@ -340,7 +423,8 @@ class Model:
                         "retained_variance": float(eigenspace.explained_variance_ratio.sum()),
                         "method": method, "seconds": round(time.perf_counter() - started, 3),
                         "report": {k: None if isinstance(v, float) and not math.isfinite(v) else v
-                                   for k, v in learned.items()}},
+                                   for k, v in learned.items()},
+                        **(extra or {})},
             "mlr_version": _core.__version__,
         }
         if watcher is not None:
@@ -351,6 +435,58 @@ class Model:
         if watcher is not None:
             model._core.set_watch(watcher)
         return model
+
+    def add(self, recordings: Union[Memory, _PathLike, Sequence[_PathLike]], *,
+            n_components: Optional[int] = None) -> "Model":
+        """A model with the samples of more recordings (an mlr.Memory, its root, or a list
+        of recording folders) added, without relearning: the eigenspace updated by the
+        incremental SVD with a mean update (mlr.update), the memory index extended by
+        the new samples and the stored ones moved into the new eigenspace. The card's
+        learned["updates"] lists each addition with its certified bound against
+        relearning. n_components: components to keep (default: as many as now).
+        A model with a watch is learned again instead (Model.learn)."""
+        from mlr.incremental import moved_index, update
+
+        if self.watch is not None:
+            raise ValueError("Model.add: a model with a watch keeps each stored sample's watched values; learn it "
+                             "again with Model.learn")
+        if isinstance(recordings, Memory):
+            added = recordings
+        elif isinstance(recordings, (str, os.PathLike)):
+            added = Memory.open(recordings)
+        else:
+            added = Memory.of(list(recordings))
+        if not added.recordings or len(added) == 0:
+            raise ValueError(f"Model.add: no samples to add ({'; '.join(added.skipped) or 'no recordings'})")
+        outputs = self._card.get("outputs") or []
+        X = added.inputs(self.preprocess, cache=False)
+        Y = added.outputs(outputs)
+        old = self.recognizer
+        if Y.shape[1] != old.outputs.shape[1]:
+            raise ValueError(f"Model.add: the recordings' outputs {outputs} have {Y.shape[1]} values, the model's "
+                             f"{old.outputs.shape[1]}")
+        eigenspace, report = update(self.eigenspace, X, n_components, return_report=True)
+        moved, residuals = moved_index(self.eigenspace, eigenspace, np.asarray(old.projections), old.residuals)
+        fresh, fresh_residuals = _project_rows(np.ascontiguousarray(X), eigenspace)
+        residuals = None if residuals is None else np.concatenate([residuals, fresh_residuals])
+        threshold = old.novelty_threshold
+        recognizer = _core.Recognizer(
+            eigenspace, projections=np.concatenate([moved, fresh]), residuals=residuals,
+            outputs=np.concatenate([np.asarray(old.outputs), Y]), provenance=list(old.provenance) + added.provenance,
+            rule=old.rule, novelty_threshold=None if threshold is None else float(threshold),
+            safe_output=np.asarray(old.safe_output))
+        card = self.card
+        card["samples"] = int(card.get("samples", len(old))) + len(added)
+        card["recordings"] = int(card.get("recordings", 0)) + len(added.recordings)
+        learned = card.setdefault("learned", {})
+        learned["n_components"] = eigenspace.n_components
+        learned["retained_variance"] = float(eigenspace.explained_variance_ratio.sum())
+        learned.setdefault("updates", []).append(
+            {"recordings": [r.label for r in added.recordings], "samples": len(added),
+             "bound": report["bound"] if math.isfinite(report["bound"]) else None,
+             "discarded_variance": report["discarded_variance"]})
+        card.pop("format", None)
+        return Model.from_recognizer(recognizer, card)
 
     @classmethod
     def load(cls, path: _PathLike) -> "Model":

@@ -1,5 +1,6 @@
 // mlr._core.learn: the binding behind mlr.learn (python/mlr/_learn.py documents it).
 #include <pybind11/functional.h>
+#include <pybind11/numpy.h>
 #include <pybind11/pybind11.h>
 
 #include <optional>
@@ -41,33 +42,103 @@ py::dict report_dict(const LearnReport& r) {
   return d;
 }
 
+LearnOptions rule_options(int64_t n_components, double retained_variance, int64_t max_components, uint64_t seed) {
+  LearnOptions o;
+  o.n_components = n_components;
+  o.retained_variance = retained_variance;
+  o.max_components = max_components;
+  o.seed = seed;
+  return o;
+}
+
+using DoubleArray = py::array_t<double, py::array::f_style | py::array::forcecast>;
+
+DoubleArray vector_of(const py::handle& obj, const char* what) {
+  DoubleArray a = DoubleArray::ensure(obj);
+  if (!a || a.ndim() != 1) throw std::invalid_argument(std::string(what) + ": expected a 1-D array of numbers");
+  return a;
+}
+
+DoubleArray matrix_of(const py::handle& obj, const char* what) {
+  DoubleArray a = DoubleArray::ensure(obj);
+  if (!a || a.ndim() != 2) throw std::invalid_argument(std::string(what) + ": expected a 2-D array of numbers");
+  return a;
+}
+
+// LearnOptions from the arguments both learn bindings take; progress runs on the calling
+// thread with the GIL released: it takes it, reports, and lets Ctrl-C stop learning
+LearnOptions learn_options(int64_t n_components, double retained_variance, int64_t max_components,
+                           const std::string& method, int oversampling, int power_iterations, double tolerance,
+                           uint64_t seed, const Preprocess* preprocess, const py::object& progress,
+                           int64_t memory_limit, LearnReport* report) {
+  LearnOptions o;
+  o.n_components = n_components;
+  o.retained_variance = retained_variance;
+  o.max_components = max_components;
+  o.method = parse_method(method);
+  o.oversampling = oversampling;
+  o.power_iterations = power_iterations;
+  o.tolerance = tolerance;
+  o.seed = seed;
+  o.memory_limit = memory_limit;
+  o.report = report;
+  if (preprocess) o.preprocess = *preprocess;
+  o.progress = [progress](double fraction) {
+    py::gil_scoped_acquire acquire;
+    if (PyErr_CheckSignals() != 0) throw py::error_already_set();
+    if (!progress.is_none()) progress(fraction);
+  };
+  return o;
+}
+
 }  // namespace
 
 void BindLearn(py::module_& m) {
+  // the two halves of exact learning for a Gram summed elsewhere (mlr.distributed)
+  m.def("_gram_eigenpairs", [](const py::handle& gram, double trace, int64_t t, int64_t d, int64_t n_components,
+                               double retained_variance, int64_t max_components, uint64_t seed) {
+    const DoubleArray g = matrix_of(gram, "_gram_eigenpairs: gram");
+    const Eigen::Map<const Eigen::MatrixXd> a(g.data(), g.shape(0), g.shape(1));
+    GramEigenpairs top;
+    {
+      py::gil_scoped_release release;
+      top = gram_eigenpairs(a, trace, t, d, rule_options(n_components, retained_variance, max_components, seed));
+    }
+    py::array_t<double> values(top.values.size());
+    std::copy(top.values.data(), top.values.data() + top.values.size(), values.mutable_data());
+    py::array_t<double, py::array::f_style> vectors({top.vectors.rows(), top.vectors.cols()});
+    std::copy(top.vectors.data(), top.vectors.data() + top.vectors.size(), vectors.mutable_data());
+    return py::make_tuple(values, vectors);
+  }, py::arg("gram"), py::arg("trace"), py::arg("t"), py::arg("d"), py::arg("n_components") = 0,
+     py::arg("retained_variance") = 0.0, py::arg("max_components") = 0, py::arg("seed") = 0,
+     "The top eigenpairs (values, vectors (m, k)) of a centred Gram, by learn()'s rule (mlr.distributed).");
+  m.def("_eigenspace_from_gram", [](const py::handle& mean, const py::handle& components, const py::handle& values,
+                                    double trace, int64_t t, bool exact_gram, int64_t n_components,
+                                    double retained_variance, int64_t max_components, const Preprocess* preprocess) {
+    const DoubleArray mu = vector_of(mean, "_eigenspace_from_gram: mean");
+    const DoubleArray nu = matrix_of(components, "_eigenspace_from_gram: components");
+    const DoubleArray lambda = vector_of(values, "_eigenspace_from_gram: values");
+    LearnOptions o = rule_options(n_components, retained_variance, max_components, 0);
+    if (preprocess) o.preprocess = *preprocess;
+    py::gil_scoped_release release;
+    return eigenspace_from_gram(Eigen::Map<const Eigen::VectorXd>(mu.data(), mu.shape(0)),
+                                Eigen::Map<const Eigen::MatrixXd>(nu.data(), nu.shape(0), nu.shape(1)),
+                                Eigen::Map<const Eigen::VectorXd>(lambda.data(), lambda.shape(0)), trace, t,
+                                exact_gram, o);
+  }, py::arg("mean"), py::arg("components"), py::arg("values"), py::arg("trace"), py::arg("t"),
+     py::arg("exact_gram"), py::arg("n_components") = 0, py::arg("retained_variance") = 0.0,
+     py::arg("max_components") = 0, py::arg("preprocess") = nullptr,
+     "The eigenspace from _gram_eigenpairs' values and the components (d, k): the centred data times each "
+     "vector where t <= d, else the vectors (mlr.distributed).");
   m.def("learn", [](const py::handle& x, int64_t n_components, double retained_variance, int64_t max_components,
                     const std::string& method, int oversampling, int power_iterations, double tolerance,
                     uint64_t seed, const Preprocess* preprocess, const py::object& progress,
-                    bool report) -> py::object {
+                    bool report, int64_t memory_limit) -> py::object {
     const Samples s = as_samples(x, "learn: X", false);
-    LearnOptions o;
-    o.n_components = n_components;
-    o.retained_variance = retained_variance;
-    o.max_components = max_components;
-    o.method = parse_method(method);
-    o.oversampling = oversampling;
-    o.power_iterations = power_iterations;
-    o.tolerance = tolerance;
-    o.seed = seed;
     LearnReport what;
-    o.report = &what;
-    if (preprocess) o.preprocess = *preprocess;
-    // runs on the calling thread with the GIL released: take it, report, and let
-    // Ctrl-C (or an exception from the callback) stop learning
-    o.progress = [&progress](double fraction) {
-      py::gil_scoped_acquire acquire;
-      if (PyErr_CheckSignals() != 0) throw py::error_already_set();
-      if (!progress.is_none()) progress(fraction);
-    };
+    const LearnOptions o = learn_options(n_components, retained_variance, max_components, method, oversampling,
+                                         power_iterations, tolerance, seed, preprocess, progress, memory_limit,
+                                         &what);
     std::optional<Eigenspace> e;
     {
       py::gil_scoped_release release;
@@ -79,7 +150,32 @@ void BindLearn(py::module_& m) {
   }, py::arg("X"), py::arg("n_components") = 0, py::arg("retained_variance") = 0.0,
      py::arg("max_components") = 0, py::arg("method") = "auto", py::arg("oversampling") = kDefaultOversampling,
      py::arg("power_iterations") = -1, py::arg("tolerance") = 1e-6, py::arg("seed") = 0,
-     py::arg("preprocess") = nullptr, py::arg("progress") = py::none(), py::arg("report") = false);
+     py::arg("preprocess") = nullptr, py::arg("progress") = py::none(), py::arg("report") = false,
+     py::arg("memory_limit") = 0);
+  m.def("learn_file", [](const std::string& path, int64_t offset, int64_t t, int64_t d, int64_t n_components,
+                         double retained_variance, int64_t max_components, const std::string& method,
+                         int oversampling, int power_iterations, double tolerance, uint64_t seed,
+                         const Preprocess* preprocess, const py::object& progress, bool report,
+                         int64_t memory_limit) -> py::object {
+    LearnReport what;
+    const LearnOptions o = learn_options(n_components, retained_variance, max_components, method, oversampling,
+                                         power_iterations, tolerance, seed, preprocess, progress, memory_limit,
+                                         &what);
+    std::optional<Eigenspace> e;
+    {
+      py::gil_scoped_release release;
+      e = learn_file(path, offset, t, d, o);
+    }
+    py::object model = py::cast(std::move(*e));
+    if (!report) return model;
+    return py::make_tuple(model, report_dict(what));
+  }, py::arg("path"), py::arg("offset"), py::arg("t"), py::arg("d"), py::arg("n_components") = 0,
+     py::arg("retained_variance") = 0.0, py::arg("max_components") = 0, py::arg("method") = "auto",
+     py::arg("oversampling") = kDefaultOversampling, py::arg("power_iterations") = -1, py::arg("tolerance") = 1e-6,
+     py::arg("seed") = 0, py::arg("preprocess") = nullptr, py::arg("progress") = py::none(),
+     py::arg("report") = false, py::arg("memory_limit") = 0,
+     "Out of core: t uint8 samples of d bytes, row after row from byte `offset` of the file at `path`, read a "
+     "chunk at a time within memory_limit bytes (mlr.learn calls this for a memory-mapped X with memory_limit).");
 }
 
 }  // namespace mlr::python

@@ -214,6 +214,11 @@ int64, float32 or float64, a unit, optional labels of its values) or an image
              return Memory::open(root, verify);
            }),
            py::arg("root"), py::arg("verify_images") = false)
+      .def_static("of", [](const std::vector<std::string>& recordings, bool verify) {
+             py::gil_scoped_release release;
+             return Memory::of(recordings, verify);
+           }, py::arg("recordings"), py::arg("verify_images") = false,
+           "The given recording folders, in that order (root is empty; nothing is cached).")
       .def_property_readonly("root", &Memory::root)
       .def_property_readonly("recordings", &Memory::recordings)
       .def_property_readonly("skipped", &Memory::skipped)

@@ -136,7 +136,7 @@ query's distance from the eigenspace over the stored samples' 99th percentile),
       .def_readonly("reason", &Recognition::reason)
       .def_property_readonly("matched", [](const Recognition& r) { return r.reason == Reason::kMatch; })
       .def_property_readonly("provenance", [](const Recognition& r) -> py::object {
-        if (r.consensus < 0 || r.provenance.index < 0 && r.provenance.recording.empty()) return py::none();
+        if (r.consensus < 0 || (r.provenance.index < 0 && r.provenance.recording.empty())) return py::none();
         return py::cast(r.provenance);
       })
       .def("__repr__", [](const Recognition& r) {
@@ -159,10 +159,13 @@ Lambda-scaled coordinates, maximised). One pass over the stored samples gives
 all four; ties go to the lowest index.
 
 Recognizer(eigenspace, inputs=None, outputs=..., projections=None,
-provenance=None, *, rule="vote", novelty_threshold=3.0, safe_output=None)
+provenance=None, *, rule="vote", novelty_threshold=3.0, safe_output=None,
+residuals=None)
 
 Give the stored samples as raw ``inputs`` (N, d) (projected once here) or as
-``projections`` (N, n) float32; ``outputs`` (N, m) are the commands recorded
+``projections`` (N, n) float32, with their ``residuals`` (N,) (the distances from
+the eigenspace that calibrate novelty; Recognizer.project gives both) if known;
+``outputs`` (N, m) are the commands recorded
 with them. ``provenance`` is a list of Provenance or (recording, index[,
 time_stamp]) tuples. ``rule`` picks the consensus: "vote" (the index most
 metrics chose; a tie goes to the earliest metric in the order msd, smsd, mncs,
@@ -173,7 +176,7 @@ chooses nothing gets ``safe_output`` (zeros by default).
 )doc")
       .def(py::init([](std::shared_ptr<Eigenspace> eigenspace, const py::object& inputs, const py::object& outputs,
                        const py::object& projections, const py::object& provenance, const std::string& rule,
-                       const py::object& threshold, const py::object& safe) {
+                       const py::object& threshold, const py::object& safe, const py::object& residuals) {
              if (inputs.is_none() == projections.is_none()) {
                throw std::invalid_argument("Recognizer: give the stored samples as inputs or as projections (exactly one)");
              }
@@ -181,9 +184,21 @@ chooses nothing gets ``safe_output`` (zeros by default).
              const Eigen::MatrixXf out = as_outputs(outputs);
              std::vector<Provenance> prov = as_provenance(provenance);
              RecognizerOptions options = make_options(rule, threshold, safe);
+             if (!residuals.is_none() && projections.is_none()) {
+               throw std::invalid_argument("Recognizer: residuals go with projections (inputs give their own)");
+             }
              if (!projections.is_none()) {
                const Eigen::MatrixXf proj = as_projections(projections);
-               return std::make_shared<Recognizer>(eigenspace, proj, out, std::move(prov), Eigen::VectorXf(),
+               Eigen::VectorXf distances;
+               if (!residuals.is_none()) {
+                 const auto r = py::array_t<float, py::array::c_style | py::array::forcecast>::ensure(residuals);
+                 if (!r || r.ndim() != 1 || r.shape(0) != proj.cols()) {
+                   throw std::invalid_argument("Recognizer: expected residuals, one per projection (" +
+                                               std::to_string(proj.cols()) + "), as a 1-D array");
+                 }
+                 distances = Eigen::Map<const Eigen::VectorXf>(r.data(), r.shape(0));
+               }
+               return std::make_shared<Recognizer>(eigenspace, proj, out, std::move(prov), std::move(distances),
                                                    std::move(options));
              }
              const Samples s = as_samples(inputs, "Recognizer: inputs", false);
@@ -195,7 +210,8 @@ chooses nothing gets ``safe_output`` (zeros by default).
            }),
            py::arg("eigenspace"), py::arg("inputs") = py::none(), py::arg("outputs") = py::none(),
            py::arg("projections") = py::none(), py::arg("provenance") = py::none(), py::kw_only(),
-           py::arg("rule") = "vote", py::arg("novelty_threshold") = 3.0, py::arg("safe_output") = py::none())
+           py::arg("rule") = "vote", py::arg("novelty_threshold") = 3.0, py::arg("safe_output") = py::none(),
+           py::arg("residuals") = py::none())
       .def("project", [](const Recognizer& r, const py::handle& x) {
         const Samples s = as_samples(x, "Recognizer.project: X");
         const int64_t n = r.n_components();

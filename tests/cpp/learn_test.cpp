@@ -12,6 +12,7 @@
 #include <thread>
 
 #include "mlr/cpu.h"
+#include "mlr/error.h"
 #include "mlr/parallel.h"
 #include "test_data.h"
 
@@ -509,6 +510,116 @@ TEST(Learn, RejectsConstantData) {
       EXPECT_TRUE(throws_with<std::invalid_argument>([&] { learn(f32, options(2, method)); }, message));
     }
   }
+}
+
+// exact learning in two halves from a Gram summed elsewhere (mlr.distributed): the
+// same model as learn()'s exact method, wide (phi^T phi) and tall (phi phi^T), by
+// n_components and by retained_variance with a cap
+TEST(Learn, TwoHalvesFromAGramGiveTheExactModel) {
+  for (auto [d, t] : {std::pair<int64_t, int64_t>{400, 60}, {50, 700}}) {
+    const MatrixU8 x = as_u8(decaying_data(d, t, static_cast<uint64_t>(d) + 7));
+    const testing::Centred c = testing::centre(x.cast<double>());
+    const bool wide = t <= d;
+    const Eigen::MatrixXd gram = wide ? Eigen::MatrixXd(c.phi.transpose() * c.phi)
+                                      : Eigen::MatrixXd(c.phi * c.phi.transpose());
+    const double trace = c.phi.squaredNorm();
+    for (int rule = 0; rule < 2; ++rule) {
+      SCOPED_TRACE("d " + std::to_string(d) + ", t " + std::to_string(t) + ", rule " + std::to_string(rule));
+      LearnOptions o;
+      if (rule == 0) {
+        o.n_components = 6;
+      } else {
+        o.retained_variance = 0.9;
+        o.max_components = 8;
+      }
+      const GramEigenpairs top = gram_eigenpairs(gram, trace, t, d, o);
+      const Eigen::MatrixXd components = wide ? Eigen::MatrixXd(c.phi * top.vectors) : top.vectors;
+      const Eigenspace halves = eigenspace_from_gram(c.mean, components, top.values, trace, t, true, o);
+      LearnOptions exact = o;
+      exact.method = LearnMethod::kExact;
+      const Eigenspace whole = learn(x, exact);
+      ASSERT_EQ(halves.n_components(), whole.n_components());
+      EXPECT_EQ(halves.n_samples(), t);
+      for (int64_t i = 0; i < whole.n_components(); ++i) {
+        EXPECT_NEAR(halves.singular_values()[i], whole.singular_values()[i], 1e-9 * whole.singular_values()[i]);
+      }
+      EXPECT_NEAR(halves.total_variance(), whole.total_variance(), 1e-12 * whole.total_variance());
+      EXPECT_LE((halves.components() - whole.components()).cwiseAbs().maxCoeff(), 1e-5);
+      EXPECT_LE((halves.mean() - whole.mean()).cwiseAbs().maxCoeff(), 1e-6);
+    }
+  }
+}
+
+TEST(Learn, TwoHalvesRejectPartsThatDoNotFit) {
+  const MatrixU8 x = as_u8(decaying_data(30, 12, 3));
+  const testing::Centred c = testing::centre(x.cast<double>());
+  const Eigen::MatrixXd gram = c.phi.transpose() * c.phi;  // 12 x 12
+  const double trace = c.phi.squaredNorm();
+  LearnOptions o;
+  o.n_components = 3;
+  EXPECT_TRUE(throws_with<std::invalid_argument>([&] { gram_eigenpairs(gram, trace, 13, 30, o); },
+                                                 "expected the 13 x 13 Gram of the smaller side of 13 samples of 30 "
+                                                 "features, got 12 x 12"));
+  Eigen::MatrixXd skew = gram;
+  skew(0, 1) += 1.0;
+  EXPECT_TRUE(throws_with<std::invalid_argument>([&] { gram_eigenpairs(skew, trace, 12, 30, o); }, "not symmetric"));
+  Eigen::MatrixXd bad = gram;
+  bad(2, 2) = std::numeric_limits<double>::quiet_NaN();
+  EXPECT_TRUE(throws_with<std::invalid_argument>([&] { gram_eigenpairs(bad, trace, 12, 30, o); }, "not finite"));
+  EXPECT_TRUE(throws_with<std::invalid_argument>([&] { gram_eigenpairs(gram, 0.0, 12, 30, o); },
+                                                 "finite, positive trace"));
+  LearnOptions too_many;
+  too_many.n_components = 12;
+  EXPECT_TRUE(throws_with<std::invalid_argument>([&] { gram_eigenpairs(gram, trace, 12, 30, too_many); }, "[1, 11]"));
+  const GramEigenpairs top = gram_eigenpairs(gram, trace, 12, 30, o);
+  const Eigen::MatrixXd images = c.phi * top.vectors;
+  EXPECT_TRUE(throws_with<std::invalid_argument>(
+      [&] { eigenspace_from_gram(c.mean, images.topRows(29), top.values, trace, 12, true, o); },
+      "expected 30 x k components for k = 3"));
+  Eigen::VectorXd rising = top.values.reverse();
+  EXPECT_TRUE(throws_with<std::invalid_argument>(
+      [&] { eigenspace_from_gram(c.mean, images, rising, trace, 12, true, o); }, "must decrease"));
+  EXPECT_TRUE(throws_with<std::invalid_argument>(
+      [&] { eigenspace_from_gram(c.mean, images, top.values, 0.0, 12, true, o); }, "zero variance"));
+  EXPECT_EQ(eigenspace_from_gram(c.mean, images, top.values, trace, 12, true, o).n_components(), 3);
+}
+
+// out of core: the samples in a file, read a chunk at a time within a memory limit, give
+// the model the same samples give in memory under that limit, bit for bit
+TEST(Learn, FromAFileInChunksGivesTheModelInMemory) {
+  testing::TempDir dir;
+  const int64_t d = 300, t = 1500;
+  const MatrixU8 x = as_u8(decaying_data(d, t, 41));
+  const std::string path = dir.file("samples.npy");
+  const std::string header(128, ' ');
+  testing::write_bytes(path, header + std::string(reinterpret_cast<const char*>(x.data()), x.size()));
+  LearnOptions o = options(5, LearnMethod::kRandomized);
+  o.memory_limit = 2'000'000;  // chunks of a few hundred samples: several passes' worth
+  LearnReport file_report, memory_report;
+  o.report = &file_report;
+  const Eigenspace from_file = learn_file(path, 128, t, d, o);
+  o.report = &memory_report;
+  const Eigenspace in_memory = learn(x, o);
+  EXPECT_EQ(from_file.singular_values(), in_memory.singular_values());
+  EXPECT_EQ(from_file.components(), in_memory.components());
+  EXPECT_EQ(from_file.mean(), in_memory.mean());
+  EXPECT_EQ(file_report.passes, memory_report.passes);
+  EXPECT_TRUE(file_report.certified);
+  expect_model(from_file, truth_of(x.cast<double>()), t, 5, kRandomized, true);
+  // auto learns out of core too; the exact method needs the data in memory
+  o.method = LearnMethod::kAuto;
+  o.report = nullptr;
+  EXPECT_EQ(learn_file(path, 128, t, d, o).n_components(), 5);
+  o.method = LearnMethod::kExact;
+  EXPECT_TRUE(throws_with<std::invalid_argument>([&] { learn_file(path, 128, t, d, o); }, "needs the samples in memory"));
+  o.method = LearnMethod::kRandomized;
+  o.memory_limit = 100'000;
+  EXPECT_TRUE(throws_with<std::invalid_argument>([&] { learn_file(path, 128, t, d, o); },
+                                                 "memory_limit 100000 bytes is below the"));
+  o.memory_limit = 0;  // the default bound
+  EXPECT_EQ(learn_file(path, 128, t, d, o).n_components(), 5);
+  EXPECT_THROW(learn_file(path, 129, t, d, o), FormatError);  // one byte short
+  EXPECT_THROW(learn_file(dir.file("missing.npy"), 0, t, d, o), IoError);
 }
 
 }  // namespace

@@ -687,5 +687,30 @@ TEST(Memory, CorruptRecordsAreSkipped) {
   }
 }
 
+// a list of recordings, wherever they lie, in the order given; no root
+TEST(Memory, OfRecordingsInTheOrderGiven) {
+  TwoRecordings m;
+  const Written far = write_forklift(m.dir.file("elsewhere"), "far", 2, 5);
+  const Memory memory = Memory::of({m.b.path, far.path, m.a.path, m.dir.file("missing")});
+  EXPECT_EQ(memory.root(), "");
+  ASSERT_EQ(memory.recordings().size(), 3u);
+  EXPECT_EQ(memory.recordings()[0].info().label, m.b.label);
+  EXPECT_EQ(memory.recordings()[1].info().label, "far");
+  EXPECT_EQ(memory.recordings()[2].info().label, m.a.label);
+  EXPECT_EQ(memory.size(), 3 + 2 + 4);
+  ASSERT_EQ(memory.skipped().size(), 1u);
+  EXPECT_NE(memory.skipped()[0].find("missing"), std::string::npos) << memory.skipped()[0];
+  const std::vector<Provenance> p = memory.provenance();
+  EXPECT_EQ(p[3].recording, "far");
+  EXPECT_EQ(p[3].index, 0);
+  std::vector<uint8_t> inputs(memory.size() * 48);
+  memory.inputs(Preprocess::image(kHeight, kWidth, 3, true, 6, 8), inputs.data());
+  const std::vector<uint8_t> expected = transformed_by_hand(far, 1, true, 6, 8);
+  EXPECT_TRUE(std::equal(expected.begin(), expected.end(), inputs.begin() + 4 * 48));
+  const Memory none = Memory::of({});
+  EXPECT_TRUE(throws_with<std::invalid_argument>([&] { none.output_size({"action"}); },
+                                                 "the list of recordings holds no recordings"));
+}
+
 }  // namespace
 }  // namespace mlr

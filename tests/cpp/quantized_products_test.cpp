@@ -9,6 +9,7 @@
 #include <limits>
 
 #include "mlr/cpu.h"
+#include "mlr/error.h"
 #include "mlr/parallel.h"
 #include "test_data.h"
 
@@ -95,6 +96,36 @@ TEST(QuantizedProducts, ProductsAreTheCentredProductsOnEveryLevel) {
       }
     }
   }
+}
+
+// the samples in a file, read in chunks of 256 rows: the same bits as in memory (the
+// sums are integers), for the moments and both products, with a ragged last chunk
+TEST(QuantizedProducts, ChunksOfAFileGiveTheSameBits) {
+  testing::TempDir dir;
+  for (auto [d, t] : {std::pair<int64_t, int64_t>{517, 700}, {40, 1031}}) {
+    SCOPED_TRACE("d " + std::to_string(d) + ", t " + std::to_string(t));
+    const MatrixU8 x = testing::random_u8(d, t, static_cast<uint64_t>(3 * d + t));
+    const std::string path = dir.file("samples.bin");
+    const std::string header = "header!";  // the samples start at an offset, as in a .npy file
+    testing::write_bytes(path, header + std::string(reinterpret_cast<const char*>(x.data()), x.size()));
+    const SampleView<uint8_t> view{x.data(), t, d, d};
+    const std::unique_ptr<SampleSource> file = samples_in_file(path, header.size(), t, d, 300);
+    EXPECT_EQ(file->chunk_rows(), kChunkAlign);
+    EXPECT_EQ(file->chunks(), (t + kChunkAlign - 1) / kChunkAlign);
+    const IntegerMoments in_memory = integer_moments(view), chunked = integer_moments(*file);
+    EXPECT_EQ(chunked.sums, in_memory.sums);
+    EXPECT_EQ(chunked.total, in_memory.total);
+    for (int digits : {1, 2}) {
+      const RoundedColumns w = round_columns(thin(t, 9, 4), digits), q = round_columns(thin(d, 6, 5), digits);
+      EXPECT_EQ(quantized_times(*file, chunked, w, {}), quantized_times(view, in_memory, w, {}));
+      EXPECT_EQ(quantized_transpose_times(*file, chunked, q, {}), quantized_transpose_times(view, in_memory, q, {}));
+    }
+  }
+  // a file shorter than its samples is refused, naming what was expected
+  testing::write_bytes(dir.file("short.bin"), std::string(99, 'x'));
+  EXPECT_TRUE(testing::throws_with<FormatError>([&] { samples_in_file(dir.file("short.bin"), 0, 10, 10, 256); },
+                                                "99 bytes, expected at least 100 (10 samples of 10 bytes from byte 0)"));
+  EXPECT_THROW(samples_in_file(dir.file("missing.bin"), 0, 10, 10, 256), IoError);
 }
 
 }  // namespace

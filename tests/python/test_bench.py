@@ -129,3 +129,23 @@ def test_quick_jitter_benchmark_runs(tmp_path):
     assert [r["latency"] for r in report["rows"]][:3] == [
         "policy call, every call", "policy call, each observation's median", "policy call, each observation's minimum"]
     assert all(r["p50_ms"] > 0 and r["p99_over_p50"] >= 1 for r in report["rows"])
+
+
+def test_quick_distributed_benchmark_runs_and_the_models_agree(tmp_path):
+    command = [sys.executable, str(ROOT / "bench" / "distributed_bench.py"), "--quick", "--repeats", "1",
+               "--json", str(tmp_path / "d.json")]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stdout + result.stderr
+    report = json.loads((tmp_path / "d.json").read_text())
+    sides = {r["runs"][0].get("side") for r in report["results"] if r["agreement"] is not None}
+    assert sides == {"samples", "features"}
+    assert all(r["agreement"]["eigenvalues"] <= 1e-6 for r in report["results"] if r["agreement"] is not None)
+
+
+def test_quick_out_of_core_benchmark_runs_within_its_bound(tmp_path):
+    command = [sys.executable, str(ROOT / "bench" / "out_of_core_bench.py"), "--quick", "--repeats", "1",
+               "--enforce", "--json", str(tmp_path / "o.json")]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stdout + result.stderr
+    report = json.loads((tmp_path / "o.json").read_text())
+    assert report["enforced"] and len(report["results"]) == 4

@@ -2,8 +2,10 @@
 // thousands of samples (Gram matrix of the smaller side) and a randomized one.
 #pragma once
 
+#include <Eigen/Core>
 #include <cstdint>
 #include <functional>
+#include <string>
 
 #include "mlr/eigenspace.h"
 #include "mlr/preprocess.h"
@@ -71,6 +73,12 @@ struct LearnOptions {
   /// random start misses one only when it repeats more than a block's columns); for
   /// float data the double products' own rounding is not counted.
   double tolerance = 1e-6;
+  /// Randomized: bytes of working memory learning may take beyond the data and the
+  /// model (0: no bound): the images of the space searched within a third of what is
+  /// left after the block's own vectors, and for learn_file the chunk of samples read
+  /// at a time within another third. Below what one block needs, std::invalid_argument
+  /// names the least.
+  int64_t memory_limit = 0;
   /// Seed of the random start vectors (randomized sketch, Lanczos start).
   uint64_t seed = 0;
   /// Recorded in the model as the transform that produced the samples; not applied.
@@ -103,5 +111,47 @@ Eigenspace learn(const SamplesRef<uint8_t>& x, const LearnOptions& options = {})
 Eigenspace learn(const SamplesRef<float>& x, const LearnOptions& options = {});
 Eigenspace learn(SampleView<uint8_t> x, const LearnOptions& options = {});
 Eigenspace learn(SampleView<float> x, const LearnOptions& options = {});
+
+/// Learns from t uint8 samples of d bytes stored row after row in the file at `path`
+/// from byte `offset` (a .npy file's data, as Memory's input cache writes it), reading
+/// them a chunk at a time: out of core, for data larger than memory. Every product of
+/// the randomized method is one pass over the file, and the results are the same
+/// values as learn() gives for the samples in memory. kAuto and kRandomized learn
+/// this way (kExact needs the data in memory: std::invalid_argument);
+/// options.memory_limit bounds the working memory (0: 256 MiB, or an eighth of the
+/// data if more). Throws IoError and FormatError for a file that cannot be read or is
+/// shorter than offset + t d bytes, and what learn() throws.
+Eigenspace learn_file(const std::string& path, int64_t offset, int64_t t, int64_t d,
+                      const LearnOptions& options = {});
+
+/// Exact learning in two halves, for a centred Gram matrix summed elsewhere
+/// (mlr.distributed reduces one over a cluster's pixel blocks or sample partitions),
+/// by the same rules as learn()'s exact method.
+struct GramEigenpairs {
+  Eigen::VectorXd values;   ///< the kept eigenvalues, decreasing
+  Eigen::MatrixXd vectors;  ///< m x k, orthonormal columns
+};
+
+/// The top eigenpairs of the exactly centred Gram of the smaller side of t samples of d
+/// features: t x t (phi^T phi) where t <= d, else d x d (phi phi^T), both triangles
+/// filled, with `trace` the sum of squares of the centred data. As many as `options`
+/// ask: n_components, or the fewest reaching retained_variance of the trace (capped by
+/// max_components); the method and randomized options are not used. Throws
+/// std::invalid_argument for a Gram of another size, one not symmetric or not finite,
+/// a trace that is not finite and positive, and the options learn() refuses.
+GramEigenpairs gram_eigenpairs(const Eigen::Ref<const Eigen::MatrixXd>& gram, double trace, int64_t t, int64_t d,
+                               const LearnOptions& options = {});
+
+/// The eigenspace from gram_eigenpairs(): the mean (d values) and `components`, d x k:
+/// where t <= d the images phi v of the eigenvectors (the centred data times each, not
+/// yet divided by its singular value), else the eigenvectors themselves; `values` the k
+/// eigenvalues. `exact_gram`: the Gram was exact to rounding (integer data, or the
+/// features side), so only components of tiny singular values need
+/// re-orthogonalising. Counts, caps and signs follow learn(). Throws
+/// std::invalid_argument for shapes that do not fit and the options learn() refuses.
+Eigenspace eigenspace_from_gram(const Eigen::Ref<const Eigen::VectorXd>& mean,
+                                const Eigen::Ref<const Eigen::MatrixXd>& components,
+                                const Eigen::Ref<const Eigen::VectorXd>& values, double trace, int64_t t,
+                                bool exact_gram, const LearnOptions& options = {});
 
 }  // namespace mlr

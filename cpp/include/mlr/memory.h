@@ -22,6 +22,10 @@ class Memory {
   /// out (and listed in issues()); otherwise inputs() reports such a sample when it
   /// meets it. Throws IoError if root cannot be read.
   static Memory open(const std::string& root, bool verify_images = false);
+  /// The given recording folders, in the order given, as open() takes its folders (one
+  /// that is not a readable recording is listed in skipped()). Its root() is empty, and
+  /// nothing is cached for it: a cluster's worker reads its own share this way.
+  static Memory of(const std::vector<std::string>& recordings, bool verify_images = false);
 
   const std::string& root() const noexcept { return root_; }
   const std::vector<RecordingReader>& recordings() const noexcept { return recordings_; }
@@ -62,6 +66,8 @@ class Memory {
   template <typename T>
   void fill(const Preprocess& preprocess, T* out, const std::function<void(double)>& progress) const;
   std::string resolve(const PreprocessPart& part, bool image) const;
+  void add(const std::vector<std::string>& folders, bool verify_images);
+  std::string where() const;  // the root, for messages
 
   std::string root_;
   std::vector<RecordingReader> recordings_;

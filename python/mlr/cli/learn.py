@@ -134,7 +134,8 @@ def _learn_memory(args: argparse.Namespace) -> int:
                         normalize=args.normalize, watch=args.watch, watch_threshold=args.watch_threshold,
                         watch_steps=args.watch_steps, watch_clearance=args.watch_clearance,
                         rule=args.rule, novelty_threshold=None if args.novelty_threshold < 0 else args.novelty_threshold,
-                        method=args.method, seed=args.seed, progress=not args.quiet, **rule)
+                        method=args.method, seed=args.seed, progress=not args.quiet,
+                        memory_limit=args.memory_limit, **rule)
     card = model.card
     print(f"learned from {card['samples']} samples of {card['recordings']} recording(s) in {root} in "
           f"{time.perf_counter() - t0:.2f} s ({args.method} method, {mlr.cpu_info()['active']} kernels)")
@@ -168,6 +169,12 @@ def cmd_learn(args: argparse.Namespace) -> int:
     t0 = time.perf_counter()
     if source.is_dir():
         X, pre, what = _load_folder(source, gray=not args.color, resize=args.resize, quiet=args.quiet)
+    elif source.suffix == ".npy" and args.memory_limit:
+        X = np.load(source, mmap_mode="r")  # read a chunk at a time by learning, not through the mapping
+        if X.dtype != np.uint8 or X.ndim != 2 or args.gray or args.resize:
+            raise CliError(f"{source}: --memory-limit learns a .npy of uint8 rows (t, d) as they are, got "
+                           f"{X.dtype} {X.shape}{' with --gray/--resize' if args.gray or args.resize else ''}")
+        pre, what = None, f"{source} ({X.shape[0]} rows of {X.shape[1]} bytes, out of core)"
     elif source.suffix == ".npy":
         X, pre, what = _load_npy(source, gray=args.gray, resize=args.resize)
     elif source.exists():
@@ -186,6 +193,7 @@ def cmd_learn(args: argparse.Namespace) -> int:
         seed=args.seed,
         preprocess=pre,
         progress=not args.quiet,
+        memory_limit=args.memory_limit,
     )
     t_learn = time.perf_counter() - t1
     info = mlr.cpu_info()
@@ -351,6 +359,9 @@ def add_learn_parsers(sub) -> None:
                             "metres: the forklift stops near what it did not expect; default inf: wherever)")
     learn.add_argument("--color", action="store_true", help="keep colour (folders are made gray by default)")
     learn.add_argument("--gray", action="store_true", help="convert .npy colour images to gray")
+    learn.add_argument("--memory-limit", metavar="SIZE",
+                       help="learn out of core within SIZE of working memory (1GB, 512MiB): a memory's input "
+                            "cache or a .npy of uint8 rows is read a chunk at a time")
     learn.add_argument("--seed", type=int, default=0)
     learn.add_argument("--threads", type=int, default=0, help="threads to use (default: all cores)")
     learn.add_argument("-q", "--quiet", action="store_true", help="no progress bars")
