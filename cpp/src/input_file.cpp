@@ -32,17 +32,8 @@ InputFile::~InputFile() {
 }
 
 void InputFile::read(char* out, size_t n) {
-  while (n > 0) {
-    const ssize_t got = ::read(fd_, out, n);
-    if (got < 0) {
-      if (errno == EINTR) continue;
-      throw IoError(path_, "read", errno);
-    }
-    if (got == 0) throw FormatError(path_, "the file shrank while it was being read");
-    out += got;
-    n -= static_cast<size_t>(got);
-    position_ += static_cast<uint64_t>(got);
-  }
+  read_at(position_, out, n);
+  position_ += n;
 }
 
 void InputFile::read_at(uint64_t offset, char* out, size_t n) const {

@@ -91,6 +91,19 @@ LearnOptions learn_options(int64_t n_components, double retained_variance, int64
   return o;
 }
 
+// Runs learning with the GIL released; the model, or (model, report dict) with report.
+template <typename Learn>
+py::object run_learning(const Learn& learning, const LearnReport& what, bool report) {
+  std::optional<Eigenspace> e;
+  {
+    py::gil_scoped_release release;
+    e = learning();
+  }
+  py::object model = py::cast(std::move(*e));
+  if (!report) return model;
+  return py::make_tuple(model, report_dict(what));
+}
+
 }  // namespace
 
 void BindLearn(py::module_& m) {
@@ -139,14 +152,8 @@ void BindLearn(py::module_& m) {
     const LearnOptions o = learn_options(n_components, retained_variance, max_components, method, oversampling,
                                          power_iterations, tolerance, seed, preprocess, progress, memory_limit,
                                          &what);
-    std::optional<Eigenspace> e;
-    {
-      py::gil_scoped_release release;
-      e = std::visit([&](const auto& v) { return learn(v, o); }, s.view);
-    }
-    py::object model = py::cast(std::move(*e));
-    if (!report) return model;
-    return py::make_tuple(model, report_dict(what));
+    return run_learning([&] { return std::visit([&](const auto& v) { return learn(v, o); }, s.view); }, what,
+                        report);
   }, py::arg("X"), py::arg("n_components") = 0, py::arg("retained_variance") = 0.0,
      py::arg("max_components") = 0, py::arg("method") = "auto", py::arg("oversampling") = kDefaultOversampling,
      py::arg("power_iterations") = -1, py::arg("tolerance") = 1e-6, py::arg("seed") = 0,
@@ -161,14 +168,7 @@ void BindLearn(py::module_& m) {
     const LearnOptions o = learn_options(n_components, retained_variance, max_components, method, oversampling,
                                          power_iterations, tolerance, seed, preprocess, progress, memory_limit,
                                          &what);
-    std::optional<Eigenspace> e;
-    {
-      py::gil_scoped_release release;
-      e = learn_file(path, offset, t, d, o);
-    }
-    py::object model = py::cast(std::move(*e));
-    if (!report) return model;
-    return py::make_tuple(model, report_dict(what));
+    return run_learning([&] { return learn_file(path, offset, t, d, o); }, what, report);
   }, py::arg("path"), py::arg("offset"), py::arg("t"), py::arg("d"), py::arg("n_components") = 0,
      py::arg("retained_variance") = 0.0, py::arg("max_components") = 0, py::arg("method") = "auto",
      py::arg("oversampling") = kDefaultOversampling, py::arg("power_iterations") = -1, py::arg("tolerance") = 1e-6,

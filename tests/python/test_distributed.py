@@ -9,10 +9,10 @@ import json
 import numpy as np
 import pytest
 
+import dask.distributed as distributed  # in the test extra: mlr[distributed]
+
 import mlr
 import mlr.distributed
-
-distributed = pytest.importorskip("dask.distributed")  # in the test extra: mlr[distributed]
 
 H, W = 18, 24
 
