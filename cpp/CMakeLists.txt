@@ -20,6 +20,8 @@ add_library(mlr_core
   src/kernels/scan_avx2.cpp
   src/kernels/scan_avx512.cpp
   src/kernels/scan_scalar.cpp
+  src/kernels/batch_scan_avx2.cpp
+  src/kernels/batch_scan_scalar.cpp
   src/kernels/block_products.cpp
   src/kernels/thin_avx2.cpp
   src/kernels/thin_avx512.cpp
@@ -46,6 +48,7 @@ add_library(mlr_core
   src/recording.cpp
   src/sample.cpp
   src/sample_source.cpp
+  src/scan_store.cpp
   src/schema.cpp
   src/seed_layout.cpp
   src/symmetric_eigen.cpp

@@ -33,13 +33,13 @@ bool request_amx_permission() {
 Isa detect() {
   unsigned a, b, c, d;
   if (!__get_cpuid(1, &a, &b, &c, &d)) return Isa::kScalar;
-  const bool fma = c & (1u << 12), osxsave = c & (1u << 27);
+  const bool fma = c & (1u << 12), osxsave = c & (1u << 27), f16c = c & (1u << 29);
   if (!osxsave) return Isa::kScalar;
   const uint64_t xcr0 = xgetbv0();
   if ((xcr0 & 0x6) != 0x6) return Isa::kScalar;  // the OS saves SSE and AVX state
   if (!__get_cpuid_count(7, 0, &a, &b, &c, &d)) return Isa::kScalar;
   const bool avx2 = b & (1u << 5);
-  if (!(avx2 && fma)) return Isa::kScalar;
+  if (!(avx2 && fma && f16c)) return Isa::kScalar;  // every AVX2 CPU has F16C; the half scan needs it
   const bool avx512 = (b & (1u << 16)) && (b & (1u << 17)) && (b & (1u << 30)) &&
                       (b & (1u << 31)) && (c & (1u << 11)) && (xcr0 & 0xE0) == 0xE0;
   if (!avx512) return Isa::kAvx2;

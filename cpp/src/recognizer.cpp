@@ -16,22 +16,16 @@
 #include "kernels/scan_kernels.h"
 #include "parallel_for.h"
 #include "projector.h"
+#include "scan_store.h"
 
 namespace mlr {
 
-namespace detail {
-// the scan's one stream (see ScanIndex); huge pages where the memory is large
-struct ScanStore {
-  explicit ScanStore(size_t floats) : blocked(floats) {}
-  AlignedBuffer<float> blocked;
-};
-}  // namespace detail
-
 namespace {
 
-constexpr int kSlack = 16;           // candidates beyond k that the scan keeps
-constexpr int kMaxScanK = 256;       // above this, search scores every sample exactly
-constexpr int64_t kParallelBlocks = 4096;  // scans of more blocks than this use all threads
+constexpr int kSlack = 16;             // candidates beyond k that the scan keeps at first
+constexpr int kWiden = 8;              // how much more a scan keeps when its list was not proven
+constexpr int kMaxCandidates = 4096;   // past this, the unproven metrics score every sample exactly
+constexpr int kMaxScanK = 256;         // above this, search scores every sample exactly
 
 [[noreturn]] void bad(const std::string& message) { throw std::invalid_argument("Recognizer: " + message); }
 
@@ -63,6 +57,22 @@ const char* reason_name(Reason reason) {
     case Reason::kNovel: return "novel";
   }
   return "unknown";
+}
+
+const char* scan_precision_name(ScanPrecision precision) {
+  switch (precision) {
+    case ScanPrecision::kAuto: return "auto";
+    case ScanPrecision::kFloat32: return "float32";
+    case ScanPrecision::kFloat16: return "float16";
+  }
+  return "unknown";
+}
+
+ScanPrecision parse_scan_precision(const std::string& name) {
+  for (ScanPrecision p : {ScanPrecision::kAuto, ScanPrecision::kFloat32, ScanPrecision::kFloat16}) {
+    if (name == scan_precision_name(p)) return p;
+  }
+  throw std::invalid_argument("unknown scan precision '" + name + "': expected auto, float32 or float16");
 }
 
 const char* metric_name(Metric metric) {
@@ -178,7 +188,19 @@ void Recognizer::set_options(RecognizerOptions options) {
   if (options.rule.kind == ConsensusRule::Kind::kAgree && options.rule.metrics.empty()) {
     bad("the 'agree' rule needs at least one metric");
   }
+  const bool rebuild = scan_ && options.scan_precision != options_.scan_precision;
   options_ = std::move(options);
+  if (rebuild) build_scan();
+}
+
+void Recognizer::build_scan() {
+  scan_ = std::make_shared<detail::ScanStore>(projections_, inverse_lambda2_, options_.scan_precision);
+}
+
+ScanPrecision Recognizer::scan_storage() const noexcept { return scan_->precision(); }
+
+int64_t Recognizer::memory_bytes() const noexcept {
+  return scan_->bytes() + static_cast<int64_t>((projections_.size() + outputs_.size() + residuals_.size()) * sizeof(float));
 }
 
 void Recognizer::build_index() {
@@ -186,31 +208,9 @@ void Recognizer::build_index() {
   const Eigen::VectorXd& lambda = eigenspace_->singular_values();
   inverse_lambda2_.resize(n);
   for (int j = 0; j < n; ++j) inverse_lambda2_[j] = lambda[j] > 0 ? 1.0 / (lambda[j] * lambda[j]) : 0.0;
-  const int64_t blocks = (count_ + detail::kScanBlock - 1) / detail::kScanBlock;
-  const int64_t rows = n + detail::kScanNormRows;
-  max_norm_ = max_scaled_norm_ = 0;
   eigenspace_fingerprint_ = eigenspace_fingerprint(*eigenspace_);
   projector_ = std::make_shared<detail::Projector>(*eigenspace_);
-  auto store = std::make_shared<detail::ScanStore>(blocks * rows * detail::kScanBlock);
-  float* blocked = store->blocked.data();
-  std::fill(blocked, blocked + store->blocked.size(), 0.0f);
-  for (int64_t i = 0; i < count_; ++i) {
-    const int64_t b = i / detail::kScanBlock, lane = i % detail::kScanBlock;
-    float* block = blocked + b * rows * detail::kScanBlock;
-    double n2 = 0, s2 = 0;
-    for (int j = 0; j < n; ++j) {
-      const double w = projections_(j, i);
-      block[j * detail::kScanBlock + lane] = static_cast<float>(w);
-      n2 += w * w;
-      s2 += w * w * inverse_lambda2_[j];
-    }
-    max_norm_ = std::max(max_norm_, std::sqrt(n2));
-    max_scaled_norm_ = std::max(max_scaled_norm_, std::sqrt(s2));
-    block[n * detail::kScanBlock + lane] = static_cast<float>(n2);
-    block[(n + 1) * detail::kScanBlock + lane] = static_cast<float>(s2);
-    block[(n + 2) * detail::kScanBlock + lane] = n2 > 0 ? static_cast<float>(1.0 / std::sqrt(n2)) : 0.0f;
-  }
-  scan_ = std::move(store);
+  build_scan();
   if (residuals_.size() == count_) {
     std::vector<float> sorted(residuals_.data(), residuals_.data() + count_);
     const size_t at = static_cast<size_t>(std::ceil(0.99 * static_cast<double>(count_))) - 1;
@@ -258,7 +258,6 @@ namespace {
 // Everything the search needs about one query, in double.
 struct Query {
   std::vector<double> q, q2;  // omega and omega / Lambda^2
-  std::vector<float> qf, q2f;
   double norm = 0, scaled_norm = 0;  // |omega|, |omega / Lambda|
 };
 
@@ -266,14 +265,10 @@ Query make_query(const float* omega, int n, const Eigen::VectorXd& inverse_lambd
   Query query;
   query.q.resize(n);
   query.q2.resize(n);
-  query.qf.resize(n);
-  query.q2f.resize(n);
   double n2 = 0, s2 = 0;
   for (int j = 0; j < n; ++j) {
     query.q[j] = omega[j];
     query.q2[j] = omega[j] * inverse_lambda2[j];
-    query.qf[j] = omega[j];
-    query.q2f[j] = static_cast<float>(query.q2[j]);
     n2 += query.q[j] * query.q[j];
     s2 += query.q[j] * query.q2[j];
   }
@@ -312,9 +307,37 @@ static double exact_score(Metric metric, const Query& query, const Eigen::Matrix
 
 namespace {
 
+using Scored = std::vector<std::pair<double, int64_t>>;
+
 // Sorts (score, index) best first, ties to the lowest index.
-void sort_matches(std::vector<std::pair<double, int64_t>>& v, bool maximise) {
+void sort_matches(Scored& v, bool maximise) {
   std::sort(v.begin(), v.end(), [maximise](const auto& a, const auto& b) {
+    if (a.first != b.first) return maximise ? a.first > b.first : a.first < b.first;
+    return a.second < b.second;
+  });
+}
+
+// An exact score in the scan's key terms (see ScanFunction): the key less the
+// query's constant part.
+double key_of(Metric metric, double score, const Query& query) {
+  switch (metric) {
+    case Metric::kMsd: return score * score - query.norm * query.norm;
+    case Metric::kSmsd: return score * score - query.scaled_norm * query.scaled_norm;
+    case Metric::kMncs: return -score * query.norm;
+    case Metric::kSmcs: return -score;
+  }
+  return 0;
+}
+
+// Every stored sample scored exactly; the k best, sorted.
+void score_all(Metric metric, const Query& query, int k, const Eigen::MatrixXf& projections,
+               const Eigen::VectorXd& inverse_lambda2, Scored& exact) {
+  const int64_t count = projections.cols();
+  exact.clear();
+  exact.reserve(count);
+  for (int64_t i = 0; i < count; ++i) exact.emplace_back(exact_score(metric, query, projections, inverse_lambda2, i), i);
+  const bool maximise = metric_maximises(metric);
+  std::partial_sort(exact.begin(), exact.begin() + k, exact.end(), [maximise](const auto& a, const auto& b) {
     if (a.first != b.first) return maximise ? a.first > b.first : a.first < b.first;
     return a.second < b.second;
   });
@@ -322,93 +345,89 @@ void sort_matches(std::vector<std::pair<double, int64_t>>& v, bool maximise) {
 
 }  // namespace
 
+// The scan's candidates scored exactly, into `exact` (sorted); true when that proves
+// the k best: a sample left out could only beat the k-th if the list's worst scan key
+// came within the scan's rounding bound (twice: both keys round) of the k-th exact key.
+static bool rerank(Metric metric, const Query& query, int k, const detail::TopK& list,
+                   const Eigen::MatrixXf& projections, const Eigen::VectorXd& inverse_lambda2,
+                   const detail::ScanStore& store, Scored& exact) {
+  exact.clear();
+  for (const auto& e : list.entries()) {
+    exact.emplace_back(exact_score(metric, query, projections, inverse_lambda2, e.index), e.index);
+  }
+  sort_matches(exact, metric_maximises(metric));
+  if (list.size() < list.capacity() || list.size() == projections.cols()) return true;  // every sample is in it
+  const double kth_key = key_of(metric, exact[k - 1].first, query);
+  const double bound = store.key_bound(static_cast<int>(metric), query.norm, query.scaled_norm);
+  return list.entries().back().key - 2 * bound > kth_key;
+}
+
 void Recognizer::search_one(const float* omega, int k, unsigned metrics,
                             std::array<std::vector<Match>, kMetrics>& results) const {
-  const int n = static_cast<int>(dims_);
-  const int64_t count = count_;
-  const Eigen::VectorXd& inverse_lambda2 = inverse_lambda2_;
-  const Query query = make_query(omega, n, inverse_lambda2);
-  const int capacity = static_cast<int>(std::min<int64_t>(count, k + kSlack));
-  std::array<std::vector<std::pair<double, int64_t>>, kMetrics> exact;
-  unsigned need_full = 0;
-  if (k <= kMaxScanK) {
-    const detail::ScanIndex index{scan_->blocked.data(), n, count};
-    const detail::ScanQuery sq{query.qf.data(), query.q2f.data()};
-    const detail::ScanFunction scan = detail::select_kernels<detail::ScanKernel>().scan;
-    const int64_t blocks = (count + detail::kScanBlock - 1) / detail::kScanBlock;
-    std::array<detail::TopK, kMetrics> lists = {detail::TopK(capacity), detail::TopK(capacity),
-                                                detail::TopK(capacity), detail::TopK(capacity)};
-    if (blocks > kParallelBlocks && detail::team_size() > 1) {
-      std::mutex merge_mutex;
-      detail::parallel_for(blocks, std::max<int64_t>(1024, blocks / (8 * detail::team_size())),
-                           [&](int64_t begin, int64_t end, int) {
-                             std::array<detail::TopK, kMetrics> local = {detail::TopK(capacity), detail::TopK(capacity),
-                                                                         detail::TopK(capacity), detail::TopK(capacity)};
-                             scan(index, sq, begin, end, metrics, local.data());
-                             std::lock_guard lock(merge_mutex);
-                             for (int m = 0; m < kMetrics; ++m) {
-                               if (metrics & (1u << m)) lists[m].merge(local[m]);
-                             }
-                           });
-    } else {
-      scan(index, sq, 0, blocks, metrics, lists.data());
-    }
-    // exact re-rank; a sample outside the list could only win if the list's worst
-    // approximate key came within the rounding bound of the k-th exact one
-    const double max_norm = max_norm_, max_scaled = max_scaled_norm_;
-    const double gamma = (n + 8) * 0x1p-22;
+  const Query query = make_query(omega, static_cast<int>(dims_), inverse_lambda2_);
+  std::array<Scored, kMetrics> exact;
+  // each metric's scan keeps more candidates until its list proves the k best (near
+  // ties need more); past kMaxCandidates, and for large k, every sample is scored
+  unsigned pending = k <= kMaxScanK ? metrics : 0u, score_every = metrics & ~pending;
+  int64_t capacity = std::min<int64_t>(count_, k + kSlack);
+  while (pending != 0) {
+    const int c = static_cast<int>(capacity);
+    std::array<detail::TopK, kMetrics> lists = {detail::TopK(c), detail::TopK(c), detail::TopK(c), detail::TopK(c)};
+    scan_->scan_query(query.q.data(), query.q2.data(), pending, lists.data());
+    unsigned unproven = 0;
     for (int m = 0; m < kMetrics; ++m) {
-      if (!(metrics & (1u << m))) continue;
-      const Metric metric = static_cast<Metric>(m);
-      for (const auto& e : lists[m].entries()) {
-        exact[m].emplace_back(exact_score(metric, query, projections_, inverse_lambda2, e.index), e.index);
+      if ((pending & (1u << m)) &&
+          !rerank(static_cast<Metric>(m), query, k, lists[m], projections_, inverse_lambda2_, *scan_, exact[m])) {
+        unproven |= 1u << m;
       }
-      sort_matches(exact[m], metric_maximises(metric));
-      if (lists[m].size() < capacity || capacity == count) continue;
-      const double kth = exact[m][k - 1].first;
-      double kth_key = 0, bound = 0;
-      switch (metric) {
-        case Metric::kMsd:
-          kth_key = kth * kth - query.norm * query.norm;
-          bound = gamma * (query.norm + max_norm) * (query.norm + max_norm);
-          break;
-        case Metric::kSmsd:
-          kth_key = kth * kth - query.scaled_norm * query.scaled_norm;
-          bound = gamma * (query.scaled_norm + max_scaled) * (query.scaled_norm + max_scaled);
-          break;
-        case Metric::kMncs:
-          kth_key = -kth * query.norm;
-          bound = gamma * query.norm;
-          break;
-        case Metric::kSmcs:
-          kth_key = -kth;
-          bound = gamma * query.scaled_norm * max_scaled;
-          break;
-      }
-      if (!(lists[m].entries().back().key - 2 * bound > kth_key)) need_full |= 1u << m;
     }
-  } else {
-    need_full = metrics;
+    pending = unproven;
+    if (pending != 0 && capacity >= std::min<int64_t>(count_, kMaxCandidates)) {
+      score_every |= pending;
+      break;
+    }
+    capacity = std::min<int64_t>({count_, capacity * kWiden, kMaxCandidates});
   }
-  // the rare uncertain case (many near-ties) and large k: score every sample exactly
   for (int m = 0; m < kMetrics; ++m) {
-    if (!(need_full & (1u << m))) continue;
-    const Metric metric = static_cast<Metric>(m);
-    exact[m].clear();
-    exact[m].reserve(count);
-    for (int64_t i = 0; i < count; ++i) {
-      exact[m].emplace_back(exact_score(metric, query, projections_, inverse_lambda2, i), i);
-    }
-    const bool maximise = metric_maximises(metric);
-    std::partial_sort(exact[m].begin(), exact[m].begin() + k, exact[m].end(), [maximise](const auto& a, const auto& b) {
-      if (a.first != b.first) return maximise ? a.first > b.first : a.first < b.first;
-      return a.second < b.second;
-    });
+    if (score_every & (1u << m)) score_all(static_cast<Metric>(m), query, k, projections_, inverse_lambda2_, exact[m]);
   }
   for (int m = 0; m < kMetrics; ++m) {
     if (!(metrics & (1u << m))) continue;
     results[m].clear();
     for (int i = 0; i < k; ++i) results[m].push_back(Match{exact[m][i].second, static_cast<float>(exact[m][i].first)});
+  }
+}
+
+void Recognizer::search_batch(const float* omega, int64_t m, int k, Metric metric, int64_t* indices,
+                              float* scores) const {
+  const int n = static_cast<int>(dims_);
+  const bool scaled = metric == Metric::kSmsd || metric == Metric::kSmcs;  // their dot product is with omega / Lambda^2
+  const int capacity = static_cast<int>(std::min<int64_t>(count_, k + kSlack));
+  std::vector<Query> queries;
+  std::vector<detail::TopK> lists(m, detail::TopK(capacity));
+  const double* vectors[detail::kMaxScanVectors];
+  detail::ScanTarget targets[detail::kMaxScanVectors];
+  for (int64_t v = 0; v < m; ++v) queries.push_back(make_query(omega + v * n, n, inverse_lambda2_));
+  for (int64_t v = 0; v < m; ++v) {
+    vectors[v] = scaled ? queries[v].q2.data() : queries[v].q.data();
+    targets[v] = detail::ScanTarget{static_cast<int>(v), static_cast<int>(metric), &lists[v]};
+  }
+  scan_->scan_vectors(vectors, static_cast<int>(m), targets, static_cast<int>(m), lists.data(), static_cast<int>(m));
+  Scored exact;
+  std::array<std::vector<Match>, kMetrics> results;
+  for (int64_t v = 0; v < m; ++v) {
+    if (rerank(metric, queries[v], k, lists[v], projections_, inverse_lambda2_, *scan_, exact)) {
+      for (int i = 0; i < k; ++i) {
+        indices[v * k + i] = exact[i].second;
+        scores[v * k + i] = static_cast<float>(exact[i].first);
+      }
+    } else {  // near ties: this query alone, with its wider lists
+      search_one(omega + v * n, k, 1u << static_cast<int>(metric), results);
+      for (int i = 0; i < k; ++i) {
+        indices[v * k + i] = results[static_cast<int>(metric)][i].index;
+        scores[v * k + i] = results[static_cast<int>(metric)][i].score;
+      }
+    }
   }
 }
 
@@ -509,26 +528,33 @@ void Recognizer::search_projected(const float* omega, int64_t m, int k, Metric m
   }
   check_finite(omega, m * dims_, "queries");
   const unsigned bit = 1u << static_cast<int>(metric);
-  if (m == 1) {  // one query: let the scan itself use the threads
-    std::array<std::vector<Match>, kMetrics> results;
-    search_one(omega, k, bit, results);
-    for (int i = 0; i < k; ++i) {
-      indices[i] = results[static_cast<int>(metric)][i].index;
-      scores[i] = results[static_cast<int>(metric)][i].score;
-    }
+  if (k > kMaxScanK) {  // every sample scored for each query: split the queries over the threads
+    detail::parallel_for(m, 1, [&](int64_t begin, int64_t end, int) {
+      std::array<std::vector<Match>, kMetrics> results;
+      for (int64_t q = begin; q < end; ++q) {
+        search_one(omega + q * dims_, k, bit, results);
+        for (int i = 0; i < k; ++i) {
+          indices[q * k + i] = results[static_cast<int>(metric)][i].index;
+          scores[q * k + i] = results[static_cast<int>(metric)][i].score;
+        }
+      }
+    });
     return;
   }
-  detail::parallel_for(m, 1, [&](int64_t begin, int64_t end, int) {
-    std::array<std::vector<Match>, kMetrics> results;
-    for (int64_t q = begin; q < end; ++q) {
-      search_one(omega + q * dims_, k, bit, results);
-      const auto& best = results[static_cast<int>(metric)];
-      for (int i = 0; i < k; ++i) {
-        indices[q * k + i] = best[i].index;
-        scores[q * k + i] = best[i].score;
-      }
+  // batches of queries share a pass over the store; with fewer batches than threads
+  // each batch's scan splits the store over the threads instead
+  const int64_t batches = (m + detail::kMaxScanVectors - 1) / detail::kMaxScanVectors;
+  const auto run = [&](int64_t begin, int64_t end, int) {
+    for (int64_t b = begin; b < end; ++b) {
+      const int64_t first = b * detail::kMaxScanVectors, size = std::min<int64_t>(detail::kMaxScanVectors, m - first);
+      search_batch(omega + first * dims_, size, k, metric, indices + first * k, scores + first * k);
     }
-  });
+  };
+  if (batches >= detail::team_size()) {
+    detail::parallel_for(batches, 1, run);
+  } else {
+    run(0, batches, 0);
+  }
 }
 
 template <typename T>

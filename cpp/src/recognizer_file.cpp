@@ -20,6 +20,7 @@ nlohmann::json options_json(const RecognizerOptions& o) {
   nlohmann::json j = {{"rule", o.rule.to_string()}, {"safe_output", o.safe_output}};
   // JSON has no infinity: a disabled gate is null
   j["novelty_threshold"] = std::isfinite(o.novelty_threshold) ? nlohmann::json(o.novelty_threshold) : nlohmann::json();
+  j["scan_precision"] = scan_precision_name(o.scan_precision);
   return j;
 }
 
@@ -29,6 +30,8 @@ RecognizerOptions options_from(const nlohmann::json& j) {
   o.safe_output = j.at("safe_output").get<std::vector<float>>();
   const auto& t = j.at("novelty_threshold");
   o.novelty_threshold = t.is_null() ? std::numeric_limits<double>::infinity() : t.get<double>();
+  // absent in files written before the half-precision scan: auto
+  if (j.contains("scan_precision")) o.scan_precision = parse_scan_precision(j.at("scan_precision").get<std::string>());
   return o;
 }
 

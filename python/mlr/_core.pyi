@@ -614,7 +614,7 @@ class Recognizer:
     
     Recognizer(eigenspace, inputs=None, outputs=..., projections=None,
     provenance=None, *, rule="vote", novelty_threshold=3.0, safe_output=None,
-    residuals=None)
+    residuals=None, scan_precision="auto")
     
     Give the stored samples as raw ``inputs`` (N, d) (projected once here) or as
     ``projections`` (N, n) float32, with their ``residuals`` (N,) (the distances from
@@ -626,7 +626,11 @@ class Recognizer:
     smcs), "agree" (msd and mncs must agree, the seed author's stop rule;
     "agree:msd,smsd,mncs" names others) or one metric name. A query whose novelty
     exceeds ``novelty_threshold`` (None disables the gate) or for which the rule
-    chooses nothing gets ``safe_output`` (zeros by default).
+    chooses nothing gets ``safe_output`` (zeros by default). ``scan_precision``
+    is how the scan stores the coordinates: "float32", "float16" (half the bytes
+    a sample to read, for memories larger than the caches; the answers are the
+    same, re-ranked exactly from the float coordinates) or "auto" (float16 once
+    the float copy would take 64 MB).
     """
     @staticmethod
     def load(path: typing.Any, eigenspace: Eigenspace) -> Recognizer:
@@ -642,7 +646,7 @@ class Recognizer:
         ...
     def __getstate__(self) -> tuple[bytes, bytes]:
         ...
-    def __init__(self, eigenspace: Eigenspace, inputs: typing.Any = None, outputs: typing.Any = None, projections: typing.Any = None, provenance: typing.Any = None, *, rule: str = 'vote', novelty_threshold: typing.Any = 3.0, safe_output: typing.Any = None, residuals: typing.Any = None) -> None:
+    def __init__(self, eigenspace: Eigenspace, inputs: typing.Any = None, outputs: typing.Any = None, projections: typing.Any = None, provenance: typing.Any = None, *, rule: str = 'vote', novelty_threshold: typing.Any = 3.0, safe_output: typing.Any = None, residuals: typing.Any = None, scan_precision: str = 'auto') -> None:
         ...
     def __len__(self) -> int:
         ...
@@ -650,9 +654,9 @@ class Recognizer:
         ...
     def __setstate__(self, arg0: tuple) -> None:
         ...
-    def configure(self, rule: str = 'vote', novelty_threshold: typing.Any = 3.0, safe_output: typing.Any = None) -> None:
+    def configure(self, rule: str = 'vote', novelty_threshold: typing.Any = 3.0, safe_output: typing.Any = None, scan_precision: typing.Any = None) -> None:
         """
-        Sets the consensus rule, the novelty threshold and the safe command.
+        Sets the consensus rule, the novelty threshold and the safe command, and the scan's storage (None keeps it; a change rebuilds the scan's copy of the samples).
         """
     def predict(self, X: typing.Any, k: typing.SupportsInt | typing.SupportsIndex = 1, metric: str = 'msd', weights: str = 'uniform', temperature: typing.SupportsFloat | typing.SupportsIndex = 1.0) -> typing.Any:
         """
@@ -699,6 +703,11 @@ class Recognizer:
     def eigenspace(self) -> Eigenspace:
         ...
     @property
+    def memory_bytes(self) -> int:
+        """
+        Bytes held for the stored samples: their float coordinates, the scan's copy, the outputs and residuals (provenance not counted).
+        """
+    @property
     def novelty_reference(self) -> typing.Any:
         """
         The 99th percentile of the stored residuals, the unit of novelty (None when unknown).
@@ -731,6 +740,16 @@ class Recognizer:
     def safe_output(self) -> numpy.typing.NDArray[numpy.float32]:
         """
         The command given when no match is accepted (zeros unless configured).
+        """
+    @property
+    def scan_precision(self) -> str:
+        """
+        The scan's storage as asked for: "auto", "float32" or "float16".
+        """
+    @property
+    def scan_storage(self) -> str:
+        """
+        The scan's storage in use: "float32" or "float16" ("auto" resolved).
         """
     @property
     def size(self) -> int:

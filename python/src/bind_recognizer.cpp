@@ -68,8 +68,10 @@ std::vector<Provenance> as_provenance(const py::handle& obj) {
   return out;
 }
 
-RecognizerOptions make_options(const std::string& rule, const py::object& threshold, const py::object& safe) {
+RecognizerOptions make_options(const std::string& rule, const py::object& threshold, const py::object& safe,
+                               ScanPrecision precision) {
   RecognizerOptions o;
+  o.scan_precision = precision;
   o.rule = ConsensusRule::parse(rule);
   o.novelty_threshold = threshold.is_none() ? INFINITY : threshold.cast<double>();
   if (!safe.is_none()) {
@@ -160,7 +162,7 @@ all four; ties go to the lowest index.
 
 Recognizer(eigenspace, inputs=None, outputs=..., projections=None,
 provenance=None, *, rule="vote", novelty_threshold=3.0, safe_output=None,
-residuals=None)
+residuals=None, scan_precision="auto")
 
 Give the stored samples as raw ``inputs`` (N, d) (projected once here) or as
 ``projections`` (N, n) float32, with their ``residuals`` (N,) (the distances from
@@ -172,18 +174,23 @@ metrics chose; a tie goes to the earliest metric in the order msd, smsd, mncs,
 smcs), "agree" (msd and mncs must agree, the seed author's stop rule;
 "agree:msd,smsd,mncs" names others) or one metric name. A query whose novelty
 exceeds ``novelty_threshold`` (None disables the gate) or for which the rule
-chooses nothing gets ``safe_output`` (zeros by default).
+chooses nothing gets ``safe_output`` (zeros by default). ``scan_precision``
+is how the scan stores the coordinates: "float32", "float16" (half the bytes
+a sample to read, for memories larger than the caches; the answers are the
+same, re-ranked exactly from the float coordinates) or "auto" (float16 once
+the float copy would take 64 MB).
 )doc")
       .def(py::init([](std::shared_ptr<Eigenspace> eigenspace, const py::object& inputs, const py::object& outputs,
                        const py::object& projections, const py::object& provenance, const std::string& rule,
-                       const py::object& threshold, const py::object& safe, const py::object& residuals) {
+                       const py::object& threshold, const py::object& safe, const py::object& residuals,
+                       const std::string& scan_precision) {
              if (inputs.is_none() == projections.is_none()) {
                throw std::invalid_argument("Recognizer: give the stored samples as inputs or as projections (exactly one)");
              }
              if (outputs.is_none()) throw std::invalid_argument("Recognizer: outputs (the recorded commands) are required");
              const Eigen::MatrixXf out = as_outputs(outputs);
              std::vector<Provenance> prov = as_provenance(provenance);
-             RecognizerOptions options = make_options(rule, threshold, safe);
+             RecognizerOptions options = make_options(rule, threshold, safe, parse_scan_precision(scan_precision));
              if (!residuals.is_none() && projections.is_none()) {
                throw std::invalid_argument("Recognizer: residuals go with projections (inputs give their own)");
              }
@@ -211,7 +218,7 @@ chooses nothing gets ``safe_output`` (zeros by default).
            py::arg("eigenspace"), py::arg("inputs") = py::none(), py::arg("outputs") = py::none(),
            py::arg("projections") = py::none(), py::arg("provenance") = py::none(), py::kw_only(),
            py::arg("rule") = "vote", py::arg("novelty_threshold") = 3.0, py::arg("safe_output") = py::none(),
-           py::arg("residuals") = py::none())
+           py::arg("residuals") = py::none(), py::arg("scan_precision") = "auto")
       .def("project", [](const Recognizer& r, const py::handle& x) {
         const Samples s = as_samples(x, "Recognizer.project: X");
         const int64_t n = r.n_components();
@@ -265,10 +272,23 @@ Eigenspace.project to about 1e-6 relative). Returns (omega, residuals).
         for (int64_t k = 0; k < r.output_size(); ++k) out.mutable_data()[k] = safe.empty() ? 0.0f : safe[k];
         return out;
       }, "The command given when no match is accepted (zeros unless configured).")
-      .def("configure", [](Recognizer& r, const std::string& rule, const py::object& threshold, const py::object& safe) {
-        r.set_options(make_options(rule, threshold, safe));
+      .def_property_readonly("scan_precision", [](const Recognizer& r) {
+        return scan_precision_name(r.options().scan_precision);
+      }, "The scan's storage as asked for: \"auto\", \"float32\" or \"float16\".")
+      .def_property_readonly("scan_storage", [](const Recognizer& r) { return scan_precision_name(r.scan_storage()); },
+                             "The scan's storage in use: \"float32\" or \"float16\" (\"auto\" resolved).")
+      .def_property_readonly("memory_bytes", &Recognizer::memory_bytes,
+                             "Bytes held for the stored samples: their float coordinates, the scan's copy, the "
+                             "outputs and residuals (provenance not counted).")
+      .def("configure", [](Recognizer& r, const std::string& rule, const py::object& threshold, const py::object& safe,
+                           const py::object& scan_precision) {
+        const ScanPrecision precision = scan_precision.is_none() ? r.options().scan_precision
+                                                                 : parse_scan_precision(scan_precision.cast<std::string>());
+        r.set_options(make_options(rule, threshold, safe, precision));
       }, py::arg("rule") = "vote", py::arg("novelty_threshold") = 3.0, py::arg("safe_output") = py::none(),
-         "Sets the consensus rule, the novelty threshold and the safe command.")
+         py::arg("scan_precision") = py::none(),
+         "Sets the consensus rule, the novelty threshold and the safe command, and the scan's storage (None keeps it; "
+         "a change rebuilds the scan's copy of the samples).")
       .def("recognize", [](const Recognizer& r, const py::handle& x) {
         const Samples s = as_samples(x, "Recognizer.recognize: x");
         if (!s.single && s.count() != 1) {

@@ -10,6 +10,7 @@
 #include <tuple>
 #include <type_traits>
 
+#include "kernels/batch_scan_kernels.h"
 #include "kernels/chunk_kernels.h"
 #include "kernels/dispatch.h"
 #include "kernels/gram_kernels.h"
@@ -73,7 +74,7 @@ std::vector<Isa> selected_levels() {
 // the cap (MLR_MAX_ISA, set_max_isa) governs every kernel family: capped at scalar,
 // each hands out its scalar kernels; capped at a level, none hands out a higher one,
 // and each one its own kernels of that level where it has them (AMX: the Gram alone;
-// the exact int16 thin products stop at AVX2)
+// the exact int16 thin products and the batch scan stop at AVX2)
 TEST(Cpu, CapGovernsEveryKernelFamily) {
   {
     testing::ScopedIsa cap(Isa::kScalar);
@@ -84,6 +85,7 @@ TEST(Cpu, CapGovernsEveryKernelFamily) {
     EXPECT_EQ(&detail::select_kernels<detail::ThinKernels>(), &detail::kThinScalar);
     EXPECT_EQ(&detail::select_kernels<detail::ChunkKernels>(), &detail::kChunkScalar);
     EXPECT_EQ(&detail::select_kernels<detail::ThinI16Kernels>(), &detail::kThinI16Scalar);
+    EXPECT_EQ(&detail::select_kernels<detail::BatchScanKernels>(), &detail::kBatchScanScalar);
     const std::vector<Isa> levels = selected_levels();
     EXPECT_EQ(levels.size(), std::tuple_size_v<detail::KernelLevel>);
     for (size_t f = 0; f < levels.size(); ++f) EXPECT_EQ(levels[f], Isa::kScalar) << "family " << f;
@@ -91,10 +93,12 @@ TEST(Cpu, CapGovernsEveryKernelFamily) {
   for (Isa isa : supported_isas()) {
     testing::ScopedIsa cap(isa);
     const std::vector<Isa> levels = selected_levels();
-    constexpr size_t kThinI16 = 6;  // its place in detail::KernelLevel
+    constexpr size_t kThinI16 = 6, kBatchScan = 7;  // their places in detail::KernelLevel: both stop at AVX2
     static_assert(std::is_same_v<std::tuple_element_t<kThinI16, detail::KernelLevel>, const detail::ThinI16Kernels*>);
+    static_assert(std::is_same_v<std::tuple_element_t<kBatchScan, detail::KernelLevel>, const detail::BatchScanKernels*>);
     for (size_t f = 0; f < levels.size(); ++f) {
-      const Isa expected = f == kThinI16 ? std::min(isa, Isa::kAvx2) : (isa == Isa::kAmx && f != 0 ? Isa::kAvx512 : isa);
+      const Isa expected = (f == kThinI16 || f == kBatchScan) ? std::min(isa, Isa::kAvx2)
+                                                              : (isa == Isa::kAmx && f != 0 ? Isa::kAvx512 : isa);
       EXPECT_EQ(levels[f], expected)
           << "family " << f << " capped at " << isa_name(isa);
     }

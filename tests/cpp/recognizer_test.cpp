@@ -294,6 +294,184 @@ TEST(RecognizerSearch, SampleWhoseScanKeyOverflowsFloatIsStillFound) {
   EXPECT_EQ(index, 0) << "sample 0 is the query itself";
 }
 
+// the options of a recognizer whose scan stores half-precision coordinates
+RecognizerOptions half_scan() {
+  RecognizerOptions o;
+  o.scan_precision = ScanPrecision::kFloat16;
+  return o;
+}
+
+// the half-precision scan gives the oracle's answers: random data, k = 1 and 5, every
+// batch size from 1 to 19 queries (batches of 8 and what is left), on every level
+TEST(RecognizerHalfScan, MatchesOracleOnRandomDataInEveryBatchSize) {
+  const Eigen::VectorXd sigma = (Eigen::VectorXd(8) << 400, 200, 100, 50, 25, 12, 6, 0).finished();
+  const auto e = make_eigenspace(20, sigma, 1);
+  const Eigen::MatrixXf w = random_coordinates(8, 700, 50, 2);
+  const Recognizer r(e, w, numbered_outputs(700), {}, {}, half_scan());
+  EXPECT_EQ(r.scan_storage(), ScanPrecision::kFloat16);
+  const Eigen::MatrixXf queries = random_coordinates(8, 19, 50, 3);
+  for (Isa isa : supported_isas()) {
+    SCOPED_TRACE(testing::isa_label(isa));
+    testing::ScopedIsa cap(isa);
+    for (int k : {1, 5}) expect_search_matches_oracle(r, queries, k);
+    for (int64_t m = 1; m <= 9; ++m) expect_search_matches_oracle(r, queries.leftCols(m), 3);
+  }
+  expect_search_matches_oracle(r, queries.leftCols(3), 300);
+  // and the float store agrees, batch by batch
+  const Recognizer f(e, w, numbered_outputs(700));
+  EXPECT_EQ(f.scan_storage(), ScanPrecision::kFloat32);
+  expect_search_matches_oracle(f, queries, 5);
+}
+
+// duplicates, zero vectors, a zero query and identical samples: ties to the lowest
+// index, as with floats (small integers are exact halves)
+TEST(RecognizerHalfScan, DuplicatesZeroVectorsAndTies) {
+  const Eigen::VectorXd sigma = testing::decaying(8, 100, 0.7);
+  const auto e = make_eigenspace(20, sigma, 4);
+  Eigen::MatrixXf base = random_coordinates(8, 40, 3, 5).array().round();
+  Eigen::MatrixXf w(8, 40 + 40 + 7 + 5 + 9);
+  w << base, base, base.leftCols(7), Eigen::MatrixXf::Zero(8, 5), base.col(3).replicate(1, 9);
+  const Recognizer r(e, w, numbered_outputs(w.cols()), {}, {}, half_scan());
+  Eigen::MatrixXf queries(8, 10);
+  queries << base.col(0), base.col(3), base.col(39), Eigen::VectorXf::Zero(8),
+      random_coordinates(8, 3, 3, 6).array().round(), random_coordinates(8, 3, 3, 7);
+  for (Isa isa : supported_isas()) {
+    SCOPED_TRACE(testing::isa_label(isa));
+    testing::ScopedIsa cap(isa);
+    for (int k : {1, 5}) expect_search_matches_oracle(r, queries, k);
+  }
+  std::vector<int64_t> indices(5);
+  std::vector<float> scores(5);
+  r.search_projected(base.col(3).data(), 1, 5, Metric::kMsd, indices.data(), scores.data());
+  EXPECT_EQ(indices, (std::vector<int64_t>{3, 43, 83, 92, 93}));
+  const Recognizer same(e, random_coordinates(8, 1, 2, 9).replicate(1, 300), numbered_outputs(300), {}, {},
+                        half_scan());
+  for (Metric metric : kAll) {
+    same.search_projected(queries.col(5).data(), 1, 5, metric, indices.data(), scores.data());
+    EXPECT_EQ(indices, (std::vector<int64_t>{0, 1, 2, 3, 4})) << metric_name(metric);
+  }
+}
+
+// coordinates far outside the half range (1e15, 1e-15) and dimensions whose values
+// span many orders of magnitude (the small ones fall below the half's normal range
+// after the dimension's scale): the scaled store and its rounding bound still give
+// the oracle's answers
+TEST(RecognizerHalfScan, ValuesOutsideTheHalfRange) {
+  const int n = 4;
+  const auto e = make_eigenspace(10, (Eigen::VectorXd(n) << 50, 10, 2, 0.5).finished(), 60);
+  Eigen::MatrixXf w = random_coordinates(n, 500, 1, 61);
+  Rng rng(62);
+  for (int64_t i = 0; i < w.cols(); ++i) {
+    w(0, i) *= 1e15f;
+    w(1, i) *= 1e-15f;
+    w(2, i) *= static_cast<float>(std::pow(10.0, rng.uniform(-9, 6)));  // below 2^-24 of the largest
+  }
+  Eigen::MatrixXf queries(n, 12);
+  queries << w.leftCols(4), random_coordinates(n, 8, 1, 63);
+  for (int64_t q = 4; q < 12; ++q) {
+    queries(0, q) *= 1e15f;
+    queries(1, q) *= 1e-15f;
+    queries(2, q) *= static_cast<float>(std::pow(10.0, rng.uniform(-9, 6)));
+  }
+  for (int dims : {n, 3}) {  // without the huge dimension too (a wide range within the third)
+    const Eigen::MatrixXf stored = w.bottomRows(dims), asked = queries.bottomRows(dims);
+    const auto space = dims == n ? e : make_eigenspace(10, (Eigen::VectorXd(3) << 10, 2, 0.5).finished(), 64);
+    const Recognizer r(space, stored, numbered_outputs(stored.cols()), {}, {}, half_scan());
+    for (Isa isa : supported_isas()) {
+      SCOPED_TRACE(testing::isa_label(isa) + ", " + std::to_string(dims) + " dimensions");
+      testing::ScopedIsa cap(isa);
+      for (int k : {1, 4}) expect_search_matches_oracle(r, asked, k);
+    }
+  }
+}
+
+// near ties finer than a half can tell apart (samples on a sphere around the query,
+// radii differing by 1e-6): the first list cannot prove its answer, the scan keeps
+// more candidates and, past that, scores every sample; the answer is the oracle's
+TEST(RecognizerHalfScan, NearTiesWidenTheCandidatesUntilProven) {
+  const int n = 6;
+  const auto e = make_eigenspace(12, testing::decaying(n, 20, 0.8), 65);
+  const Eigen::VectorXf centre = random_coordinates(n, 1, 100, 66);
+  const Eigen::MatrixXf directions = random_coordinates(n, 6000, 1, 67);
+  // the first 200 a hair apart in radius and the rest clearly further (a wider list
+  // proves it), or all 6000 a hair apart (more than the widest list: every sample scored)
+  for (int64_t tied : {200, 6000}) {
+    Eigen::MatrixXf w(n, 6000);
+    for (int64_t i = 0; i < w.cols(); ++i) {
+      const double radius = i < tied ? 1.0 + 1e-6 * static_cast<double>((i * 37) % 200) : 3.0;
+      w.col(i) = centre + directions.col(i).normalized() * static_cast<float>(radius);
+    }
+    for (RecognizerOptions o : {half_scan(), RecognizerOptions{}}) {
+      const Recognizer r(e, w, numbered_outputs(w.cols()), {}, {}, o);
+      for (Isa isa : supported_isas()) {
+        SCOPED_TRACE(testing::isa_label(isa) + ", " + scan_precision_name(r.scan_storage()) + ", " +
+                     std::to_string(tied) + " tied");
+        testing::ScopedIsa cap(isa);
+        for (int k : {1, 10, 150}) expect_search_matches_oracle(r, centre, k);
+        const Recognition answer = r.recognize_projected(centre.data(), n);
+        EXPECT_EQ(answer.best[0].index,
+                  oracle_search(w, centre.data(), e->singular_values(), Metric::kMsd, 1).indices[0]);
+      }
+    }
+  }
+}
+
+// a memory of more than 4096 blocks: the half scan splits over the threads, single
+// queries and batches alike, and still gives the oracle's answers
+TEST(RecognizerHalfScan, LargeMemoryTakesTheParallelPath) {
+  DefaultThreads restore;
+  set_num_threads(4);
+  const int64_t count = 70000, n = 6;
+  const auto e = make_eigenspace(12, testing::decaying(n, 50, 0.6), 14);
+  Eigen::MatrixXf w = random_coordinates(n, count, 10, 15);
+  const Eigen::VectorXf target = random_coordinates(n, 1, 10, 16);
+  for (int64_t i : {1000, 30000, 69999}) w.col(i) = target;
+  const Recognizer r(e, w, numbered_outputs(count), {}, {}, half_scan());
+  Eigen::MatrixXf queries(n, 6);
+  queries << target, w.col(12345), w.col(69998), random_coordinates(n, 3, 10, 17);
+  for (Isa isa : supported_isas()) {
+    SCOPED_TRACE(testing::isa_label(isa));
+    testing::ScopedIsa cap(isa);
+    expect_search_matches_oracle(r, queries, 5);
+    for (int64_t q = 0; q < queries.cols(); ++q) expect_search_matches_oracle(r, queries.col(q), 2);
+  }
+  EXPECT_EQ(r.recognize_projected(target.data(), n).best[0].index, 1000);
+}
+
+// the precision: auto resolves by the float store's size; changing it rebuilds the
+// scan with the same answers and a smaller footprint; the index file keeps it
+TEST(RecognizerHalfScan, PrecisionIsAnOptionThatTheFileKeeps) {
+  const auto e = make_eigenspace(20, testing::decaying(8, 100, 0.7), 68);
+  const Eigen::MatrixXf w = random_coordinates(8, 3000, 10, 69);
+  Recognizer r(e, w, numbered_outputs(3000));
+  EXPECT_EQ(r.options().scan_precision, ScanPrecision::kAuto);
+  EXPECT_EQ(r.scan_storage(), ScanPrecision::kFloat32) << "3000 samples of 8: far below 64 MB";
+  const int64_t float_bytes = r.memory_bytes();
+  const Eigen::MatrixXf queries = random_coordinates(8, 10, 10, 70);
+  std::vector<int64_t> before(30), after(30);
+  std::vector<float> scores(30);
+  r.search_projected(queries.data(), 10, 3, Metric::kMncs, before.data(), scores.data());
+  RecognizerOptions o = r.options();
+  o.scan_precision = ScanPrecision::kFloat16;
+  r.set_options(o);
+  EXPECT_EQ(r.scan_storage(), ScanPrecision::kFloat16);
+  // the float store held (8 + 3) floats a sample, the half one 8 halves and 3 floats
+  EXPECT_EQ(float_bytes - r.memory_bytes(), 3008 * 8 * 2);
+  r.search_projected(queries.data(), 10, 3, Metric::kMncs, after.data(), scores.data());
+  EXPECT_EQ(before, after);
+  const Recognizer back = Recognizer::deserialize(r.serialize(), "memory", e);
+  EXPECT_EQ(back.options().scan_precision, ScanPrecision::kFloat16);
+  EXPECT_EQ(back.scan_storage(), ScanPrecision::kFloat16);
+  for (ScanPrecision p : {ScanPrecision::kAuto, ScanPrecision::kFloat32, ScanPrecision::kFloat16}) {
+    EXPECT_EQ(parse_scan_precision(scan_precision_name(p)), p);
+  }
+  EXPECT_TRUE(throws_with<std::invalid_argument>([] { parse_scan_precision("float64"); },
+                                                 "expected auto, float32 or float16"));
+  // a large memory chooses halves
+  const Recognizer big(e, random_coordinates(8, 1600000, 1, 71), Eigen::MatrixXf::Zero(1, 1600000));
+  EXPECT_EQ(big.scan_storage(), ScanPrecision::kFloat16) << "1.6 M samples of 8: 70 MB of floats";
+}
+
 // A memory where the four metrics often disagree: 6 samples in 3 dimensions whose
 // singular values differ a lot, and 400 queries
 struct Disagreeing {

@@ -149,3 +149,16 @@ def test_quick_out_of_core_benchmark_runs_within_its_bound(tmp_path):
     assert result.returncode == 0, result.stdout + result.stderr
     report = json.loads((tmp_path / "o.json").read_text())
     assert report["enforced"] and len(report["results"]) == 4
+
+
+def test_quick_large_memory_benchmark_runs_and_mlr_agrees_with_brute_force(tmp_path):
+    command = [sys.executable, str(ROOT / "bench" / "large_memory_bench.py"), "--quick", "--repeats", "1",
+               "--queries", "30", "--batch", "16", "--batch-repeats", "2", "--json", str(tmp_path / "l.json")]
+    result = subprocess.run(command, capture_output=True, text=True, timeout=600)
+    assert result.returncode == 0, result.stdout + result.stderr
+    report = json.loads((tmp_path / "l.json").read_text())
+    engines = {r["engine"]: r for r in report["results"]}
+    assert {"mlr-f32", "mlr-f16", "faiss-flat"} <= set(engines)
+    assert engines["mlr-f16"]["runs"][0]["scan_storage"] == "float16"
+    # the half store holds fewer bytes than the float one
+    assert engines["mlr-f16"]["runs"][0]["memory_bytes"] < engines["mlr-f32"]["runs"][0]["memory_bytes"]

@@ -1,6 +1,6 @@
 """mlr.Recognizer against a brute-force numpy oracle: all four metrics, k in {1, 5},
 single and batched queries, on random and adversarial data (duplicate samples, zero
-vectors, exact ties, N = 1)."""
+vectors, exact ties, N = 1), with the scan's float32 and float16 storage."""
 
 import numpy as np
 import pytest
@@ -64,30 +64,34 @@ def model(rng):
 
 
 @pytest.mark.parametrize("k", [1, 5])
-def test_random_data(model, rng, isa, k):
+@pytest.mark.parametrize("precision", ["float32", "float16"])
+def test_random_data(model, rng, isa, k, precision):
     e, X = model
     W = rng.standard_normal((700, 8)).astype(np.float32) * 50
-    r = mlr.Recognizer(e, projections=W, outputs=np.zeros((700, 2)))
+    r = mlr.Recognizer(e, projections=W, outputs=np.zeros((700, 2)), scan_precision=precision)
+    assert r.scan_storage == precision
     Q = rng.standard_normal((25, 8)).astype(np.float32) * 50
     check(r, W, Q, e.singular_values, k)
 
 
 @pytest.mark.parametrize("k", [1, 5])
-def test_duplicates_ties_and_zero_vectors(model, rng, isa, k):
+@pytest.mark.parametrize("precision", ["float32", "float16"])
+def test_duplicates_ties_and_zero_vectors(model, rng, isa, k, precision):
     e, _ = model
     base = np.round(rng.standard_normal((40, 8)) * 3).astype(np.float32)
     W = np.concatenate([base, base, base[:7], np.zeros((5, 8), np.float32), base[3:4].repeat(9, axis=0)])
-    r = mlr.Recognizer(e, projections=W, outputs=np.arange(len(W), dtype=np.float32))
+    r = mlr.Recognizer(e, projections=W, outputs=np.arange(len(W), dtype=np.float32), scan_precision=precision)
     # queries: stored rows (exact ties between duplicates), zero, midpoints (equal distances)
     Q = np.concatenate([base[:6], np.zeros((1, 8), np.float32), (base[:4] + base[4:8]) / 2]).astype(np.float32)
     check(r, W, Q, e.singular_values, k)
 
 
-def test_exact_ties_go_to_the_lowest_index(model):
+@pytest.mark.parametrize("precision", ["float32", "float16"])
+def test_exact_ties_go_to_the_lowest_index(model, precision):
     e, _ = model
     W = np.zeros((30, 8), np.float32)
     W[:, 0] = 1.0  # thirty identical samples
-    r = mlr.Recognizer(e, projections=W, outputs=np.zeros(30))
+    r = mlr.Recognizer(e, projections=W, outputs=np.zeros(30), scan_precision=precision)
     for metric in METRICS:
         idx, _ = r.search_projected(np.ones(8, np.float32), k=5, metric=metric)
         np.testing.assert_array_equal(idx, [0, 1, 2, 3, 4])
@@ -105,13 +109,41 @@ def test_single_stored_sample(model, rng):
         r.search_projected(W[0], k=2)
 
 
-def test_large_memory_uses_the_parallel_scan(model, rng):
+@pytest.mark.parametrize("precision", ["float32", "float16"])
+def test_large_memory_uses_the_parallel_scan(model, rng, precision):
     e, _ = model
     W = rng.standard_normal((120_000, 8)).astype(np.float32)
     W[77_777] = W[5]  # a duplicate far away: ties must still go to the lowest index
-    r = mlr.Recognizer(e, projections=W, outputs=np.zeros(len(W)))
+    r = mlr.Recognizer(e, projections=W, outputs=np.zeros(len(W)), scan_precision=precision)
     Q = np.concatenate([W[[5, 99_999]], rng.standard_normal((3, 8)).astype(np.float32)])
     check(r, W, Q, e.singular_values, 5)
+
+
+def test_scan_precision_is_an_option(model, rng):
+    """auto (the default) keeps floats for a small memory; configure() switches the
+    storage (None keeps it) with the same answers and fewer bytes; copies, pickles and
+    the index file keep it; an unknown name is refused, naming the choices."""
+    import pickle
+
+    e, _ = model
+    W = rng.standard_normal((2000, 8)).astype(np.float32) * 10
+    r = mlr.Recognizer(e, projections=W, outputs=np.zeros(len(W)))
+    assert (r.scan_precision, r.scan_storage) == ("auto", "float32")
+    Q = rng.standard_normal((20, 8)).astype(np.float32) * 10
+    before, float_bytes = r.search_projected(Q, k=3, metric="smsd"), r.memory_bytes
+    r.configure(rule="agree", scan_precision="float16")
+    assert (r.scan_precision, r.scan_storage, r.rule) == ("float16", "float16", "agree:msd,mncs")
+    assert float_bytes - r.memory_bytes == 2000 * 8 * 2  # halves instead of floats in the scan's copy
+    after = r.search_projected(Q, k=3, metric="smsd")
+    np.testing.assert_array_equal(after[0], before[0])
+    r.configure(rule="vote")  # the storage stays
+    assert r.scan_storage == "float16"
+    assert pickle.loads(pickle.dumps(r)).scan_storage == "float16"
+    with pytest.raises(ValueError, match="unknown scan precision 'float64': expected auto, float32 or float16"):
+        mlr.Recognizer(e, projections=W, outputs=np.zeros(len(W)), scan_precision="float64")
+    with pytest.raises(ValueError, match="expected auto, float32 or float16"):
+        r.configure(scan_precision="half")
+    assert r.scan_storage == "float16"  # a refused change changes nothing
 
 
 def test_raw_queries_match_projected_ones(model, rng, isa):

@@ -18,7 +18,7 @@ namespace mlr {
 
 namespace detail {
 class Projector;
-struct ScanStore;
+class ScanStore;
 }
 
 /// The paper's four similarity measures between a query omega_q and a stored
@@ -55,12 +55,24 @@ struct ConsensusRule {
   std::string to_string() const;
 };
 
+/// How the scan stores the samples' coordinates. kFloat16 reads half the bytes per
+/// coordinate, which is what a scan of a memory larger than the caches costs; the exact
+/// re-rank (from the float coordinates kept beside it) gives the same answers either
+/// way. kAuto: float16 once the float store would take 64 MB or more.
+enum class ScanPrecision { kAuto = 0, kFloat32 = 1, kFloat16 = 2 };
+/// "auto", "float32" or "float16".
+const char* scan_precision_name(ScanPrecision precision);
+/// Parses those names; throws std::invalid_argument naming them.
+ScanPrecision parse_scan_precision(const std::string& name);
+
 struct RecognizerOptions {
   ConsensusRule rule;
   /// novelty above this stops the robot (returns safe_output); infinity disables it.
   double novelty_threshold = 3.0;
   /// The command when no match is accepted; empty means zeros.
   std::vector<float> safe_output;
+  /// The scan's storage (changing it rebuilds the scan's copy of the samples).
+  ScanPrecision scan_precision = ScanPrecision::kAuto;
 };
 
 /// One metric's best stored sample for a query.
@@ -126,6 +138,11 @@ class Recognizer {
   /// The novelty reference: the 99th percentile of the stored residuals (NaN if none,
   /// or if it is within rounding of zero).
   double novelty_reference() const noexcept { return novelty_reference_; }
+  /// The precision the scan stores (options().scan_precision with kAuto resolved).
+  ScanPrecision scan_storage() const noexcept;
+  /// The bytes held for the stored samples: their float coordinates, the scan's copy,
+  /// outputs and residuals (provenance not counted).
+  int64_t memory_bytes() const noexcept;
 
   /// Recognises one raw input (d values). Throws std::invalid_argument for a wrong
   /// length or NaN/Inf.
@@ -185,9 +202,12 @@ class Recognizer {
   void local_linear(const float* omega, int64_t m, int k, const int64_t* indices, double ridge, float* out) const;
   Recognition decide(const float* omega, float residual) const;
   void build_index();
+  void build_scan();
   // the k best samples for each metric whose bit is set; results[metric], best first
   void search_one(const float* omega, int k, unsigned metrics,
                   std::array<std::vector<Match>, kMetrics>& results) const;
+  // up to detail::kMaxScanVectors queries under one metric in one pass over the store
+  void search_batch(const float* omega, int64_t m, int k, Metric metric, int64_t* indices, float* scores) const;
 
   std::shared_ptr<const Eigenspace> eigenspace_;
   int64_t count_ = 0, dims_ = 0;
@@ -197,10 +217,9 @@ class Recognizer {
   Eigen::VectorXf residuals_;
   double novelty_reference_ = std::numeric_limits<double>::quiet_NaN();
   RecognizerOptions options_;
-  // the scan index: blocks of 16 samples, coordinates then norms dimension-major
+  // the scan's copy of the samples (float or half coordinates, blocked, with norms)
   std::shared_ptr<const detail::ScanStore> scan_;
   Eigen::VectorXd inverse_lambda2_;  // 1 / Lambda^2, 0 where Lambda is 0
-  double max_norm_ = 0, max_scaled_norm_ = 0;  // for the re-rank's rounding bound
   std::shared_ptr<const detail::Projector> projector_;  // the queries' fast projection
   uint32_t eigenspace_fingerprint_ = 0;
 };

@@ -16,6 +16,7 @@ struct GramU8Kernel;
 struct GramF32Kernel;
 struct ProjectKernels;
 struct ScanKernel;
+struct BatchScanKernels;
 struct ThinKernels;
 struct ThinI16Kernels;
 struct ChunkKernels;
@@ -25,6 +26,7 @@ extern const GramU8Kernel kGramU8Scalar, kGramU8Avx2, kGramU8Avx512, kGramU8Amx;
 extern const GramF32Kernel kGramF32Scalar, kGramF32Avx2, kGramF32Avx512;
 extern const ProjectKernels kProjectScalar, kProjectAvx2, kProjectAvx512;
 extern const ScanKernel kScanScalar, kScanAvx2, kScanAvx512;
+extern const BatchScanKernels kBatchScanScalar, kBatchScanAvx2;
 extern const ThinKernels kThinScalar, kThinAvx2, kThinAvx512;
 extern const ThinI16Kernels kThinI16Scalar, kThinI16Avx2;
 extern const ChunkKernels kChunkScalar, kChunkAvx2, kChunkAvx512;
@@ -32,19 +34,22 @@ extern const ChunkKernels kChunkScalar, kChunkAvx2, kChunkAvx512;
 /// One level's kernel of every family.
 using KernelLevel = std::tuple<const GramU8Kernel*, const GramF32Kernel*, const ProjectKernels*,
                                const ScanKernel*, const ThinKernels*, const ChunkKernels*,
-                               const ThinI16Kernels*>;
+                               const ThinI16Kernels*, const BatchScanKernels*>;
 
 /// The kernels of each level, indexed by Isa. A family without kernels of its own at
 /// a level uses those of the level below. Builds for other CPUs than x86-64 have the
 /// scalar level alone.
 inline constexpr KernelLevel kKernelLevels[] = {
-    {&kGramU8Scalar, &kGramF32Scalar, &kProjectScalar, &kScanScalar, &kThinScalar, &kChunkScalar, &kThinI16Scalar},
+    {&kGramU8Scalar, &kGramF32Scalar, &kProjectScalar, &kScanScalar, &kThinScalar, &kChunkScalar, &kThinI16Scalar,
+     &kBatchScanScalar},
 #if defined(__x86_64__)
-    {&kGramU8Avx2, &kGramF32Avx2, &kProjectAvx2, &kScanAvx2, &kThinAvx2, &kChunkAvx2, &kThinI16Avx2},
-    {&kGramU8Avx512, &kGramF32Avx512, &kProjectAvx512, &kScanAvx512, &kThinAvx512, &kChunkAvx512, &kThinI16Avx2},
+    {&kGramU8Avx2, &kGramF32Avx2, &kProjectAvx2, &kScanAvx2, &kThinAvx2, &kChunkAvx2, &kThinI16Avx2, &kBatchScanAvx2},
+    {&kGramU8Avx512, &kGramF32Avx512, &kProjectAvx512, &kScanAvx512, &kThinAvx512, &kChunkAvx512, &kThinI16Avx2,
+     &kBatchScanAvx2},
     // AMX: the uint8 Gram kernel is its own, everything else is AVX-512's. The exact
-    // int16 thin products are AVX2's on every level above it
-    {&kGramU8Amx, &kGramF32Avx512, &kProjectAvx512, &kScanAvx512, &kThinAvx512, &kChunkAvx512, &kThinI16Avx2},
+    // int16 thin products and the batch scan are AVX2's on every level above it
+    {&kGramU8Amx, &kGramF32Avx512, &kProjectAvx512, &kScanAvx512, &kThinAvx512, &kChunkAvx512, &kThinI16Avx2,
+     &kBatchScanAvx2},
 #endif
 };
 

@@ -62,6 +62,8 @@ struct ScanIndex {
   int n;
   int64_t count;
   const float* block(int64_t b) const { return blocked + b * (n + kScanNormRows) * kScanBlock; }
+  const float* coordinates(int64_t b) const { return block(b); }
+  const float* norms(int64_t b) const { return block(b) + static_cast<int64_t>(n) * kScanBlock; }
 };
 
 /// Offers each sample of blocks [begin, end) to lists[metric] for the metrics whose
