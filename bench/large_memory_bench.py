@@ -22,14 +22,15 @@ Measured, one metric (msd, the Euclidean distance faiss's L2 is), k = 1:
 * one query at a time: p50 and p99 latency (mlr splitting the scan over its threads;
   faiss at its default threads and at one);
 * batched: --batch queries in one call, time per query (median over repeats);
-* agreement: the fraction of queries whose answer is brute force's (the float32 index's).
+* agreement: the fraction of queries whose answer is mlr float32's, which is proven exact
+  by its re-rank and checked against a float64 numpy brute force on the first queries.
 
     python bench/large_memory_bench.py            # N = 10^6 and 10^7: about 10 minutes
     python bench/large_memory_bench.py --quick    # N = 10^5: about 1 minute
 
 Prints a markdown table to stdout, progress to stderr, and writes every measurement as JSON
-(--json, default bench/results/large_memory.json). Exits 1 when a run failed or an exact
-engine's answers differ from brute force's.
+(--json, default bench/results/large_memory.json). Exits 1 when a run failed, an mlr
+store's answers differ from mlr float32's, or those from the numpy brute force.
 """
 
 from __future__ import annotations
@@ -75,6 +76,26 @@ def make_data(size: int, queries: int):
     near = queries // 2
     q[:near] = stored[rng.choice(size, size=near, replace=False)] + np.float32(0.05) * q[:near]
     return stored, np.ascontiguousarray(q[rng.permutation(queries)])
+
+
+BRUTE_QUERIES = 10
+
+
+def brute_force(stored, queries) -> list:
+    """The nearest stored row of each query by Euclidean distance, in float64, a chunk
+    of rows at a time; ties to the lowest index (argmin's first)."""
+    import numpy as np
+
+    best = [(np.inf, -1)] * len(queries)
+    q = queries.astype(np.float64)
+    for first in range(0, len(stored), 500_000):
+        chunk = stored[first:first + 500_000].astype(np.float64)
+        d2 = (chunk * chunk).sum(axis=1)[:, None] - 2 * chunk @ q.T + (q * q).sum(axis=1)[None, :]
+        for i in range(len(queries)):
+            j = int(np.argmin(d2[:, i]))
+            if d2[j, i] < best[i][0]:
+                best[i] = (d2[j, i], first + j)
+    return [int(j) for _, j in best]
 
 
 def timed_single(search, queries, warmup: int = 3) -> tuple:
@@ -145,6 +166,8 @@ def child(args, params: str) -> dict:
         single = lambda q: index.search(q[None], 1)[1][0, 0]  # noqa: E731
         many = lambda qs: index.search(qs, 1)[1][:, 0]  # noqa: E731
     footprint = resident_bytes() - before  # the index alone: the generated data is still held
+    if engine == "mlr-f32":  # the reference's own check: a float64 brute force on the first queries
+        extra["brute_found"] = brute_force(stored, queries[:BRUTE_QUERIES])
     del stored
     latencies, found = timed_single(single, queries)
     per_query_s, batch_found = timed_batch(many, batch, args.batch_repeats)
@@ -174,7 +197,7 @@ def run(args) -> int:
     sizes = [10**5] if args.quick else args.sizes
     failed = False
     lines = ["| N | engine | footprint MB (RSS) | bytes / sample | one query p50 ms | p99 ms | "
-             f"batch of {args.batch}, ms / query | agrees with brute force | p50 / mlr float16 |",
+             f"batch of {args.batch}, ms / query | same answers as mlr float32 | p50 / mlr float16 |",
              "|---:|---|---:|---:|---:|---:|---:|---:|---:|"]
     results = []
     for size in sizes:
@@ -186,6 +209,13 @@ def run(args) -> int:
                                "--batch-repeats", str(args.batch_repeats)])
             rows[key] = Row(f"{key}, N {size}").measure(argv, args.repeats)
         truth = rows.get("mlr-f32")
+        brute = None
+        if truth and truth.good:
+            r0 = truth.good[0].result
+            brute = sum(a == b for a, b in zip(r0["found"], r0["brute_found"])) / len(r0["brute_found"])
+            log(f"N = {size}: mlr float32 equals the float64 brute force on {100 * brute:.0f}% of "
+                f"{len(r0['brute_found'])} queries")
+            failed |= brute < 1.0
         truth_found = truth.good[0].result["found"] if truth and truth.good else None
         truth_batch = truth.good[0].result["batch_found"] if truth and truth.good else None
         f16 = rows.get("mlr-f16")
@@ -215,13 +245,15 @@ def run(args) -> int:
                          f"{footprint / size:.1f} | {1e3 * p50:.2f} | {1e3 * p99:.2f} | {1e3 * batch:.3f} | "
                          f"{agree} | {ratio} |")
             results.append({"size": size, "engine": key, "label": label, "runs": [x.result for x in row.good],
-                            "peak_rss_bytes": max(x.peak_rss_bytes for x in row.good)})
+                            "peak_rss_bytes": max(x.peak_rss_bytes for x in row.good),
+                            **({"brute_force_agreement": brute} if key == "mlr-f32" else {})})
     text = "\n".join(lines)
     print(text)
     for entry in results:  # the per-query lists make the report large: keep the summaries
         for r in entry["runs"]:
             r["latencies_ms_p50_p99"] = [1e3 * statistics.median(r["latencies_s"]), 1e3 * percentile(r["latencies_s"], 99)]
             del r["latencies_s"], r["found"], r["batch_found"]
+            r.pop("brute_found", None)
     session.write_report(args.json, {"benchmark": "large_memory", "machine": machine_info(mlr.cpu_info()),
                                      "components": COMPONENTS, "queries": args.queries, "batch": args.batch,
                                      "results": results, "table": text})

@@ -357,6 +357,11 @@ static bool rerank(Metric metric, const Query& query, int k, const detail::TopK&
   }
   sort_matches(exact, metric_maximises(metric));
   if (list.size() < list.capacity() || list.size() == projections.cols()) return true;  // every sample is in it
+  // keys out of float's range (an overflowed or NaN one is kept as +infinity) prove nothing
+  if (!store.in_range(query.q.data(), query.q2.data(), query.norm, query.scaled_norm) ||
+      !std::isfinite(list.entries().back().key)) {
+    return false;
+  }
   const double kth_key = key_of(metric, exact[k - 1].first, query);
   const double bound = store.key_bound(static_cast<int>(metric), query.norm, query.scaled_norm);
   return list.entries().back().key - 2 * bound > kth_key;
@@ -368,7 +373,9 @@ void Recognizer::search_one(const float* omega, int k, unsigned metrics,
   std::array<Scored, kMetrics> exact;
   // each metric's scan keeps more candidates until its list proves the k best (near
   // ties need more); past kMaxCandidates, and for large k, every sample is scored
-  unsigned pending = k <= kMaxScanK ? metrics : 0u, score_every = metrics & ~pending;
+  // (and a query whose keys leave float's range: the scan's lists would prove nothing)
+  const bool provable = scan_->in_range(query.q.data(), query.q2.data(), query.norm, query.scaled_norm);
+  unsigned pending = k <= kMaxScanK && provable ? metrics : 0u, score_every = metrics & ~pending;
   int64_t capacity = std::min<int64_t>(count_, k + kSlack);
   while (pending != 0) {
     const int c = static_cast<int>(capacity);

@@ -3,6 +3,8 @@
 
 #include <algorithm>
 #include <cmath>
+#include <cstring>
+#include <limits>
 #include <mutex>
 
 #include "half.h"
@@ -13,11 +15,14 @@ namespace {
 
 constexpr int64_t kParallelBlocks = 4096;  // scans of more blocks than this use all threads
 // kAuto stores halves once the float store would outgrow the caches by far: from here
-// on a scan streams from memory, and halves read 1.6-1.7 times fewer bytes a sample
-// (bench/recognize_bench.py, the scale part)
-constexpr int64_t kAutoHalfFrom = int64_t{64} << 20;
+// on a scan streams from memory, and halves read (4n + 12) / (2n + 12) times fewer bytes
+// a sample, 1.5 to 1.9 for n = 5 to 64 (bench/large_memory_bench.py: 1.4 times faster at
+// 10^6 samples of 32, 1.8 at 10^7)
+constexpr int64_t kAutoHalfFrom = int64_t{64} * 1000 * 1000;
 constexpr double kHalfRounding = 0x1p-11;    // a half's relative rounding (round to nearest)
 constexpr double kHalfSubnormal = 0x1p-25;   // its absolute rounding below the normal range, in scaled units
+constexpr double kFloatTiny = 0x1p-149;      // twice a float's absolute rounding below its normal range
+constexpr double kWellInFloat = 0x1p100;     // magnitudes the keys and the query's units must stay below
 
 }  // namespace
 
@@ -51,6 +56,7 @@ ScanStore::ScanStore(const Eigen::MatrixXf& projections, const Eigen::VectorXd& 
     }
     scale_norm_ = std::sqrt(scale_norm_);
     scaled_scale_norm_ = std::sqrt(scaled_scale_norm_);
+    max_scale_ = *std::max_element(scales_.begin(), scales_.end());
     halves_ = AlignedBuffer<uint16_t>(static_cast<size_t>(blocks * HalfScanIndex{nullptr, n, count_}.block_halves()));
     std::fill(halves_.data(), halves_.data() + halves_.size(), uint16_t{0});
   } else {
@@ -70,21 +76,23 @@ ScanStore::ScanStore(const Eigen::MatrixXf& projections, const Eigen::VectorXd& 
     max_norm_ = std::max(max_norm_, std::sqrt(n2));
     max_scaled_norm_ = std::max(max_scaled_norm_, std::sqrt(s2));
     if (n2 > 0) min_norm_ = std::min(min_norm_, std::sqrt(n2));
-    float* norms = nullptr;
+    const float norm_rows[kScanNormRows] = {static_cast<float>(n2), static_cast<float>(s2),
+                                            n2 > 0 ? static_cast<float>(1.0 / std::sqrt(n2)) : 0.0f};
     if (precision_ == ScanPrecision::kFloat16) {
       uint16_t* block = halves_.data() + b * half_index.block_halves();
       for (int j = 0; j < n; ++j) {
         block[j * kScanBlock + lane] = float_to_half(static_cast<float>(projections(j, i) / scales_[j]));
       }
-      norms = const_cast<float*>(half_index.norms(b));
+      // the float rows inside the halves' buffer: written as bytes
+      auto* norms = reinterpret_cast<unsigned char*>(block + static_cast<int64_t>(n) * kScanBlock);
+      for (int r = 0; r < kScanNormRows; ++r) {
+        std::memcpy(norms + (r * kScanBlock + lane) * sizeof(float), &norm_rows[r], sizeof(float));
+      }
     } else {
       float* block = floats_.data() + b * (n + kScanNormRows) * kScanBlock;
       for (int j = 0; j < n; ++j) block[j * kScanBlock + lane] = projections(j, i);
-      norms = block + n * kScanBlock;
+      for (int r = 0; r < kScanNormRows; ++r) block[(n + r) * kScanBlock + lane] = norm_rows[r];
     }
-    norms[lane] = static_cast<float>(n2);
-    norms[kScanBlock + lane] = static_cast<float>(s2);
-    norms[2 * kScanBlock + lane] = n2 > 0 ? static_cast<float>(1.0 / std::sqrt(n2)) : 0.0f;
   }
   if (!std::isfinite(min_norm_)) min_norm_ = 0;
 }
@@ -162,16 +170,35 @@ void ScanStore::scan_vectors(const double* const* vectors, int n_vectors, const 
   });
 }
 
+bool ScanStore::in_range(const double* q, const double* q2, double norm, double scaled_norm) const {
+  // the keys (|w|^2, 2 q.w and their scaled forms, 1 / |w|) and the query's vectors in
+  // the store's units (q_j s_j) far from overflowing float; anything else, a NaN
+  // included, is out of range
+  const double plain = norm + max_norm_, scaled = scaled_norm + max_scaled_norm_;
+  if (!(plain * plain < kWellInFloat && scaled * scaled < kWellInFloat)) return false;
+  if (min_norm_ > 0 && !(1.0 / min_norm_ < kWellInFloat)) return false;
+  for (int j = 0; j < n_; ++j) {
+    const double s = scales_.empty() ? 1.0 : scales_[j];
+    if (!(std::abs(q[j] * s) < kWellInFloat && std::abs(q2[j] * s) < kWellInFloat)) return false;
+  }
+  return true;
+}
+
 double ScanStore::key_bound(int metric, double norm, double scaled_norm) const {
-  // float rounding of the products and sums (either store)
+  // float rounding of the products and sums (either store), relative...
   const double gamma = (n_ + 8) * 0x1p-22;
   const double plain = norm + max_norm_, scaled = scaled_norm + max_scaled_norm_;
+  // ...and absolute, below float's normal range: each operation's own, and the query's
+  // units rounded there times the stored values they multiply (|w| in float, at most
+  // 2^15 a coordinate in half)
+  const double tiny = kFloatTiny * ((n_ + 4) + (scales_.empty() ? std::sqrt(static_cast<double>(n_)) * max_norm_
+                                                                 : n_ * 0x1p15));
   double bound = 0;
   switch (metric) {
-    case 0: bound = gamma * plain * plain; break;
-    case 1: bound = gamma * scaled * scaled; break;
-    case 2: bound = gamma * norm; break;
-    default: bound = gamma * scaled_norm * max_scaled_norm_; break;
+    case 0: bound = gamma * plain * plain + 2 * tiny + 2 * kFloatTiny; break;
+    case 1: bound = gamma * scaled * scaled + 2 * tiny + 2 * kFloatTiny; break;
+    case 2: bound = gamma * norm + (min_norm_ > 0 ? tiny / min_norm_ : 0.0) + kFloatTiny; break;
+    default: bound = gamma * scaled_norm * max_scaled_norm_ + tiny; break;
   }
   if (precision_ == ScanPrecision::kFloat32) return bound;
   // the halves' own rounding: |w_j - s_j h_j| <= 2^-11 |w_j| + 2^-25 s_j, so by

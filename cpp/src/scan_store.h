@@ -39,9 +39,13 @@ class ScanStore {
   void scan_vectors(const double* const* vectors, int n_vectors, const ScanTarget* targets, int n_targets,
                     TopK* lists, int n_lists) const;
 
+  /// Whether key_bound() holds for this query (q, q2 as for scan_query, with their
+  /// norms): its vectors in the store's units and every key well inside float's range.
+  /// When not, a scan's list proves nothing and the caller scores every sample.
+  bool in_range(const double* q, const double* q2, double norm, double scaled_norm) const;
   /// A bound on |scan key - exact key| (the exact key from the float coordinates the
   /// Recognizer keeps, in real arithmetic) of any sample under `metric`, for a query of
-  /// norm |omega| and scaled norm |omega / Lambda|.
+  /// norm |omega| and scaled norm |omega / Lambda| that is in_range().
   double key_bound(int metric, double norm, double scaled_norm) const;
 
  private:
@@ -57,6 +61,7 @@ class ScanStore {
   AlignedBuffer<float> floats_;     // kFloat32: ScanIndex's layout
   AlignedBuffer<uint16_t> halves_;  // kFloat16: HalfScanIndex's layout
   std::vector<double> scales_;      // kFloat16: each dimension's power of two
+  double max_scale_ = 1;
   double max_norm_ = 0, max_scaled_norm_ = 0, min_norm_ = 0;  // min over the non-zero samples
   double scale_norm_ = 0, scaled_scale_norm_ = 0;              // |s| and |s / Lambda|
 };

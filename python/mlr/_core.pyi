@@ -627,10 +627,10 @@ class Recognizer:
     "agree:msd,smsd,mncs" names others) or one metric name. A query whose novelty
     exceeds ``novelty_threshold`` (None disables the gate) or for which the rule
     chooses nothing gets ``safe_output`` (zeros by default). ``scan_precision``
-    is how the scan stores the coordinates: "float32", "float16" (half the bytes
-    a sample to read, for memories larger than the caches; the answers are the
-    same, re-ranked exactly from the float coordinates) or "auto" (float16 once
-    the float copy would take 64 MB).
+    is how the scan stores the coordinates: "float32", "float16" (2n + 12 bytes
+    a sample to read instead of 4n + 12, for memories larger than the caches; the
+    answers are the same, re-ranked exactly from the float coordinates) or "auto"
+    (float16 once the float copy would take 64 MB).
     """
     @staticmethod
     def load(path: typing.Any, eigenspace: Eigenspace) -> Recognizer:
@@ -656,7 +656,7 @@ class Recognizer:
         ...
     def configure(self, rule: str = 'vote', novelty_threshold: typing.Any = 3.0, safe_output: typing.Any = None, scan_precision: typing.Any = None) -> None:
         """
-        Sets the consensus rule, the novelty threshold and the safe command, and the scan's storage (None keeps it; a change rebuilds the scan's copy of the samples).
+        Sets the consensus rule, the novelty threshold and the safe command, and the scan's storage (None keeps it; a change rebuilds the scan's copy of the samples). Not while other threads query this recognizer: configure a copy (copy.copy) and hand that over instead, as MLRPolicy.swap does with models.
         """
     def predict(self, X: typing.Any, k: typing.SupportsInt | typing.SupportsIndex = 1, metric: str = 'msd', weights: str = 'uniform', temperature: typing.SupportsFloat | typing.SupportsIndex = 1.0) -> typing.Any:
         """

@@ -175,10 +175,10 @@ smcs), "agree" (msd and mncs must agree, the seed author's stop rule;
 "agree:msd,smsd,mncs" names others) or one metric name. A query whose novelty
 exceeds ``novelty_threshold`` (None disables the gate) or for which the rule
 chooses nothing gets ``safe_output`` (zeros by default). ``scan_precision``
-is how the scan stores the coordinates: "float32", "float16" (half the bytes
-a sample to read, for memories larger than the caches; the answers are the
-same, re-ranked exactly from the float coordinates) or "auto" (float16 once
-the float copy would take 64 MB).
+is how the scan stores the coordinates: "float32", "float16" (2n + 12 bytes
+a sample to read instead of 4n + 12, for memories larger than the caches; the
+answers are the same, re-ranked exactly from the float coordinates) or "auto"
+(float16 once the float copy would take 64 MB).
 )doc")
       .def(py::init([](std::shared_ptr<Eigenspace> eigenspace, const py::object& inputs, const py::object& outputs,
                        const py::object& projections, const py::object& provenance, const std::string& rule,
@@ -288,7 +288,8 @@ Eigenspace.project to about 1e-6 relative). Returns (omega, residuals).
       }, py::arg("rule") = "vote", py::arg("novelty_threshold") = 3.0, py::arg("safe_output") = py::none(),
          py::arg("scan_precision") = py::none(),
          "Sets the consensus rule, the novelty threshold and the safe command, and the scan's storage (None keeps it; "
-         "a change rebuilds the scan's copy of the samples).")
+         "a change rebuilds the scan's copy of the samples). Not while other threads query this recognizer: "
+         "configure a copy (copy.copy) and hand that over instead, as MLRPolicy.swap does with models.")
       .def("recognize", [](const Recognizer& r, const py::handle& x) {
         const Samples s = as_samples(x, "Recognizer.recognize: x");
         if (!s.single && s.count() != 1) {

@@ -385,6 +385,27 @@ TEST(RecognizerHalfScan, ValuesOutsideTheHalfRange) {
   }
 }
 
+// data at 1e-17 (products below float's normal range) and 1e17 (keys near float's
+// top, out of the scan's range: every sample is scored), 500 samples, both stores
+TEST(RecognizerHalfScan, DataAtTheEdgesOfFloat) {
+  const int n = 5;
+  const auto e = make_eigenspace(10, testing::decaying(n, 20, 0.7), 72);
+  for (double scale : {1e-17, 1e17}) {
+    const Eigen::MatrixXf w = random_coordinates(n, 500, scale, 73);
+    Eigen::MatrixXf queries(n, 8);
+    queries << w.leftCols(3), random_coordinates(n, 5, scale, 74);
+    for (RecognizerOptions o : {half_scan(), RecognizerOptions{}}) {
+      const Recognizer r(e, w, numbered_outputs(w.cols()), {}, {}, o);
+      for (Isa isa : supported_isas()) {
+        SCOPED_TRACE(testing::isa_label(isa) + ", " + scan_precision_name(r.scan_storage()) + ", scale " +
+                     std::to_string(scale));
+        testing::ScopedIsa cap(isa);
+        for (int k : {1, 3}) expect_search_matches_oracle(r, queries, k);
+      }
+    }
+  }
+}
+
 // near ties finer than a half can tell apart (samples on a sphere around the query,
 // radii differing by 1e-6): the first list cannot prove its answer, the scan keeps
 // more candidates and, past that, scores every sample; the answer is the oracle's

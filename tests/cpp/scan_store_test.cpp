@@ -1,7 +1,8 @@
 // Tests the scan's store (scan_store.h): every key a scan gives, in either precision,
 // from one query or a batch of vectors, on every level, is within key_bound() of the
-// exact key computed in double, for data of ordinary and extreme ranges. That bound
-// is what lets the Recognizer's re-rank prove its answers.
+// exact key computed in double, for data of ordinary and extreme ranges (below float's
+// normal range too), and data near float's top are out of range. That bound is what
+// lets the Recognizer's re-rank prove its answers.
 #include "scan_store.h"
 
 #include <gtest/gtest.h>
@@ -61,6 +62,9 @@ std::vector<Case> cases() {
   out.push_back({"ordinary", fill([](int, Rng&) { return 40.0; }), il2});
   out.push_back({"rows of very different scales", fill([](int j, Rng&) { return std::pow(10.0, 3 * j - 9); }), il2});
   out.push_back({"each value its own scale", fill([](int, Rng& r) { return std::pow(10.0, r.uniform(-8, 7)); }), il2});
+  // below float's normal range (products of 1e-40) and near its top (|w|^2 of 1e40)
+  out.push_back({"tiny", fill([](int, Rng&) { return 1e-20; }), il2});
+  out.push_back({"huge", fill([](int, Rng&) { return 1e20; }), il2});
   Case zeros{"zero samples and rows", fill([](int, Rng&) { return 3.0; }), il2};
   zeros.w.row(2).setZero();
   zeros.w.col(7).setZero();
@@ -104,6 +108,12 @@ TEST(ScanStore, EveryKeyIsWithinTheBoundOfTheExactOne) {
           ScanTarget targets[4];
           for (int m = 0; m < 4; ++m) targets[m] = {m % 2, m, &batch[m]};
           store.scan_vectors(vectors, 2, targets, 4, batch.data(), 4);
+          // out of float's range the bound promises nothing, and says so
+          if (!store.in_range(q.data(), q2.data(), norm, scaled)) {
+            EXPECT_EQ(c.name, "huge") << what << ": only the huge data leave float's range";
+            continue;
+          }
+          EXPECT_NE(c.name, "huge") << what;
           for (int m = 0; m < 4; ++m) {
             const double bound = store.key_bound(m, norm, scaled);
             for (const auto* list : {&lists[m], &batch[m]}) {
