@@ -348,7 +348,8 @@ void score_all(Metric metric, const Query& query, int k, const Eigen::MatrixXf& 
 // The scan's candidates scored exactly, into `exact` (sorted); true when that proves
 // the k best: a sample left out could only beat the k-th if the list's worst scan key
 // came within the scan's rounding bound (twice: both keys round) of the k-th exact key.
-static bool rerank(Metric metric, const Query& query, int k, const detail::TopK& list,
+// `provable`: the query is ScanStore::in_range (else the bound does not hold).
+static bool rerank(Metric metric, const Query& query, bool provable, int k, const detail::TopK& list,
                    const Eigen::MatrixXf& projections, const Eigen::VectorXd& inverse_lambda2,
                    const detail::ScanStore& store, Scored& exact) {
   exact.clear();
@@ -358,10 +359,7 @@ static bool rerank(Metric metric, const Query& query, int k, const detail::TopK&
   sort_matches(exact, metric_maximises(metric));
   if (list.size() < list.capacity() || list.size() == projections.cols()) return true;  // every sample is in it
   // keys out of float's range (an overflowed or NaN one is kept as +infinity) prove nothing
-  if (!store.in_range(query.q.data(), query.q2.data(), query.norm, query.scaled_norm) ||
-      !std::isfinite(list.entries().back().key)) {
-    return false;
-  }
+  if (!provable || !std::isfinite(list.entries().back().key)) return false;
   const double kth_key = key_of(metric, exact[k - 1].first, query);
   const double bound = store.key_bound(static_cast<int>(metric), query.norm, query.scaled_norm);
   return list.entries().back().key - 2 * bound > kth_key;
@@ -384,7 +382,8 @@ void Recognizer::search_one(const float* omega, int k, unsigned metrics,
     unsigned unproven = 0;
     for (int m = 0; m < kMetrics; ++m) {
       if ((pending & (1u << m)) &&
-          !rerank(static_cast<Metric>(m), query, k, lists[m], projections_, inverse_lambda2_, *scan_, exact[m])) {
+          !rerank(static_cast<Metric>(m), query, provable, k, lists[m], projections_, inverse_lambda2_, *scan_,
+                  exact[m])) {
         unproven |= 1u << m;
       }
     }
@@ -423,7 +422,9 @@ void Recognizer::search_batch(const float* omega, int64_t m, int k, Metric metri
   Scored exact;
   std::array<std::vector<Match>, kMetrics> results;
   for (int64_t v = 0; v < m; ++v) {
-    if (rerank(metric, queries[v], k, lists[v], projections_, inverse_lambda2_, *scan_, exact)) {
+    const Query& query = queries[v];
+    const bool provable = scan_->in_range(query.q.data(), query.q2.data(), query.norm, query.scaled_norm);
+    if (rerank(metric, query, provable, k, lists[v], projections_, inverse_lambda2_, *scan_, exact)) {
       for (int i = 0; i < k; ++i) {
         indices[v * k + i] = exact[i].second;
         scores[v * k + i] = static_cast<float>(exact[i].first);

@@ -141,6 +141,16 @@ void expect_search_matches_oracle(const Recognizer& r, const Eigen::MatrixXf& qu
   }
 }
 
+// the options of a recognizer whose scan stores half-precision coordinates
+RecognizerOptions half_scan() {
+  RecognizerOptions o;
+  o.scan_precision = ScanPrecision::kFloat16;
+  return o;
+}
+
+// the two stores the scan keeps: float and half coordinates (the answers are the same)
+const RecognizerOptions kStores[] = {RecognizerOptions{}, half_scan()};
+
 // random coordinates, k = 1 and 5, on every kernel level; one singular value is 0
 TEST(RecognizerSearch, MatchesOracleOnRandomData) {
   const Eigen::VectorXd sigma = (Eigen::VectorXd(8) << 400, 200, 100, 50, 25, 12, 6, 0).finished();
@@ -165,44 +175,48 @@ TEST(RecognizerSearch, DuplicatesZeroVectorsAndTies) {
   Eigen::MatrixXf base = random_coordinates(8, 40, 3, 5).array().round();
   Eigen::MatrixXf w(8, 40 + 40 + 7 + 5 + 9);
   w << base, base, base.leftCols(7), Eigen::MatrixXf::Zero(8, 5), base.col(3).replicate(1, 9);
-  const Recognizer r(e, w, numbered_outputs(w.cols()));
-  // stored rows, the zero vector, rounded and unrounded random points
-  Eigen::MatrixXf queries(8, 10);
-  queries << base.col(0), base.col(3), base.col(39), Eigen::VectorXf::Zero(8),
-      random_coordinates(8, 3, 3, 6).array().round(), random_coordinates(8, 3, 3, 7);
-  for (Isa isa : supported_isas()) {
-    SCOPED_TRACE(testing::isa_label(isa));
-    testing::ScopedIsa cap(isa);
-    for (int k : {1, 5}) expect_search_matches_oracle(r, queries, k);
+  for (const RecognizerOptions& o : kStores) {
+    const Recognizer r(e, w, numbered_outputs(w.cols()), {}, {}, o);
+    // stored rows, the zero vector, rounded and unrounded random points
+    Eigen::MatrixXf queries(8, 10);
+    queries << base.col(0), base.col(3), base.col(39), Eigen::VectorXf::Zero(8),
+        random_coordinates(8, 3, 3, 6).array().round(), random_coordinates(8, 3, 3, 7);
+    for (Isa isa : supported_isas()) {
+      SCOPED_TRACE(testing::isa_label(isa) + ", " + scan_precision_name(r.scan_storage()));
+      testing::ScopedIsa cap(isa);
+      for (int k : {1, 5}) expect_search_matches_oracle(r, queries, k);
+    }
+    // the copies of row 3 come back in index order
+    std::vector<int64_t> indices(5);
+    std::vector<float> scores(5);
+    r.search_projected(base.col(3).data(), 1, 5, Metric::kMsd, indices.data(), scores.data());
+    EXPECT_EQ(indices, (std::vector<int64_t>{3, 43, 83, 92, 93}));
+    EXPECT_EQ(scores, std::vector<float>(5, 0.0f));
+    // a zero query has cosine 0 with everything: the first five samples
+    const Eigen::VectorXf zero = Eigen::VectorXf::Zero(8);
+    r.search_projected(zero.data(), 1, 5, Metric::kMncs, indices.data(), scores.data());
+    EXPECT_EQ(indices, (std::vector<int64_t>{0, 1, 2, 3, 4}));
   }
-  // the copies of row 3 come back in index order
-  std::vector<int64_t> indices(5);
-  std::vector<float> scores(5);
-  r.search_projected(base.col(3).data(), 1, 5, Metric::kMsd, indices.data(), scores.data());
-  EXPECT_EQ(indices, (std::vector<int64_t>{3, 43, 83, 92, 93}));
-  EXPECT_EQ(scores, std::vector<float>(5, 0.0f));
-  // a zero query has cosine 0 with everything: the first five samples
-  const Eigen::VectorXf zero = Eigen::VectorXf::Zero(8);
-  r.search_projected(zero.data(), 1, 5, Metric::kMncs, indices.data(), scores.data());
-  EXPECT_EQ(indices, (std::vector<int64_t>{0, 1, 2, 3, 4}));
 }
 
 // a memory of identical samples answers the lowest indices under every metric
 TEST(RecognizerSearch, IdenticalSamplesGiveTheLowestIndices) {
   const auto e = make_eigenspace(10, testing::decaying(4, 10, 0.5), 8);
   const Eigen::MatrixXf w = random_coordinates(4, 1, 2, 9).replicate(1, 300);
-  const Recognizer r(e, w, numbered_outputs(300));
-  const Eigen::MatrixXf queries = random_coordinates(4, 4, 2, 10);
-  for (Isa isa : supported_isas()) {
-    SCOPED_TRACE(testing::isa_label(isa));
-    testing::ScopedIsa cap(isa);
-    for (Metric metric : kAll) {
-      std::vector<int64_t> indices(4 * 5);
-      std::vector<float> scores(4 * 5);
-      r.search_projected(queries.data(), 4, 5, metric, indices.data(), scores.data());
-      for (int q = 0; q < 4; ++q) {
-        for (int i = 0; i < 5; ++i)
-          EXPECT_EQ(indices[q * 5 + i], i) << metric_name(metric) << ", query " << q;
+  for (const RecognizerOptions& o : kStores) {
+    const Recognizer r(e, w, numbered_outputs(300), {}, {}, o);
+    const Eigen::MatrixXf queries = random_coordinates(4, 4, 2, 10);
+    for (Isa isa : supported_isas()) {
+      SCOPED_TRACE(testing::isa_label(isa) + ", " + scan_precision_name(r.scan_storage()));
+      testing::ScopedIsa cap(isa);
+      for (Metric metric : kAll) {
+        std::vector<int64_t> indices(4 * 5);
+        std::vector<float> scores(4 * 5);
+        r.search_projected(queries.data(), 4, 5, metric, indices.data(), scores.data());
+        for (int q = 0; q < 4; ++q) {
+          for (int i = 0; i < 5; ++i)
+            EXPECT_EQ(indices[q * 5 + i], i) << metric_name(metric) << ", query " << q;
+        }
       }
     }
   }
@@ -235,39 +249,42 @@ TEST(RecognizerSearch, LargeMemoryTakesTheParallelPath) {
   // three copies of one point, in different threads' chunks
   const Eigen::VectorXf target = random_coordinates(n, 1, 10, 16);
   for (int64_t i : {1000, 30000, 69999}) w.col(i) = target;
-  const Recognizer r(e, w, numbered_outputs(count));
-  Eigen::MatrixXf queries(n, 6);
-  queries << target, w.col(12345), w.col(69998), random_coordinates(n, 3, 10, 17);
-  // the oracle's best five of each query under each metric
-  std::vector<std::array<Ranked, 4>> want(queries.cols());
-  for (int64_t q = 0; q < queries.cols(); ++q) {
-    for (Metric metric : kAll) {
-      want[q][static_cast<int>(metric)] =
-          oracle_search(w, queries.col(q).data(), e->singular_values(), metric, 5);
-    }
-  }
-  for (Isa isa : supported_isas()) {
-    SCOPED_TRACE(testing::isa_label(isa));
-    testing::ScopedIsa cap(isa);
+  for (const RecognizerOptions& o : kStores) {
+    const Recognizer r(e, w, numbered_outputs(count), {}, {}, o);
+    Eigen::MatrixXf queries(n, 6);
+    queries << target, w.col(12345), w.col(69998), random_coordinates(n, 3, 10, 17);
+    // the oracle's best five of each query under each metric
+    std::vector<std::array<Ranked, 4>> want(queries.cols());
     for (int64_t q = 0; q < queries.cols(); ++q) {
-      const Recognition answer = r.recognize_projected(queries.col(q).data(), n);
       for (Metric metric : kAll) {
-        const Ranked& best = want[q][static_cast<int>(metric)];
-        EXPECT_EQ(answer.best[static_cast<int>(metric)].index, best.indices[0])
-            << metric_name(metric) << ", query " << q;
-        // search_projected scans on its caller's thread: the same answer
-        std::vector<int64_t> indices(5);
-        std::vector<float> scores(5);
-        r.search_projected(queries.col(q).data(), 1, 5, metric, indices.data(), scores.data());
-        EXPECT_EQ(indices, best.indices) << metric_name(metric) << ", query " << q;
+        want[q][static_cast<int>(metric)] =
+            oracle_search(w, queries.col(q).data(), e->singular_values(), metric, 5);
       }
     }
+    for (Isa isa : supported_isas()) {
+      SCOPED_TRACE(testing::isa_label(isa) + ", " + scan_precision_name(r.scan_storage()));
+      testing::ScopedIsa cap(isa);
+      expect_search_matches_oracle(r, queries, 5);  // the queries as one batch
+      for (int64_t q = 0; q < queries.cols(); ++q) {
+        const Recognition answer = r.recognize_projected(queries.col(q).data(), n);
+        for (Metric metric : kAll) {
+          const Ranked& best = want[q][static_cast<int>(metric)];
+          EXPECT_EQ(answer.best[static_cast<int>(metric)].index, best.indices[0])
+              << metric_name(metric) << ", query " << q;
+          // search_projected scans on its caller's thread: the same answer
+          std::vector<int64_t> indices(5);
+          std::vector<float> scores(5);
+          r.search_projected(queries.col(q).data(), 1, 5, metric, indices.data(), scores.data());
+          EXPECT_EQ(indices, best.indices) << metric_name(metric) << ", query " << q;
+        }
+      }
+    }
+    // the copies tie at distance 0: the lowest index wins
+    const Recognition answer = r.recognize_projected(target.data(), n);
+    EXPECT_EQ(answer.best[0].index, 1000);
+    EXPECT_EQ(answer.best[1].index, 1000);
+    EXPECT_EQ(answer.best[2].index, 1000);
   }
-  // the copies tie at distance 0: the lowest index wins
-  const Recognition answer = r.recognize_projected(target.data(), n);
-  EXPECT_EQ(answer.best[0].index, 1000);
-  EXPECT_EQ(answer.best[1].index, 1000);
-  EXPECT_EQ(answer.best[2].index, 1000);
 }
 
 // A sample whose scan key is not finite in float (|omega / Lambda|^2 above FLT_MAX
@@ -294,13 +311,6 @@ TEST(RecognizerSearch, SampleWhoseScanKeyOverflowsFloatIsStillFound) {
   EXPECT_EQ(index, 0) << "sample 0 is the query itself";
 }
 
-// the options of a recognizer whose scan stores half-precision coordinates
-RecognizerOptions half_scan() {
-  RecognizerOptions o;
-  o.scan_precision = ScanPrecision::kFloat16;
-  return o;
-}
-
 // the half-precision scan gives the oracle's answers: random data, k = 1 and 5, every
 // batch size from 1 to 19 queries (batches of 8 and what is left), on every level
 TEST(RecognizerHalfScan, MatchesOracleOnRandomDataInEveryBatchSize) {
@@ -321,35 +331,6 @@ TEST(RecognizerHalfScan, MatchesOracleOnRandomDataInEveryBatchSize) {
   const Recognizer f(e, w, numbered_outputs(700));
   EXPECT_EQ(f.scan_storage(), ScanPrecision::kFloat32);
   expect_search_matches_oracle(f, queries, 5);
-}
-
-// duplicates, zero vectors, a zero query and identical samples: ties to the lowest
-// index, as with floats (small integers are exact halves)
-TEST(RecognizerHalfScan, DuplicatesZeroVectorsAndTies) {
-  const Eigen::VectorXd sigma = testing::decaying(8, 100, 0.7);
-  const auto e = make_eigenspace(20, sigma, 4);
-  Eigen::MatrixXf base = random_coordinates(8, 40, 3, 5).array().round();
-  Eigen::MatrixXf w(8, 40 + 40 + 7 + 5 + 9);
-  w << base, base, base.leftCols(7), Eigen::MatrixXf::Zero(8, 5), base.col(3).replicate(1, 9);
-  const Recognizer r(e, w, numbered_outputs(w.cols()), {}, {}, half_scan());
-  Eigen::MatrixXf queries(8, 10);
-  queries << base.col(0), base.col(3), base.col(39), Eigen::VectorXf::Zero(8),
-      random_coordinates(8, 3, 3, 6).array().round(), random_coordinates(8, 3, 3, 7);
-  for (Isa isa : supported_isas()) {
-    SCOPED_TRACE(testing::isa_label(isa));
-    testing::ScopedIsa cap(isa);
-    for (int k : {1, 5}) expect_search_matches_oracle(r, queries, k);
-  }
-  std::vector<int64_t> indices(5);
-  std::vector<float> scores(5);
-  r.search_projected(base.col(3).data(), 1, 5, Metric::kMsd, indices.data(), scores.data());
-  EXPECT_EQ(indices, (std::vector<int64_t>{3, 43, 83, 92, 93}));
-  const Recognizer same(e, random_coordinates(8, 1, 2, 9).replicate(1, 300), numbered_outputs(300), {}, {},
-                        half_scan());
-  for (Metric metric : kAll) {
-    same.search_projected(queries.col(5).data(), 1, 5, metric, indices.data(), scores.data());
-    EXPECT_EQ(indices, (std::vector<int64_t>{0, 1, 2, 3, 4})) << metric_name(metric);
-  }
 }
 
 // coordinates far outside the half range (1e15, 1e-15) and dimensions whose values
@@ -435,28 +416,6 @@ TEST(RecognizerHalfScan, NearTiesWidenTheCandidatesUntilProven) {
       }
     }
   }
-}
-
-// a memory of more than 4096 blocks: the half scan splits over the threads, single
-// queries and batches alike, and still gives the oracle's answers
-TEST(RecognizerHalfScan, LargeMemoryTakesTheParallelPath) {
-  DefaultThreads restore;
-  set_num_threads(4);
-  const int64_t count = 70000, n = 6;
-  const auto e = make_eigenspace(12, testing::decaying(n, 50, 0.6), 14);
-  Eigen::MatrixXf w = random_coordinates(n, count, 10, 15);
-  const Eigen::VectorXf target = random_coordinates(n, 1, 10, 16);
-  for (int64_t i : {1000, 30000, 69999}) w.col(i) = target;
-  const Recognizer r(e, w, numbered_outputs(count), {}, {}, half_scan());
-  Eigen::MatrixXf queries(n, 6);
-  queries << target, w.col(12345), w.col(69998), random_coordinates(n, 3, 10, 17);
-  for (Isa isa : supported_isas()) {
-    SCOPED_TRACE(testing::isa_label(isa));
-    testing::ScopedIsa cap(isa);
-    expect_search_matches_oracle(r, queries, 5);
-    for (int64_t q = 0; q < queries.cols(); ++q) expect_search_matches_oracle(r, queries.col(q), 2);
-  }
-  EXPECT_EQ(r.recognize_projected(target.data(), n).best[0].index, 1000);
 }
 
 // the precision: auto resolves by the float store's size; changing it rebuilds the
