@@ -6,8 +6,12 @@ Writes a memory of --recordings synthetic camera recordings (images made of a fe
 patterns and noise, stored as the recorder stores them) and learns two models from it,
 each engine in a fresh child process and repeated:
 
-* wide: the images at 48 x 64 (d = 3,072 > t): the t x t Gram over blocks of pixels;
-* tall: the images at 24 x 32 (d = 768 < t): the d x d Gram over partitions of samples.
+* wide: the images at 48 x 64 (d = 3,072 > t): blocks of pixels;
+* tall: the images at 24 x 32 (d = 768 < t): partitions of samples;
+
+each on the cluster by both methods: exact (the Gram of the smaller side summed over the
+pieces, min(t, d)^2 float64 values a piece) and randomized (each block's product A U
+mapped over the pieces, s x l values a piece, certified to 1e-6).
 
 Both engines decode the images (the single machine's input cache is removed before
 each of its runs). The table gives the median wall time of learning (reading the
@@ -93,13 +97,14 @@ def child_cluster(args, params: str) -> dict:
     import mlr
     import mlr.distributed
 
-    shape = SHAPES[params]
+    workload, method = params.split("-")
+    shape = SHAPES[workload]
     start = time.perf_counter()
     with LocalCluster(n_workers=args.workers, threads_per_worker=1, processes=True, host="127.0.0.1",
                       dashboard_address=None, silence_logs=40) as cluster, Client(cluster) as client:
         up = time.perf_counter() - start
         start = time.perf_counter()
-        model = mlr.distributed.learn(args.data, client, resize=shape, n_components=COMPONENTS)
+        model = mlr.distributed.learn(args.data, client, resize=shape, n_components=COMPONENTS, method=method)
         seconds = time.perf_counter() - start
         workers = client.run(_peak_rss)
     out = Path(args.data).parent / f"cluster-{params}.mlr"
@@ -107,7 +112,8 @@ def child_cluster(args, params: str) -> dict:
     report = model.card["learned"]["report"]
     return {"seconds": seconds, "startup": up, "client_peak": _peak_rss(), "worker_peak": max(workers.values()),
             "passes": report["passes"] + 2, "model": str(out), "side": model.card["learned"]["distributed"]["side"],
-            "pieces": model.card["learned"]["distributed"]["pieces"]}
+            "pieces": model.card["learned"]["distributed"]["pieces"], "method": report["method"],
+            "blocks": report["blocks"], "bound": report["bound"], "certified": report["certified"]}
 
 
 class Row(RepeatedRuns):
@@ -134,42 +140,48 @@ def run(args) -> int:
 
             single = Row(f"{workload}, one machine").measure(
                 child_argv(__file__, f"single:{workload}", root, args.quick, extra), args.repeats, before=drop_cache)
-            cluster = Row(f"{workload}, {args.workers} Dask workers").measure(
-                child_argv(__file__, f"cluster:{workload}", root, args.quick, extra), args.repeats)
-            agreement = {}
-            if single.good and cluster.good:
-                a = mlr.Model.load(single.good[-1].result["model"]).eigenspace
-                b = mlr.Model.load(cluster.good[-1].result["model"]).eigenspace
-                agreement = {
-                    "eigenvalues": float(np.max(np.abs(b.eigenvalues - a.eigenvalues) / a.eigenvalues)),
-                    "components": float(np.max(np.abs(b.components - a.components))),
-                }
-                failed |= agreement["eigenvalues"] > 1e-6
-            else:
-                failed = True
             t = recordings * samples
             d = SHAPES[workload][0] * SHAPES[workload][1]
-            rows.append((workload, t, d, single, cluster, agreement))
+            rows.append((workload, t, d, single, {}))
+            for method in ("exact", "randomized"):
+                cluster = Row(f"{workload}, {args.workers} Dask workers, {method}").measure(
+                    child_argv(__file__, f"cluster:{workload}-{method}", root, args.quick, extra), args.repeats)
+                agreement = {}
+                if single.good and cluster.good:
+                    a = mlr.Model.load(single.good[-1].result["model"]).eigenspace
+                    b = mlr.Model.load(cluster.good[-1].result["model"]).eigenspace
+                    agreement = {
+                        "eigenvalues": float(np.max(np.abs(b.eigenvalues - a.eigenvalues) / a.eigenvalues)),
+                        "components": float(np.max(np.abs(b.components - a.components))),
+                    }
+                    failed |= agreement["eigenvalues"] > 1e-6
+                else:
+                    failed = True
+                rows.append((workload, t, d, cluster, agreement))
 
     lines = ["| workload | engine | learning s (median) | cluster start s | client peak MB | largest worker "
              "peak MB | passes over the data | eigenvalues vs one machine | components vs one machine |",
              "|---|---|---:|---:|---:|---:|---:|---:|---:|"]
     results = []
-    for workload, t, d, single, cluster, agreement in rows:
-        for row, is_cluster in ((single, False), (cluster, True)):
-            if not row.good:
-                lines.append(f"| {workload} (t {t}, d {d}) | {row.key} | FAILED: {row.runs[-1].error} | | | | | | |")
-                continue
-            res = row.good[-1].result
-            where = f"{res.get('side', '')} side, {res.get('pieces', '')} pieces" if is_cluster else "exact"
-            lines.append(
-                f"| {workload} (t {t}, d {d}) | {row.key} ({where}) | {row.median_of('seconds'):.2f} | "
-                f"{row.median_of('startup') or 0:.2f} | {row.median_of('client_peak') / MB:.0f} | "
-                f"{(row.median_of('worker_peak') or 0) / MB:.0f} | {res['passes']} | "
-                + (f"{agreement.get('eigenvalues', float('nan')):.1e} | {agreement.get('components', float('nan')):.1e} |"
-                   if is_cluster else "— | — |"))
-            results.append({"workload": workload, "t": t, "d": d, "engine": row.key,
-                            "runs": [r.result for r in row.good], "agreement": agreement if is_cluster else None})
+    for workload, t, d, row, agreement in rows:
+        is_cluster = "Dask" in row.key
+        if not row.good:
+            lines.append(f"| {workload} (t {t}, d {d}) | {row.key} | FAILED: {row.runs[-1].error} | | | | | | |")
+            continue
+        res = row.good[-1].result
+        where = "exact"
+        if is_cluster:
+            where = f"{res['side']} side, {res['pieces']} pieces"
+            if res["method"] == "randomized":
+                where += f", {res['blocks']} blocks, certified {res['bound']:.1e}"
+        lines.append(
+            f"| {workload} (t {t}, d {d}) | {row.key} ({where}) | {row.median_of('seconds'):.2f} | "
+            f"{row.median_of('startup') or 0:.2f} | {row.median_of('client_peak') / MB:.0f} | "
+            f"{(row.median_of('worker_peak') or 0) / MB:.0f} | {res['passes']} | "
+            + (f"{agreement.get('eigenvalues', float('nan')):.1e} | {agreement.get('components', float('nan')):.1e} |"
+               if is_cluster else "— | — |"))
+        results.append({"workload": workload, "t": t, "d": d, "engine": row.key,
+                        "runs": [r.result for r in row.good], "agreement": agreement if is_cluster else None})
     text = "\n".join(lines)
     print(text)
     session.write_report(args.json, {"benchmark": "distributed", "machine": machine_info(mlr.cpu_info()),

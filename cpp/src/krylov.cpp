@@ -13,6 +13,9 @@
 #include <Eigen/SVD>
 #include <algorithm>
 #include <cmath>
+#include <functional>
+#include <stdexcept>
+#include <string>
 #include <limits>
 #include <random>
 #include <vector>
@@ -156,51 +159,61 @@ Eigen::MatrixXd gaussian_matrix(int64_t rows, int64_t cols, uint64_t seed) {
   return g;
 }
 
-KrylovResult block_krylov(const CentredData& phi, const KrylovOptions& o, const Progress& progress) {
-  const int64_t t = phi.samples(), d = phi.features(), s = std::min(t, d), max_n = std::min(t - 1, d);
-  const int64_t long_side = std::max(t, d);
+namespace {
+
+// What the iteration is given: the sizes, and a block's products.
+struct Problem {
+  int64_t s = 0, max_n = 0, long_side = 0;
+  bool samples_side = true;
+  double total = 0;          // trace of A
+  bool keeps_images = true;  // each block's images on the long side (phi u), for the Gram
+  int passes_per_block = 2;
+  double image_budget = 0;   // bytes the images may take, where kept
+  std::function<double(int64_t columns)> block_work;
+  // a block: what was multiplied (u rounded), y = A used with each column's rounding
+  // (times sigma_bound: y's error), and its images where kept
+  std::function<void(const Eigen::MatrixXd& u, Eigen::MatrixXd& used, Eigen::MatrixXd& y, Eigen::VectorXd& moved,
+                     Eigen::MatrixXd& image, const Progress& progress)>
+      block;
+};
+
+KrylovResult iterate(const Problem& p, const KrylovOptions& o, const Progress& progress) {
+  const int64_t s = p.s, max_n = p.max_n, long_side = p.long_side;
   KrylovResult result;
-  result.samples_side = t <= d;
-  const double sigma_bound = std::sqrt(phi.total());  // >= the largest singular value
+  result.samples_side = p.samples_side;
+  const bool keeps_images = p.keeps_images;
+  const double sigma_bound = std::sqrt(p.total);  // >= the largest singular value
   std::mt19937_64 rng(o.seed ^ 0x6b72796c6f762d31ULL);
   int64_t l = std::clamp<int64_t>(std::max(o.block, o.n + 1), 1, s);
-  // the space: at most 4 blocks (or l + 64 columns), and its images on the long side
-  // (doubles) within a quarter of the data's t d values or 64 MiB
-  const double budget = o.image_budget > 0 ? o.image_budget
-                                           : std::max(static_cast<double>(int64_t{64} << 20), phi.work(1, 1) / 4);
+  // the space: at most 4 blocks (or l + 64 columns), and where they are kept, its images
+  // on the long side (doubles) within the budget
   auto cap_of = [&](int64_t block) {
-    const auto room = static_cast<int64_t>(budget / (8.0 * static_cast<double>(long_side)));
-    return std::min({s, std::max(4 * block, block + 64), std::max(2 * block, room)});
+    const int64_t most = std::min(s, std::max(4 * block, block + 64));
+    if (!keeps_images) return most;
+    const auto room = static_cast<int64_t>(p.image_budget / (8.0 * static_cast<double>(long_side)));
+    return std::min(most, std::max(2 * block, room));
   };
   Eigen::MatrixXd u = next_block(gaussian_matrix(s, l, o.seed), Eigen::MatrixXd(s, 0), rng);
   Eigen::MatrixXd ub(s, 0), yb(s, 0), gram(0, 0);
   std::vector<Eigen::MatrixXd> images;  // phi (or phi^T) of each block of ub, on the long side
   Eigen::VectorXd err(0);
-  constexpr int kDigits = 2;  // of B in the second product: its rounding (2^-30) far below the bounds
-  const double expected = o.work_limit > 0 ? o.work_limit : 6 * (phi.work(l, 1) + phi.work(l, 2));
+  const double expected = o.work_limit > 0 ? o.work_limit : 6 * p.block_work(l);
   std::vector<double> worst_by_block;  // the largest relative bound after each block
   Eigen::MatrixXd last_coefficients;     // the result's vectors in ub's columns
   for (;;) {
-    const double block_work = phi.work(u.cols(), 1) + phi.work(u.cols(), kDigits);
+    const double block_work = p.block_work(u.cols());
     if (o.work_limit > 0 && result.blocks > 0 && result.work + block_work > o.work_limit) {
-      if (result.samples_side) result.images = combine_images(images, last_coefficients);
+      if (result.samples_side && keeps_images) result.images = combine_images(images, last_coefficients);
       return result;
     }
     const double at = std::min(0.95, result.work / expected);
     const double next = std::min(0.95, (result.work + block_work) / expected);
-    const Progress first = progress.slice(at, (at + next) / 2), second = progress.slice((at + next) / 2, next);
     Eigen::VectorXd moved;
     Eigen::MatrixXd b, y;
     Eigen::MatrixXd used;  // u rounded: the basis is what was multiplied
-    if (result.samples_side) {
-      b = phi.times(u, 1, {&used, nullptr}, first);
-      y = phi.transpose_times(b, kDigits, {nullptr, &moved}, second);
-    } else {
-      b = phi.transpose_times(u, 1, {&used, nullptr}, first);
-      y = phi.times(b, kDigits, {nullptr, &moved}, second);
-    }
+    p.block(u, used, y, moved, b, progress.slice(at, next));
     u = std::move(used);
-    result.passes += 2;
+    result.passes += p.passes_per_block;
     result.blocks += 1;
     result.work += block_work;
     const int64_t m0 = ub.cols(), w = u.cols(), m = m0 + w;
@@ -209,12 +222,18 @@ KrylovResult block_krylov(const CentredData& phi, const KrylovOptions& o, const 
     err.conservativeResize(m);
     ub.rightCols(w) = u;
     yb.rightCols(w) = y;
-    images.push_back(std::move(b));
     err.tail(w) = sigma_bound * moved;
-    // the Gram of the images, extended by the new block's rows and columns
+    // the Gram of the images (u^T A u), extended by the new block's rows and columns:
+    // from the images where kept, else from A u itself
     Eigen::MatrixXd grown(m, m);
     grown.topLeftCorner(m0, m0) = gram;
-    const Eigen::MatrixXd cross = long_side_products(images, images.back());  // m x w
+    Eigen::MatrixXd cross;  // m x w
+    if (keeps_images) {
+      images.push_back(std::move(b));
+      cross = long_side_products(images, images.back());
+    } else {
+      cross = ub.transpose() * y;
+    }
     grown.rightCols(w) = cross;
     grown.bottomLeftCorner(w, m0) = cross.topRows(m0).transpose();
     gram = std::move(grown);
@@ -241,8 +260,8 @@ KrylovResult block_krylov(const CentredData& phi, const KrylovOptions& o, const 
     bool counted = o.n > 0;
     if (o.n == 0) {
       const Eigen::VectorXd lower = theta.cwiseMax(0.0), upper = (theta + all_bounds).cwiseMax(0.0);
-      k = count_for_fraction(lower, o.fraction, phi.total());
-      counted = (k < m && count_for_fraction(upper, o.fraction, phi.total()) == k) || m == s;
+      k = count_for_fraction(lower, o.fraction, p.total);
+      counted = (k < m && count_for_fraction(upper, o.fraction, p.total) == k) || m == s;
     }
     k = std::min({k, max_n, m});
     bool certified = counted && k == (o.n > 0 ? o.n : k);
@@ -258,7 +277,9 @@ KrylovResult block_krylov(const CentredData& phi, const KrylovOptions& o, const 
     last_coefficients = ritz.coefficients.leftCols(k);
     result.values = theta.head(k);
     result.vectors = ritz.vectors.leftCols(k);
-    const auto images_of = [&] { return combine_images(images, ritz.coefficients.leftCols(k)); };
+    const auto images_of = [&] {
+      return keeps_images ? combine_images(images, ritz.coefficients.leftCols(k)) : Eigen::MatrixXd(0, k);
+    };
     result.residuals = ritz.residuals.head(k);
     result.bounds = all_bounds.head(k);
     result.certified = certified;
@@ -300,6 +321,67 @@ KrylovResult block_krylov(const CentredData& phi, const KrylovOptions& o, const 
       u = next_block(y.leftCols(std::min(w, cap_of(l) - m)), basis, rng);
     }
   }
+}
+
+}  // namespace
+
+KrylovResult block_krylov(const CentredData& phi, const KrylovOptions& o, const Progress& progress) {
+  const int64_t t = phi.samples(), d = phi.features();
+  constexpr int kDigits = 2;  // of B in the second product: its rounding (2^-30) far below the bounds
+  Problem p;
+  p.s = std::min(t, d);
+  p.max_n = std::min(t - 1, d);
+  p.long_side = std::max(t, d);
+  p.samples_side = t <= d;
+  p.total = phi.total();
+  p.keeps_images = true;
+  p.passes_per_block = 2;
+  // images within a quarter of the data's t d values or 64 MiB
+  p.image_budget = o.image_budget > 0 ? o.image_budget
+                                      : std::max(static_cast<double>(int64_t{64} << 20), phi.work(1, 1) / 4);
+  p.block_work = [&](int64_t columns) { return phi.work(columns, 1) + phi.work(columns, kDigits); };
+  p.block = [&](const Eigen::MatrixXd& u, Eigen::MatrixXd& used, Eigen::MatrixXd& y, Eigen::VectorXd& moved,
+                Eigen::MatrixXd& image, const Progress& slice) {
+    const Progress first = slice.slice(0, 0.5), second = slice.slice(0.5, 1);
+    if (p.samples_side) {
+      image = phi.times(u, 1, {&used, nullptr}, first);
+      y = phi.transpose_times(image, kDigits, {nullptr, &moved}, second);
+    } else {
+      image = phi.transpose_times(u, 1, {&used, nullptr}, first);
+      y = phi.times(image, kDigits, {nullptr, &moved}, second);
+    }
+  };
+  return iterate(p, o, progress);
+}
+
+KrylovResult block_krylov(const GramProducts& a, const KrylovOptions& o, const Progress& progress) {
+  if (a.side < 1 || a.long_side < 1 || !(a.total > 0) || !std::isfinite(a.total) || !a.apply) {
+    throw std::invalid_argument("block_krylov: expected a side and long side >= 1, a finite positive total and a "
+                                "product, got side " + std::to_string(a.side) + ", long side " +
+                                std::to_string(a.long_side) + ", total " + std::to_string(a.total));
+  }
+  Problem p;
+  p.s = a.side;
+  p.max_n = a.max_n > 0 ? std::min(a.max_n, a.side) : a.side;
+  p.long_side = a.long_side;
+  p.samples_side = a.samples_side;
+  p.total = a.total;
+  p.keeps_images = false;
+  p.passes_per_block = 1;
+  p.block_work = [&](int64_t columns) { return 2.0 * a.work_per_column * static_cast<double>(columns); };
+  p.block = [&](const Eigen::MatrixXd& u, Eigen::MatrixXd& used, Eigen::MatrixXd& y, Eigen::VectorXd& moved,
+                Eigen::MatrixXd&, const Progress& slice) {
+    used = u;
+    y = a.apply(u);
+    if (y.rows() != u.rows() || y.cols() != u.cols() || !y.allFinite()) {
+      throw std::invalid_argument("block_krylov: the product of a " + std::to_string(u.rows()) + " x " +
+                                  std::to_string(u.cols()) + " block came back " + std::to_string(y.rows()) + " x " +
+                                  std::to_string(y.cols()) + (y.allFinite() ? "" : ", not finite"));
+    }
+    moved = Eigen::VectorXd::Zero(u.cols());
+    slice.report(1.0);
+  };
+  return iterate(p, o, progress);
 }
 
 }  // namespace mlr::detail

@@ -5,6 +5,7 @@
 
 #include <Eigen/Core>
 #include <cstdint>
+#include <functional>
 
 #include "centred_data.h"
 #include "progress.h"
@@ -58,6 +59,22 @@ struct KrylovResult {
 };
 
 KrylovResult block_krylov(const CentredData& phi, const KrylovOptions& options, const Progress& progress);
+
+/// The short side's Gram A (side x side, symmetric, positive semidefinite) seen only
+/// through A u for blocks u, computed elsewhere in double (mlr.distributed's workers,
+/// each reading its piece of the data once a block). The iteration is the one above,
+/// its Gram taken as u^T A u; the products' rounding is not counted (as for float
+/// data), and no images are kept (map the vectors back yourself).
+struct GramProducts {
+  int64_t side = 0;
+  int64_t long_side = 0;     ///< terms summed in each of A's entries
+  int64_t max_n = 0;         ///< eigenpairs at most (min(t - 1, d)); 0: side
+  bool samples_side = true;  ///< reported back in the result
+  double total = 0;          ///< trace(A): the variance a fraction is of
+  double work_per_column = 0;  ///< multiply-adds of one column's phi u (A u costs twice that)
+  std::function<Eigen::MatrixXd(const Eigen::MatrixXd& u)> apply;  ///< A u, side x columns
+};
+KrylovResult block_krylov(const GramProducts& a, const KrylovOptions& options, const Progress& progress);
 
 /// rows x cols standard normal values from `seed` (the same on every platform).
 Eigen::MatrixXd gaussian_matrix(int64_t rows, int64_t cols, uint64_t seed);

@@ -252,6 +252,18 @@ Budget budget_of(int64_t t, int64_t d, int64_t l, int64_t limit, bool file) {
 }
 
 // nullopt when a budget (work_limit > 0) ran out before every eigenvalue was certified
+// The largest bound relative to its value (numerically zero values are certified as
+// zero instead, and left out).
+double relative_bound(const detail::KrylovResult& kr) {
+  double bound = 0;
+  const double zero = kr.values.size() > 0 ? detail::kZero * std::max(kr.values[0], 0.0) : 0.0;
+  for (int64_t i = 0; i < kr.values.size(); ++i) {
+    if (kr.values[i] <= zero && kr.bounds[i] <= zero) continue;
+    bound = std::max(bound, kr.values[i] > 0 ? kr.bounds[i] / kr.values[i] : std::numeric_limits<double>::infinity());
+  }
+  return bound;
+}
+
 std::optional<Result> randomized(const detail::CentredData& phi, const std::function<void()>& not_finite, int64_t n,
                                  double fraction, const LearnOptions& o, double work_limit, double image_budget,
                                  LearnReport& report, const Progress& progress) {
@@ -272,14 +284,7 @@ std::optional<Result> randomized(const detail::CentredData& phi, const std::func
   report.blocks = kr.blocks;
   report.multiply_adds += kr.work;
   report.certified = kr.certified;
-  report.bound = 0;
-  // relative to each value; numerically zero values are certified as zero instead
-  const double zero = kr.values.size() > 0 ? detail::kZero * std::max(kr.values[0], 0.0) : 0.0;
-  for (int64_t i = 0; i < kr.values.size(); ++i) {
-    if (kr.values[i] <= zero && kr.bounds[i] <= zero) continue;
-    report.bound = std::max(report.bound, kr.values[i] > 0 ? kr.bounds[i] / kr.values[i]
-                                                           : std::numeric_limits<double>::infinity());
-  }
+  report.bound = relative_bound(kr);
   if (!kr.certified && work_limit > 0) return std::nullopt;
   const int64_t kept = std::min<int64_t>(kr.values.size(), std::min(t - 1, d));
   Result r;
@@ -447,6 +452,50 @@ GramEigenpairs gram_eigenpairs(const Eigen::Ref<const Eigen::MatrixXd>& gram, do
   detail::TopEigen top = detail::top_eigenpairs(a, rule.n, rule.fraction, trace, o.seed, Progress{});
   const int64_t k = std::min<int64_t>(top.values.size(), std::min(t - 1, d));
   return GramEigenpairs{top.values.head(k), top.vectors.leftCols(k)};
+}
+
+GramEigenpairs gram_products_eigenpairs(const std::function<Eigen::MatrixXd(const Eigen::MatrixXd&)>& apply,
+                                        double trace, int64_t t, int64_t d, const LearnOptions& o) {
+  if (t < 2 || d < 1) {
+    throw std::invalid_argument("gram_products_eigenpairs: expected at least 2 samples, got " + shape_text(t, d));
+  }
+  if (!(std::isfinite(trace) && trace > 0)) {
+    std::ostringstream msg;
+    msg << "gram_products_eigenpairs: expected a finite, positive trace (the centred data's sum of squares), got "
+        << trace;
+    throw std::invalid_argument(msg.str());
+  }
+  if (!apply) throw std::invalid_argument("gram_products_eigenpairs: expected a product, got none");
+  const Rule rule = rule_of(t, d, o);  // and the tolerance, oversampling and seed learn() refuses
+  const int64_t max_n = std::min(t - 1, d);
+  detail::GramProducts a;
+  a.side = std::min(t, d);
+  a.long_side = std::max(t, d);
+  a.max_n = max_n;
+  a.samples_side = t <= d;
+  a.total = trace;
+  a.work_per_column = static_cast<double>(t) * static_cast<double>(d);
+  a.apply = apply;
+  detail::KrylovOptions k;
+  k.n = rule.n;
+  k.fraction = rule.fraction > 0 ? rule.fraction : 1.0;
+  k.block = block_of(rule.n, max_n, o.oversampling);
+  k.tolerance = o.tolerance;
+  k.blocks = o.power_iterations >= 0 ? o.power_iterations + 1 : 0;
+  k.seed = o.seed;
+  const detail::KrylovResult kr = detail::block_krylov(a, k, Progress{&o.progress, 0.0, 1.0});
+  if (o.report != nullptr) {
+    LearnReport report;
+    report.method = LearnMethod::kRandomized;
+    report.passes = kr.passes;
+    report.blocks = kr.blocks;
+    report.multiply_adds = kr.work;
+    report.certified = kr.certified;
+    report.bound = relative_bound(kr);
+    *o.report = report;
+  }
+  const int64_t kept = std::min<int64_t>(kr.values.size(), max_n);
+  return GramEigenpairs{kr.values.head(kept), kr.vectors.leftCols(kept)};
 }
 
 Eigenspace eigenspace_from_gram(const Eigen::Ref<const Eigen::VectorXd>& mean,

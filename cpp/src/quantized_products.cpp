@@ -59,7 +59,7 @@ IntegerMoments integer_moments(const SampleSource& x) {
   IntegerMoments m;
   m.sums.assign(d, 0);
   m.mean.resize(d);
-  constexpr int64_t kBlock = 4096;
+  constexpr int64_t kBlock = 2048;  // features a task: its 32-bit sums stay in L1
   constexpr int64_t kChunk = 32768;  // samples a 32-bit sum of squares holds: 255^2 * 32768 < 2^31
   const int64_t blocks = (d + kBlock - 1) / kBlock;
   std::vector<int64_t> squares(d, 0);
@@ -72,7 +72,21 @@ IntegerMoments integer_moments(const SampleSource& x) {
         std::fill(ss32.begin(), ss32.end(), 0);
         int32_t* sp = s32.data();
         int32_t* ssp = ss32.data();
-        for (int64_t j = j0; j < std::min(chunk.samples, j0 + kChunk); ++j) {
+        const int64_t j1 = std::min(chunk.samples, j0 + kChunk);
+        int64_t j = j0;
+        for (; j + 4 <= j1; j += 4) {  // four rows a sweep: a quarter of the sums' loads and stores
+          const uint8_t* a = chunk.sample(j) + begin;
+          const uint8_t* b = chunk.sample(j + 1) + begin;
+          const uint8_t* c = chunk.sample(j + 2) + begin;
+          const uint8_t* e = chunk.sample(j + 3) + begin;
+#pragma omp simd
+          for (int64_t p = 0; p < len; ++p) {
+            const int32_t va = a[p], vb = b[p], vc = c[p], ve = e[p];
+            sp[p] += (va + vb) + (vc + ve);
+            ssp[p] += (va * va + vb * vb) + (vc * vc + ve * ve);
+          }
+        }
+        for (; j < j1; ++j) {
           const uint8_t* in = chunk.sample(j) + begin;
 #pragma omp simd
           for (int64_t p = 0; p < len; ++p) {

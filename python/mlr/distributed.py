@@ -1,7 +1,9 @@
 """mlr.distributed: learning a model and searching it on a Dask cluster.
 
-``learn(memory_or_paths, client)`` learns the same model as ``mlr.Model.learn`` with the
-exact method, its work split across the cluster's workers:
+``learn(memory_or_paths, client)`` learns the same model as ``mlr.Model.learn``, its work
+split across the cluster's workers, by the exact method (the Gram summed over the
+cluster) or, for a smaller side above ``EXACT_SIDE_LIMIT`` (whose partial Grams would
+not fit a worker), the randomized one (each block's products mapped over the cluster):
 
 1. Each worker reads and preprocesses the recordings it is given, where they lie (the
    images are decoded there, never on the client), and keeps its rows in its memory.
@@ -15,6 +17,14 @@ exact method, its work split across the cluster's workers:
 3. The client finds the top eigenpairs (the single-machine solver and rules: counts,
    caps, signs); for the samples side each worker maps them back through its block of
    pixels.
+
+   The randomized method instead takes a pass for the mean and the total variance, then
+   runs the single-machine block Krylov iteration on the client with each block's
+   product A U mapped over the pieces (pixel blocks, or partitions of samples): each
+   worker reads its piece once a block and returns its share of A U (s x l, centred
+   in float64), which a tree reduction sums. Nothing larger than s x l moves, so t can
+   grow without bound; every kept eigenvalue is certified to ``tolerance`` as on one
+   machine (the products' float64 rounding is not counted).
 4. Each worker projects its rows (the memory index), and the client assembles the model
    with the card, the outputs and provenance, as ``Model.learn`` does.
 
@@ -42,6 +52,7 @@ from __future__ import annotations
 import functools
 import os
 import time
+import warnings
 from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -57,6 +68,9 @@ _PathLike = Union[str, "os.PathLike[str]"]
 #: features are split in at least two blocks a worker): a worker's t x t partial Gram
 #: comes from t x block_features inputs.
 MAX_BLOCK_FEATURES = 4096
+#: method="auto" learns exactly while the smaller side min(t, d) is at most this (each
+#: piece's partial Gram then takes at most 128 MiB), and by the randomized method above.
+EXACT_SIDE_LIMIT = 4096
 #: At most this many rows in one partition of samples (the features side's partial
 #: Grams, the projections; by default at least two partitions a worker).
 MAX_PARTITION_ROWS = 8192
@@ -135,6 +149,20 @@ def _block_images(x: np.ndarray, mean: np.ndarray, vectors: np.ndarray) -> np.nd
     return f.T @ vectors - np.outer(mean, vectors.sum(axis=0))
 
 
+def _piece_product(x: np.ndarray, mean: np.ndarray, u: np.ndarray, samples_side: bool) -> np.ndarray:
+    """A piece's share of A u, the piece centred by the (global) mean of its features: a
+    block of pixels (t x b) gives c (c^T u), a partition of samples (r x d) c^T (c u)."""
+    c = x.astype(np.float64) - mean
+    return c @ (c.T @ u) if samples_side else c.T @ (c @ u)
+
+
+def _add(parts: List[np.ndarray]) -> np.ndarray:
+    total = parts[0].copy()
+    for part in parts[1:]:
+        total += part
+    return total
+
+
 def _search_rows(x: np.ndarray, recognizer: _core.Recognizer, k: int, metric: str):
     indices, scores = recognizer.search(np.ascontiguousarray(x), k, metric)
     return np.asarray(indices, np.int64).reshape(x.shape[0], k), np.asarray(scores, np.float32).reshape(x.shape[0], k)
@@ -208,6 +236,10 @@ def learn(
     watch_steps: int = DEFAULT_WATCH_STEPS,
     watch_clearance: float = float("inf"),
     seed: int = 0,
+    method: str = "auto",
+    tolerance: float = 1e-6,
+    oversampling: int = 4,
+    power_iterations: Optional[int] = None,
     block_features: Optional[int] = None,
     partition_rows: Optional[int] = None,
     split_every: int = 8,
@@ -219,7 +251,11 @@ def learn(
     client: a dask.distributed.Client. inputs, outputs, n_components, retained_variance,
     max_components, resize, max_pixels, crop, gray, color, normalize, rule,
     novelty_threshold, watch, watch_threshold, watch_steps, watch_clearance, seed: as in
-    mlr.Model.learn (the method is exact). block_features: features in one block of
+    mlr.Model.learn. method: "exact" (the Gram of the smaller side summed over the
+    cluster: min(t, d)^2 float64 values a piece), "randomized" (each block's products
+    mapped over the cluster: s x l values a piece, certified to ``tolerance``, with
+    ``oversampling`` and ``power_iterations`` as in mlr.learn), or "auto": exact while
+    min(t, d) <= EXACT_SIDE_LIMIT, else randomized. block_features: features in one block of
     pixels (samples side; default: at least two blocks a worker, of at most
     MAX_BLOCK_FEATURES); partition_rows: rows in one partition of samples (default: at
     least two partitions a worker, of at most MAX_PARTITION_ROWS);
@@ -227,7 +263,9 @@ def learn(
     {recording folder: worker address(es)} to read a recording on the workers that hold it.
 
     Returns an mlr.Model equal to Model.learn(..., method="exact") on one machine to
-    rounding; its card records the cluster's share under learned["distributed"].
+    rounding (the randomized method: eigenvalues within their certified bounds, which
+    card["learned"]["bound"] reports, and a warning where they could not be certified);
+    its card records the cluster's share under learned["distributed"].
     """
     dask, da, Client = _dask()
     if not isinstance(client, Client):
@@ -237,6 +275,13 @@ def learn(
         if value is None and name != "split_every":
             continue
         if isinstance(value, bool) or not isinstance(value, int) or value < low:
+            raise ValueError(f"mlr.distributed.learn: {name} must be an integer >= {low}, got {value!r}")
+    if method not in ("auto", "exact", "randomized"):
+        raise ValueError(f"mlr.distributed.learn: method must be 'auto', 'exact' or 'randomized', got {method!r}")
+    if isinstance(tolerance, bool) or not isinstance(tolerance, (int, float)) or not 0 < tolerance < 1:
+        raise ValueError(f"mlr.distributed.learn: tolerance must be in (0, 1), got {tolerance!r}")
+    for name, value, low in (("oversampling", oversampling, 0), ("power_iterations", power_iterations, 0)):
+        if value is not None and (isinstance(value, bool) or not isinstance(value, int) or value < low):
             raise ValueError(f"mlr.distributed.learn: {name} must be an integer >= {low}, got {value!r}")
     started = time.perf_counter()
     if isinstance(memory_or_paths, Memory):
@@ -288,44 +333,19 @@ def learn(
     t, d = X.shape
     if t < 2:
         raise ValueError(f"mlr.distributed.learn: expected at least 2 samples, got {t}")
-    exact_inputs = X.dtype == np.uint8
     keep = {k: v for k, v in plan.keep.items() if v is not None}
-    samples_side = t <= d
-    features_each = block_features or max(1, min(MAX_BLOCK_FEATURES, -(-d // (2 * n_workers))))
-    if samples_side:  # pixel blocks: each block holds every sample's share of its features
-        columns = X.rechunk({0: -1, 1: features_each})
-        blocks = columns.to_delayed().ravel()
-        leaves = [delayed(_block_products)(b) for b in blocks]
-        sums, total = client.compute(_tree(delayed, leaves, _combine_blocks, split_every)).result()
-        if exact_inputs:
-            mean = sums.astype(np.int64) / t
-            gram = _centred_samples_gram(t, total)
-        else:
-            mean, gram = sums, total
-        trace = float(np.trace(gram))
-        values, vectors = _core._gram_eigenpairs(gram, trace, t, d, seed=seed, **_rule(keep))
-        shared = client.scatter(np.ascontiguousarray(vectors), broadcast=True)
-        offsets = np.cumsum([0, *columns.chunks[1]])
-        images = client.gather(client.compute(
-            [delayed(_block_images)(b, mean[offsets[i]:offsets[i + 1]], shared) for i, b in enumerate(blocks)]))
-        components = np.concatenate(images, axis=0)
-        passes, pieces = 2, len(blocks)
-    else:  # partitions of samples: each gives its d x d share
-        rows = X.rechunk({0: rows_each, 1: -1})
-        leaves = [delayed(_feature_moments)(b) for b in rows.to_delayed().ravel()]
-        combine = functools.partial(_combine_moments, exact=bool(exact_inputs))
-        n, s, q = client.compute(_tree(delayed, leaves, combine, split_every)).result()
-        if exact_inputs:
-            mean = s / t
-            gram = _centred_features_gram(t, s, q)
-        else:
-            mean, gram = s, q
-        trace = float(np.trace(gram))
-        values, vectors = _core._gram_eigenpairs(gram, trace, t, d, seed=seed, **_rule(keep))
-        components = vectors
-        passes, pieces = 1, len(leaves)
-    eigenspace = _core._eigenspace_from_gram(mean, components, values, trace, t, bool(exact_inputs or not samples_side),
-                                             preprocess=preprocess, **_rule(keep))
+    chosen = method if method != "auto" else ("exact" if min(t, d) <= EXACT_SIDE_LIMIT else "randomized")
+    pieces_of = _Pieces(client, X, t, d, block_features or max(1, min(MAX_BLOCK_FEATURES, -(-d // (2 * n_workers)))),
+                        rows_each, split_every)
+    if chosen == "exact":
+        values, components, mean, trace, learned = _exact(pieces_of, keep, seed)
+    else:
+        values, components, mean, trace, learned = _randomized(pieces_of, keep, seed, tolerance=tolerance,
+                                                               oversampling=oversampling,
+                                                               power_iterations=power_iterations)
+    exact_gram = chosen == "exact" and (X.dtype == np.uint8 or t > d)
+    eigenspace = _core._eigenspace_from_gram(mean, components, values, trace, t, exact_gram, preprocess=preprocess,
+                                             **_rule(keep))
     # the memory index: each partition of rows projected where it lies
     shared_space = client.scatter(eigenspace, broadcast=True)
     rows = X.rechunk({0: rows_each, 1: -1})
@@ -333,16 +353,115 @@ def learn(
                                             for b in rows.to_delayed().ravel()]))
     projections = np.concatenate([p for p, _ in indexed], axis=0)
     residuals = np.concatenate([r for _, r in indexed], axis=0)
-    del X
-    learned = {"method": "exact", "fell_back": False, "passes": passes, "blocks": 0, "certified": True,
-               "bound": 0.0,
-               "multiply_adds": float(min(t, d)) ** 2 * max(t, d) / 2 + (t * d * len(values) if samples_side else 0)}
-    extra = {"distributed": {"workers": n_workers, "side": "samples" if samples_side else "features",
-                             "pieces": pieces, "split_every": split_every}}
-    return Model._assemble(plan, eigenspace, learned, "exact", started, projections=projections,
+    del X, pieces_of
+    if not learned["certified"]:
+        warnings.warn(
+            f"mlr.distributed.learn: the randomized method stopped at a certified relative eigenvalue error of "
+            f"{learned['bound']:.2g} after {learned['blocks']} blocks, not the {tolerance:g} asked for",
+            RuntimeWarning, stacklevel=2)
+    extra = {"distributed": {"workers": n_workers, "side": "samples" if t <= d else "features",
+                             "pieces": learned.pop("pieces"), "split_every": split_every}}
+    return Model._assemble(plan, eigenspace, learned, chosen, started, projections=projections,
                            residuals=residuals, rule=rule, novelty_threshold=novelty_threshold, watch=watch,
                            watch_threshold=watch_threshold, watch_steps=watch_steps,
                            watch_clearance=watch_clearance, seed=seed, extra=extra)
+
+
+class _Pieces:
+    """The persisted inputs X (t x d) cut into the pieces each side's products read: the
+    samples side (t <= d) into blocks of pixels (all samples, some features), the features
+    side into partitions of samples (some rows, all features)."""
+
+    def __init__(self, client, X, t: int, d: int, features_each: int, rows_each: int, split_every: int):
+        self.client, self.t, self.d, self.split_every = client, t, d, split_every
+        self.samples_side = t <= d
+        self.exact_inputs = X.dtype == np.uint8
+        # persisted: a randomized learn reads its pieces once a block
+        self.array = client.persist(X.rechunk({0: -1, 1: features_each}) if self.samples_side
+                                    else X.rechunk({0: rows_each, 1: -1}))
+        self.leaves = self.array.to_delayed().ravel()
+        self.offsets = np.cumsum([0, *self.array.chunks[1]]) if self.samples_side else None
+
+    def __len__(self) -> int:
+        return len(self.leaves)
+
+    def reduce(self, function: Callable, combine: Callable, *args):
+        """function(piece, *args) on every piece where it lies, summed by combine in a tree."""
+        import dask
+
+        leaves = [dask.delayed(function)(b, *args) for b in self.leaves]
+        return self.client.compute(_tree(dask.delayed, leaves, combine, self.split_every)).result()
+
+    def images(self, mean: np.ndarray, vectors: np.ndarray) -> np.ndarray:
+        """phi V (d x k) for vectors on the samples side, each block's rows where it lies."""
+        import dask
+
+        shared = self.client.scatter(np.ascontiguousarray(vectors), broadcast=True)
+        o = self.offsets
+        return np.concatenate(self.client.gather(self.client.compute(
+            [dask.delayed(_block_images)(b, mean[o[i]:o[i + 1]], shared) for i, b in enumerate(self.leaves)])), axis=0)
+
+
+def _exact(pieces: _Pieces, keep: Dict[str, Any], seed: int):
+    """The exact method: the centred Gram of the smaller side summed over the pieces."""
+    t, d = pieces.t, pieces.d
+    if pieces.samples_side:  # pixel blocks: each block holds every sample's share of its features
+        sums, total = pieces.reduce(_block_products, _combine_blocks)
+        if pieces.exact_inputs:
+            mean = sums.astype(np.int64) / t
+            gram = _centred_samples_gram(t, total)
+        else:
+            mean, gram = sums, total
+    else:  # partitions of samples: each gives its d x d share
+        n, s, q = pieces.reduce(_feature_moments, functools.partial(_combine_moments, exact=bool(pieces.exact_inputs)))
+        if pieces.exact_inputs:
+            mean = s / t
+            gram = _centred_features_gram(t, s, q)
+        else:
+            mean, gram = s, q
+    trace = float(np.trace(gram))
+    values, vectors = _core._gram_eigenpairs(gram, trace, t, d, seed=seed, **_rule(keep))
+    components = pieces.images(mean, vectors) if pieces.samples_side else vectors
+    learned = {"method": "exact", "fell_back": False, "passes": 2 if pieces.samples_side else 1, "blocks": 0,
+               "certified": True, "bound": 0.0, "pieces": len(pieces),
+               "multiply_adds": float(min(t, d)) ** 2 * max(t, d) / 2 + (t * d * len(values) if pieces.samples_side
+                                                                          else 0)}
+    return values, components, mean, trace, learned
+
+
+def _randomized(pieces: _Pieces, keep: Dict[str, Any], seed: int, *, tolerance: float, oversampling: int,
+                power_iterations: Optional[int]):
+    """The randomized method: a pass for the mean and the total variance, then the
+    single-machine block Krylov iteration on the client, each block's A U a map over
+    the pieces (and for the samples side a last pass mapping the vectors back)."""
+    import dask
+
+    t, d, client = pieces.t, pieces.d, pieces.client
+    if pieces.samples_side:  # each block's column means, side by side, and its share of the variance
+        parts = client.gather(client.compute([dask.delayed(_column_moments)(b) for b in pieces.leaves]))
+        mean = np.concatenate([m for _, m, _ in parts])
+        trace = float(sum(q for _, _, q in parts))
+    else:
+        _, mean, trace = pieces.reduce(_column_moments, _combine_column_moments)
+    o = pieces.offsets
+    means = ([client.scatter(mean[o[i]:o[i + 1]]) for i in range(len(pieces))] if pieces.samples_side
+             else [client.scatter(mean, broadcast=True)] * len(pieces))
+
+    def apply(u: np.ndarray) -> np.ndarray:
+        shared = client.scatter(np.ascontiguousarray(u), broadcast=True)
+        leaves = [dask.delayed(_piece_product)(b, m, shared, pieces.samples_side) for b, m in zip(pieces.leaves, means)]
+        return client.compute(_tree(dask.delayed, leaves, _add, pieces.split_every)).result()
+
+    values, vectors, report = _core._gram_products_eigenpairs(
+        apply, trace, t, d, oversampling=oversampling,
+        power_iterations=-1 if power_iterations is None else power_iterations, tolerance=tolerance, seed=seed,
+        **_rule(keep))
+    components = pieces.images(mean, vectors) if pieces.samples_side else vectors
+    learned = dict(report)
+    learned["passes"] = 1 + report["passes"] + (1 if pieces.samples_side else 0)
+    learned["multiply_adds"] = report["multiply_adds"] + (t * d * len(values) if pieces.samples_side else 0)
+    learned["pieces"] = len(pieces)
+    return values, components, mean, trace, learned
 
 
 def _rule(keep: Dict[str, Any]) -> Dict[str, Any]:
@@ -398,4 +517,4 @@ def search(model: Union[Model, _core.Recognizer], queries, k: int = 1, metric: s
     return indices, scores
 
 
-__all__ = ["learn", "search", "MAX_BLOCK_FEATURES", "MAX_PARTITION_ROWS"]
+__all__ = ["learn", "search", "EXACT_SIDE_LIMIT", "MAX_BLOCK_FEATURES", "MAX_PARTITION_ROWS"]

@@ -1,7 +1,8 @@
 // Tests block Krylov learning (krylov.h) against the SVD in double: the certified
 // bounds hold (the Ritz values are lower bounds and within their bounds of the true
 // eigenvalues) on decaying, slowly decaying and clustered spectra, wide and tall,
-// uint8 and float; blocks, budgets, widening and the whole space.
+// uint8 and float; blocks, budgets, widening and the whole space; and the same
+// iteration over products computed elsewhere (GramProducts).
 #include "krylov.h"
 
 #include <gtest/gtest.h>
@@ -124,6 +125,81 @@ TEST(Krylov, FractionOfTheVariance) {
     EXPECT_EQ(r.values.size(), expected);
     expect_certified(r, lambda, expected, o.tolerance);
   }
+}
+
+// the short side's Gram seen only through its products (mlr.distributed): the same
+// certified values on both sides, one pass a block, vectors that are eigenvectors to
+// within their residuals, and a fraction's count
+TEST(Krylov, GramProductsAloneCertifyTheSameValues) {
+  for (auto [d, t] : {std::pair<int64_t, int64_t>{900, 120}, {60, 800}}) {
+    SCOPED_TRACE("d " + std::to_string(d) + ", t " + std::to_string(t));
+    const Eigen::MatrixXd x = testing::spectrum_data(d, t, testing::decaying(12, 1500.0, 0.75), 128.0, 2.0, 21);
+    const testing::Centred c = testing::centre(x);
+    const Eigen::MatrixXd a = t <= d ? Eigen::MatrixXd(c.phi.transpose() * c.phi) : Eigen::MatrixXd(c.phi * c.phi.transpose());
+    const Eigen::VectorXd lambda = true_eigenvalues(x);
+    int calls = 0;
+    GramProducts g;
+    g.side = a.rows();
+    g.long_side = std::max(t, d);
+    g.max_n = std::min(t - 1, d);
+    g.samples_side = t <= d;
+    g.total = a.trace();
+    g.work_per_column = static_cast<double>(t * d);
+    g.apply = [&](const Eigen::MatrixXd& u) {
+      ++calls;
+      return Eigen::MatrixXd(a * u);
+    };
+    KrylovOptions o;
+    o.n = 5;
+    o.block = 8;
+    o.tolerance = 1e-8;
+    const KrylovResult r = block_krylov(g, o, {});
+    ASSERT_TRUE(r.certified) << r.bounds.transpose();
+    EXPECT_EQ(r.samples_side, t <= d);
+    EXPECT_EQ(r.passes, r.blocks);
+    EXPECT_EQ(calls, r.blocks);
+    EXPECT_EQ(r.images.size(), 0);
+    ASSERT_EQ(r.values.size(), 5);
+    ASSERT_EQ(r.vectors.rows(), a.rows());
+    for (int64_t i = 0; i < 5; ++i) {
+      EXPECT_LE(std::abs(lambda[i] - r.values[i]), r.bounds[i] + 1e-13 * lambda[0]) << i;
+      EXPECT_LE(r.bounds[i], o.tolerance * r.values[i]) << i;
+      const double residual = (a * r.vectors.col(i) - r.values[i] * r.vectors.col(i)).norm();
+      EXPECT_LE(residual, r.residuals[i] + 1e-12 * lambda[0]) << i;
+    }
+    EXPECT_LT((r.vectors.transpose() * r.vectors - Eigen::MatrixXd::Identity(5, 5)).norm(), 1e-10);
+
+    o.n = 0;
+    o.fraction = 0.9;
+    int64_t expected = 0;
+    for (double sum = 0; sum < 0.9 * lambda.sum();) sum += lambda[expected++];
+    const KrylovResult f = block_krylov(g, o, {});
+    EXPECT_TRUE(f.certified);
+    EXPECT_EQ(f.values.size(), expected);
+  }
+}
+
+TEST(Krylov, GramProductsThatComeBackWrongAreRefused) {
+  const Eigen::MatrixXd a = Eigen::MatrixXd::Identity(20, 20);
+  GramProducts g;
+  g.side = 20;
+  g.long_side = 100;
+  g.total = 20;
+  g.work_per_column = 2000;
+  g.apply = [](const Eigen::MatrixXd& u) { return Eigen::MatrixXd(u.topRows(10)); };
+  KrylovOptions o;
+  o.n = 3;
+  o.block = 4;
+  EXPECT_THROW(block_krylov(g, o, {}), std::invalid_argument);
+  g.apply = [](const Eigen::MatrixXd& u) {
+    Eigen::MatrixXd y = u;
+    y(0, 0) = std::nan("");
+    return y;
+  };
+  EXPECT_THROW(block_krylov(g, o, {}), std::invalid_argument);
+  g.apply = [&](const Eigen::MatrixXd& u) { return Eigen::MatrixXd(a * u); };
+  g.total = 0;
+  EXPECT_THROW(block_krylov(g, o, {}), std::invalid_argument);
 }
 
 }  // namespace

@@ -550,6 +550,76 @@ TEST(Learn, TwoHalvesFromAGramGiveTheExactModel) {
   }
 }
 
+// the randomized halves: the Gram seen only through its products, certified, and the
+// eigenspace from them the exact model's to the certified accuracy
+TEST(Learn, TwoHalvesFromGramProductsGiveTheModelToItsBound) {
+  for (auto [d, t] : {std::pair<int64_t, int64_t>{400, 60}, {50, 700}}) {
+    const MatrixU8 x = as_u8(decaying_data(d, t, static_cast<uint64_t>(d) + 7));
+    const testing::Centred c = testing::centre(x.cast<double>());
+    const bool wide = t <= d;
+    const Eigen::MatrixXd gram = wide ? Eigen::MatrixXd(c.phi.transpose() * c.phi)
+                                      : Eigen::MatrixXd(c.phi * c.phi.transpose());
+    const double trace = c.phi.squaredNorm();
+    for (int rule = 0; rule < 2; ++rule) {
+      SCOPED_TRACE("d " + std::to_string(d) + ", t " + std::to_string(t) + ", rule " + std::to_string(rule));
+      LearnOptions o;
+      if (rule == 0) {
+        o.n_components = 6;
+      } else {
+        o.retained_variance = 0.9;
+        o.max_components = 8;
+      }
+      o.tolerance = 1e-9;
+      LearnReport report;
+      o.report = &report;
+      int calls = 0;
+      const GramEigenpairs top = gram_products_eigenpairs(
+          [&](const Eigen::MatrixXd& u) {
+            ++calls;
+            return Eigen::MatrixXd(gram * u);
+          },
+          trace, t, d, o);
+      EXPECT_EQ(report.method, LearnMethod::kRandomized);
+      EXPECT_TRUE(report.certified);
+      EXPECT_LE(report.bound, 1e-9);
+      EXPECT_EQ(report.passes, report.blocks);
+      EXPECT_EQ(calls, report.blocks);
+      const Eigen::MatrixXd components = wide ? Eigen::MatrixXd(c.phi * top.vectors) : top.vectors;
+      const Eigenspace halves = eigenspace_from_gram(c.mean, components, top.values, trace, t, false, o);
+      LearnOptions exact = o;
+      exact.method = LearnMethod::kExact;
+      exact.report = nullptr;
+      const Eigenspace whole = learn(x, exact);
+      ASSERT_EQ(halves.n_components(), whole.n_components());
+      for (int64_t i = 0; i < whole.n_components(); ++i) {
+        const double value = whole.singular_values()[i] * whole.singular_values()[i];
+        EXPECT_NEAR(top.values[i], value, 1e-9 * value + 1e-12 * trace) << i;
+      }
+      EXPECT_LE((halves.components() - whole.components()).cwiseAbs().maxCoeff(), 1e-4);
+    }
+  }
+  const MatrixU8 x = as_u8(decaying_data(30, 12, 3));
+  const testing::Centred c = testing::centre(x.cast<double>());
+  const Eigen::MatrixXd gram = c.phi.transpose() * c.phi;
+  const auto product = [&](const Eigen::MatrixXd& u) { return Eigen::MatrixXd(gram * u); };
+  LearnOptions o;
+  o.n_components = 3;
+  EXPECT_TRUE(throws_with<std::invalid_argument>([&] { gram_products_eigenpairs(product, 0.0, 12, 30, o); },
+                                                 "finite, positive trace"));
+  EXPECT_TRUE(throws_with<std::invalid_argument>(
+      [&] { gram_products_eigenpairs([](const Eigen::MatrixXd& u) { return Eigen::MatrixXd(u.leftCols(1)); },
+                                     c.phi.squaredNorm(), 12, 30, o); },
+      "came back 12 x 1"));
+  EXPECT_TRUE(throws_with<std::runtime_error>(
+      [&] { gram_products_eigenpairs([](const Eigen::MatrixXd&) -> Eigen::MatrixXd { throw std::runtime_error("lost a worker"); },
+                                     c.phi.squaredNorm(), 12, 30, o); },
+      "lost a worker"));
+  LearnOptions too_many;
+  too_many.n_components = 12;
+  EXPECT_TRUE(throws_with<std::invalid_argument>(
+      [&] { gram_products_eigenpairs(product, c.phi.squaredNorm(), 12, 30, too_many); }, "[1, 11]"));
+}
+
 TEST(Learn, TwoHalvesRejectPartsThatDoNotFit) {
   const MatrixU8 x = as_u8(decaying_data(30, 12, 3));
   const testing::Centred c = testing::centre(x.cast<double>());

@@ -139,6 +139,8 @@ def test_quick_distributed_benchmark_runs_and_the_models_agree(tmp_path):
     report = json.loads((tmp_path / "d.json").read_text())
     sides = {r["runs"][0].get("side") for r in report["results"] if r["agreement"] is not None}
     assert sides == {"samples", "features"}
+    methods = {(r["runs"][0]["side"], r["runs"][0]["method"]) for r in report["results"] if r["agreement"] is not None}
+    assert methods == {(side, method) for side in sides for method in ("exact", "randomized")}
     assert all(r["agreement"]["eigenvalues"] <= 1e-6 for r in report["results"] if r["agreement"] is not None)
 
 

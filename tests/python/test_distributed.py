@@ -1,7 +1,8 @@
 """mlr.distributed on a dask.distributed LocalCluster of 2 worker processes: the model
 learned across the workers (pixel blocks for more features than samples, partitions of
 samples otherwise, uint8 and fused float inputs) equals the one learned on one machine
-with the exact method, and the batch search mapped over partitions of queries equals
+with the exact method, by the exact method and by the randomized one (each block's
+products mapped over the pieces, certified), and the batch search mapped over partitions of queries equals
 the recognizer's own."""
 
 import json
@@ -108,6 +109,35 @@ def test_partitions_of_samples_give_the_single_machine_model(client, memory):
     assert many.card["learned"]["distributed"]["pieces"] == 5
 
 
+@pytest.mark.parametrize("side, resize, pieces", [("samples", (12, 36), {"block_features": 100}),
+                                                   ("features", (6, 8), {"partition_rows": 25})])
+def test_the_randomized_method_maps_each_block_over_the_pieces(client, memory, side, resize, pieces):
+    # each block's product A U summed over the pieces: the single-machine model's
+    # eigenvalues within the certified bound, its components and index to their accuracy
+    one = mlr.Model.learn(memory, resize=resize, n_components=5, method="exact")
+    many = mlr.distributed.learn(memory, client, resize=resize, n_components=5, method="randomized",
+                                 tolerance=1e-8, split_every=2, **pieces)
+    report = many.card["learned"]["report"]
+    assert many.card["learned"]["distributed"]["side"] == side
+    assert many.card["learned"]["distributed"]["pieces"] == 5
+    assert report["method"] == "randomized" and report["certified"] and 0 < report["bound"] <= 1e-8
+    # the moments, one pass a block, and the samples side's mapping back
+    assert report["passes"] == 1 + report["blocks"] + (side == "samples")
+    values = many.eigenspace.singular_values ** 2
+    exact = one.eigenspace.singular_values ** 2
+    assert np.all(np.abs(values - exact) <= report["bound"] * values + 1e-12 * exact[0])
+    agree(one, many, rtol=1e-8, atol=1e-4)
+
+
+def test_auto_chooses_the_randomized_method_above_the_exact_limit(client, memory, monkeypatch):
+    small = mlr.distributed.learn(memory, client, resize=(6, 8), n_components=4)
+    assert small.card["learned"]["report"]["method"] == "exact"
+    monkeypatch.setattr(mlr.distributed, "EXACT_SIDE_LIMIT", 40)  # below d = 48
+    large = mlr.distributed.learn(memory, client, resize=(6, 8), n_components=4, partition_rows=40)
+    assert large.card["learned"]["report"]["method"] == "randomized"
+    agree(small, large, rtol=1e-6, atol=1e-3)
+
+
 def test_fused_float_inputs_and_a_list_of_recordings(client, memory):
     # a camera and an IR vector fused (float32, each scaled by the data over the cluster)
     paths = [str(r.path) for r in mlr.Memory.open(memory).recordings]
@@ -160,6 +190,17 @@ def test_bad_arguments_say_what_was_expected(client, memory, tmp_path):
         mlr.distributed.learn([tmp_path / "junk"], client)
     with pytest.raises(ValueError, match="n_components must be in"):
         mlr.distributed.learn(memory, client, resize=(6, 8), n_components=500)
+    with pytest.raises(ValueError, match="method must be 'auto', 'exact' or 'randomized', got 'fast'"):
+        mlr.distributed.learn(memory, client, method="fast")
+    with pytest.raises(ValueError, match=r"tolerance must be in \(0, 1\), got 0"):
+        mlr.distributed.learn(memory, client, method="randomized", tolerance=0)
+    with pytest.raises(ValueError, match="power_iterations must be an integer >= 0, got -2"):
+        mlr.distributed.learn(memory, client, method="randomized", power_iterations=-2)
+    # a block stopped short of the tolerance: a warning that says so, and the model
+    with pytest.warns(RuntimeWarning, match="stopped at a certified relative eigenvalue error"):
+        short = mlr.distributed.learn(memory, client, resize=(6, 8), n_components=3, method="randomized",
+                                      power_iterations=0, tolerance=1e-12)
+    assert not short.card["learned"]["report"]["certified"] and short.card["learned"]["report"]["blocks"] == 1
     model = mlr.Model.learn(memory, resize=(6, 8), n_components=3)
     with pytest.raises(ValueError, match=r"k must be in \[1, 120\], got 0"):
         mlr.distributed.search(model, np.zeros((2, 48), np.uint8), k=0)
