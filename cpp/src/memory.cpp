@@ -139,7 +139,12 @@ bool Memory::inputs_are_float(const Preprocess& preprocess) const {
 }
 
 template <typename T>
-void Memory::fill(const Preprocess& preprocess, T* out, const std::function<void(double)>& progress) const {
+void Memory::fill(const Preprocess& preprocess, int64_t first, int64_t count, T* out,
+                  const std::function<void(double)>& progress) const {
+  if (first < 0 || count < 0 || first > size() || count > size() - first) {
+    throw std::out_of_range("Memory: rows [" + std::to_string(first) + ", " + std::to_string(first) + " + " +
+                            std::to_string(count) + ") are not all within its " + std::to_string(size()) + " rows");
+  }
   const auto& parts = preprocess.parts();
   const int64_t d = preprocess.output_size();
   std::vector<std::string> names;
@@ -163,8 +168,9 @@ void Memory::fill(const Preprocess& preprocess, T* out, const std::function<void
   }
   // on failure, the error of the first bad row in order, whichever thread met it
   detail::parallel_rows(
-      size(), 4,
-      [&](int64_t row, int) {
+      count, 4,
+      [&](int64_t i, int) {
+        const int64_t row = first + i;
         std::vector<Image> images(parts.size());
         std::vector<std::vector<uint8_t>> bytes(parts.size());
         const Row& at = rows_[row];
@@ -188,7 +194,7 @@ void Memory::fill(const Preprocess& preprocess, T* out, const std::function<void
           }
         }
         try {
-          preprocess.apply(sample, out + row * d);
+          preprocess.apply(sample, out + i * d);
         } catch (const std::invalid_argument& e) {
           throw std::invalid_argument("Memory: recording " + rec.info().label + ", sample " +
                                       std::to_string(rec.index(at.sample)) + ": " + e.what());
@@ -198,14 +204,24 @@ void Memory::fill(const Preprocess& preprocess, T* out, const std::function<void
 }
 
 void Memory::inputs(const Preprocess& preprocess, uint8_t* out, const std::function<void(double)>& progress) const {
-  if (inputs_are_float(preprocess)) {
-    throw std::invalid_argument("Memory: this transform gives float32 inputs, not uint8: " + preprocess.to_json());
-  }
-  fill(preprocess, out, progress);
+  inputs(preprocess, 0, size(), out, progress);
 }
 
 void Memory::inputs(const Preprocess& preprocess, float* out, const std::function<void(double)>& progress) const {
-  fill(preprocess, out, progress);
+  inputs(preprocess, 0, size(), out, progress);
+}
+
+void Memory::inputs(const Preprocess& preprocess, int64_t first, int64_t count, uint8_t* out,
+                    const std::function<void(double)>& progress) const {
+  if (inputs_are_float(preprocess)) {
+    throw std::invalid_argument("Memory: this transform gives float32 inputs, not uint8: " + preprocess.to_json());
+  }
+  fill(preprocess, first, count, out, progress);
+}
+
+void Memory::inputs(const Preprocess& preprocess, int64_t first, int64_t count, float* out,
+                    const std::function<void(double)>& progress) const {
+  fill(preprocess, first, count, out, progress);
 }
 
 int64_t Memory::output_size(const std::vector<std::string>& channels) const {

@@ -11,6 +11,7 @@ from typing import Callable, List, Optional, Sequence, Union
 import numpy as np
 
 from mlr import _core
+from mlr._learn import parse_bytes
 from mlr._progress import ProgressBar
 
 Channel = _core.Channel
@@ -18,6 +19,39 @@ Schema = _core.Schema
 RecordingIssue = _core.RecordingIssue
 
 _CACHE_FORMAT = 1
+#: Bytes of rows a cache is built from at a time, without a memory_limit.
+_CACHE_CHUNK_BYTES = 64 << 20
+
+
+class _progress:
+    """A progress argument (True: a bar on stderr; a callable; False) as a callback or None."""
+
+    def __init__(self, name: str, progress):
+        self.bar = ProgressBar(name) if progress is True else None
+        self.report = self.bar.update if self.bar else (progress if callable(progress) else None)
+
+    def __enter__(self):
+        return self.report
+
+    def __exit__(self, *exc):
+        if self.bar:
+            self.bar.close()
+        return False
+
+
+def _holds(path: Path, shape, dtype) -> bool:
+    """Whether path is a whole .npy of this shape and dtype (its header and size; a
+    damaged or partial file is not)."""
+    try:
+        with open(path, "rb") as f:
+            version = np.lib.format.read_magic(f)
+            read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
+            got_shape, fortran, got_dtype = read(f)
+            size = os.fstat(f.fileno()).st_size
+            return (tuple(got_shape) == tuple(shape) and got_dtype == dtype and not fortran and
+                    size == f.tell() + int(np.prod(shape)) * dtype.itemsize)
+    except (OSError, ValueError, EOFError):
+        return False
 _PathLike = Union[str, "os.PathLike[str]"]
 
 
@@ -224,41 +258,54 @@ class Memory:
                progress: Union[bool, Callable[[float], None]] = False) -> np.ndarray:
         """Each row's feature vector under `preprocess`: (rows, d), uint8 for image
         transforms and uint8 channels, float32 otherwise. Cached (read-only, memory
-        mapped) unless cache=False or the memory has no root (Memory.of). progress: True draws a bar on stderr; a callable
-        receives the fraction done."""
+        mapped; see input_file) unless cache=False or the memory has no root
+        (Memory.of). progress: True draws a bar on stderr; a callable receives the
+        fraction done."""
         floats = self._core.inputs_are_float(preprocess)
-        dtype = np.float32 if floats else np.uint8
         shape = (len(self), preprocess.n_features)
-        bar = ProgressBar("loading") if progress is True else None
-        report = bar.update if bar else (progress if callable(progress) else None)
+        if not cache or self.root is None:
+            with _progress("loading", progress) as report:
+                out = np.empty(shape, np.float32 if floats else np.uint8)
+                self._core.fill_inputs(preprocess, out, report)
+            return out
+        return np.load(self.input_file(preprocess, progress=progress), mmap_mode="r", allow_pickle=False)
+
+    def input_file(self, preprocess: _core.Preprocess, *, memory_limit: Union[int, str, None] = None,
+                   progress: Union[bool, Callable[[float], None]] = False) -> Path:
+        """The .npy file of inputs(preprocess) in the memory's cache (root/.mlr-cache),
+        keyed by the rows' checksums and the transform. Built where it is missing or
+        damaged a chunk of rows at a time, written with plain writes (the file is never
+        mapped), each chunk within a quarter of memory_limit bytes ("1GB"; default
+        64 MiB), so a cache larger than memory builds within a bound; mlr.learn and
+        Model.learn(memory_limit=) read it the same way."""
+        if self.root is None:
+            raise ValueError("Memory.input_file: a Memory.of(...) has no root to keep a cache in; use inputs()")
+        budget = parse_bytes(memory_limit, "Memory.input_file: memory_limit") // 4 if memory_limit is not None \
+            else _CACHE_CHUNK_BYTES
+        dtype = np.dtype(np.float32 if self._core.inputs_are_float(preprocess) else np.uint8)
+        shape = (len(self), preprocess.n_features)
+        path = self._cache_path(preprocess)
+        if _holds(path, shape, dtype):
+            return path
+        path.parent.mkdir(parents=True, exist_ok=True)
+        tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
+        rows = max(1, min(shape[0], budget // max(shape[1] * dtype.itemsize, 1)))
         try:
-            if not cache or self.root is None:
-                out = np.empty(shape, dtype)
-                self._core.fill_inputs(preprocess, out, report)
-                return out
-            path = self._cache_path(preprocess)
-            if path.exists():
-                try:
-                    cached = np.load(path, mmap_mode="r", allow_pickle=False)
-                    if cached.shape == shape and cached.dtype == dtype:
-                        return cached
-                except (ValueError, OSError, EOFError):
-                    pass  # a damaged cache (an empty file is an EOFError) is rebuilt
-            path.parent.mkdir(parents=True, exist_ok=True)
-            tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
-            out = np.lib.format.open_memmap(tmp, mode="w+", dtype=dtype, shape=shape)
-            try:
-                self._core.fill_inputs(preprocess, out, report)
-                out.flush()
-                del out
-                os.replace(tmp, path)
-            finally:
-                if tmp.exists():
-                    tmp.unlink()
-            return np.load(path, mmap_mode="r", allow_pickle=False)
+            with _progress("loading", progress) as report, open(tmp, "wb") as f:
+                np.lib.format.write_array_header_1_0(
+                    f, {"descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": False, "shape": shape})
+                buffer = np.empty((rows, shape[1]), dtype)
+                for first in range(0, shape[0], rows):
+                    chunk = buffer[:min(rows, shape[0] - first)]
+                    part = None if report is None else \
+                        (lambda f, a=first, n=len(chunk): report((a + f * n) / shape[0]))
+                    self._core.fill_inputs(preprocess, chunk, part, first)
+                    f.write(memoryview(chunk).cast("B"))
+            os.replace(tmp, path)
         finally:
-            if bar:
-                bar.close()
+            if tmp.exists():
+                tmp.unlink()
+        return path
 
     def outputs(self, channels: Union[str, Sequence[str]]) -> np.ndarray:
         """The named numeric channels of each row, concatenated: (rows, m) float32."""

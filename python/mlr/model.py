@@ -14,7 +14,7 @@ from typing import Callable, Dict, List, Mapping, Optional, Sequence, Tuple, Uni
 import numpy as np
 
 from mlr import _core
-from mlr._learn import file_layout, learn, parse_bytes
+from mlr._learn import _NpyFile, _npy_view, file_layout, learn, parse_bytes
 from mlr.memory import Memory
 from mlr.view import View
 from mlr.watch import DEFAULT_STEPS as DEFAULT_WATCH_STEPS
@@ -194,13 +194,13 @@ def _project_rows(x: np.ndarray, eigenspace: _core.Eigenspace) -> Tuple[np.ndarr
     return np.array(index.projections), np.asarray(index.residuals, np.float32)
 
 
-def _index_in_chunks(eigenspace: _core.Eigenspace, X: np.ndarray, limit: int) -> Tuple[np.ndarray, np.ndarray]:
+def _index_in_chunks(eigenspace: _core.Eigenspace, X: Union[np.ndarray, _NpyFile], limit: int) -> Tuple[np.ndarray, np.ndarray]:
     """The memory index's coordinates and distances of X's rows, a chunk at a time within
-    about a quarter of `limit` bytes; a memory-mapped X is read from its file, so that
-    its pages are not kept."""
+    about a quarter of `limit` bytes; a memory-mapped X, or a .npy file's view, is read
+    from its file, so that its pages are not kept."""
     t, d = X.shape
     rows = max(1, limit // 4 // max(d * X.dtype.itemsize, 1))
-    stored = file_layout(X)
+    stored = (X.path, X.offset) if isinstance(X, _NpyFile) else file_layout(X)
     projections = np.empty((t, eigenspace.n_components), np.float32)
     residuals = np.empty(t, np.float32)
     for first in range(0, t, rows):
@@ -369,9 +369,19 @@ class Model:
             load_progress, learn_progress = (lambda f: report("loading", f)), (lambda f: report("learning", f))
         else:
             load_progress = learn_progress = bool(progress)
-        X = plan.memory.inputs(plan.preprocess, progress=load_progress)
-        eigenspace, learned = learn(X, method=method, seed=seed, preprocess=plan.preprocess, progress=learn_progress,
-                                    return_report=True, memory_limit=memory_limit, **plan.keep)
+        if (memory_limit is not None and plan.memory.root is not None and
+                not plan.memory._core.inputs_are_float(plan.preprocess)):
+            # the cache built and read a chunk at a time, never mapped: the bound holds throughout
+            path = plan.memory.input_file(plan.preprocess, memory_limit=memory_limit, progress=load_progress)
+            X = _npy_view(path)
+            eigenspace, learned = learn(path, method=method, seed=seed, preprocess=plan.preprocess,
+                                        progress=learn_progress, return_report=True, memory_limit=memory_limit,
+                                        **plan.keep)
+        else:
+            X = plan.memory.inputs(plan.preprocess, progress=load_progress)
+            eigenspace, learned = learn(X, method=method, seed=seed, preprocess=plan.preprocess,
+                                        progress=learn_progress, return_report=True, memory_limit=memory_limit,
+                                        **plan.keep)
         index: dict = {"inputs": X}
         if memory_limit is not None:
             projections, residuals = _index_in_chunks(eigenspace, X, parse_bytes(memory_limit, "Model.learn"))

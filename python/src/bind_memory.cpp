@@ -227,24 +227,37 @@ int64, float32 or float64, a unit, optional labels of its values) or an image
       .def_property_readonly("provenance", &Memory::provenance)
       .def_property_readonly("checksum", &Memory::checksum)
       .def("inputs_are_float", &Memory::inputs_are_float, py::arg("preprocess"))
-      .def("fill_inputs", [](const Memory& m, const Preprocess& p, py::array out, const py::object& progress) {
+      .def("fill_inputs", [](const Memory& m, const Preprocess& p, py::array out, const py::object& progress,
+                             int64_t first) {
         const bool floats = m.inputs_are_float(p);
         const py::dtype want = floats ? py::dtype::of<float>() : py::dtype::of<uint8_t>();
-        if (!out.dtype().equal(want) || out.ndim() != 2 || out.shape(0) != m.size() || out.shape(1) != p.output_size() ||
+        // first < 0: every row; else the rows from first on that out holds
+        const bool part = first >= 0;
+        if (part && first > m.size()) {
+          throw std::invalid_argument("Memory.fill_inputs: expected a first row in [0, " + std::to_string(m.size()) +
+                                      "], got " + std::to_string(first));
+        }
+        const int64_t rows = out.ndim() == 2 ? out.shape(0) : -1;
+        if (!part) first = 0;
+        if (!out.dtype().equal(want) || out.ndim() != 2 || rows > m.size() - first ||
+            (!part && rows != m.size()) || out.shape(1) != p.output_size() ||
             !(out.flags() & py::array::c_style) || !out.writeable()) {
-          throw std::invalid_argument("Memory.fill_inputs: expected a writable C-order (" + std::to_string(m.size()) +
-                                      ", " + std::to_string(p.output_size()) + ") " + (floats ? "float32" : "uint8") +
+          const std::string shape = part ? "at most " + std::to_string(m.size() - first) + " rows"
+                                         : std::to_string(m.size());
+          throw std::invalid_argument("Memory.fill_inputs: expected a writable C-order (" + shape + ", " +
+                                      std::to_string(p.output_size()) + ") " + (floats ? "float32" : "uint8") +
                                       " array");
         }
         void* data = out.mutable_data();
         const auto report = progress_of(progress);
         py::gil_scoped_release release;
         if (floats) {
-          m.inputs(p, static_cast<float*>(data), report);
+          m.inputs(p, first, rows, static_cast<float*>(data), report);
         } else {
-          m.inputs(p, static_cast<uint8_t*>(data), report);
+          m.inputs(p, first, rows, static_cast<uint8_t*>(data), report);
         }
-      }, py::arg("preprocess"), py::arg("out"), py::arg("progress") = py::none())
+      }, py::arg("preprocess"), py::arg("out"), py::arg("progress") = py::none(), py::arg("first") = -1,
+         "Every row of inputs() into out, or with first >= 0 rows [first, first + len(out)).")
       .def("outputs", [](const Memory& m, const std::vector<std::string>& channels) {
         const int64_t width = m.output_size(channels);
         std::vector<float> values;

@@ -302,6 +302,32 @@ TEST(Memory, ImageInputsUint8) {
   }
 }
 
+// a range of rows (a cache written a chunk at a time): the same rows, nothing beyond
+// them written, and ranges outside the memory refused
+TEST(Memory, InputsOfARangeOfRows) {
+  TwoRecordings m(9, 6);
+  const Memory memory = Memory::open(m.root);
+  const Preprocess p = Preprocess::image(kHeight, kWidth, 3, true);
+  const int64_t d = p.output_size(), t = memory.size();
+  std::vector<uint8_t> whole(static_cast<size_t>(t * d));
+  memory.inputs(p, whole.data());
+  for (auto [first, count] : {std::pair<int64_t, int64_t>{0, 4}, {4, 7}, {11, 4}, {15, 0}}) {
+    SCOPED_TRACE("rows " + std::to_string(first) + " + " + std::to_string(count));
+    Guarded<uint8_t> out(static_cast<size_t>(count * d));
+    memory.inputs(p, first, count, out.data());
+    out.check();
+    EXPECT_TRUE(std::equal(out.values.begin(), out.values.begin() + count * d, whole.begin() + first * d));
+    Guarded<float> floats(static_cast<size_t>(count * d));
+    memory.inputs(p, first, count, floats.data());
+    floats.check();
+    for (int64_t i = 0; i < count * d; ++i) ASSERT_EQ(floats.values[i], whole[first * d + i]);
+  }
+  uint8_t byte = 0;
+  EXPECT_THROW(memory.inputs(p, -1, 1, &byte), std::out_of_range);
+  EXPECT_THROW(memory.inputs(p, 14, 2, &byte), std::out_of_range);
+  EXPECT_THROW(memory.inputs(p, 16, 0, &byte), std::out_of_range);
+}
+
 // the same transforms as float32: the same numbers
 TEST(Memory, ImageInputsFloat) {
   TwoRecordings m;

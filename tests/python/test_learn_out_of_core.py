@@ -1,7 +1,8 @@
 """Out-of-core learning: mlr.learn over a .npy file (or a memory-mapped array) read a
 chunk at a time within memory_limit, giving the model learned in memory; proven under an
 enforced address-space limit (RLIMIT_AS) in a child process, where loading the same data
-into memory fails."""
+into memory fails: for a .npy, and for Model.learn over recordings, whose input cache is
+built a chunk at a time."""
 
 import subprocess
 import sys
@@ -106,6 +107,54 @@ def test_model_learn_out_of_core_gives_the_same_model(tmp_path):
     assert streamed.recognizer.novelty_reference == pytest.approx(whole.recognizer.novelty_reference, rel=1e-3)
     image = mlr.Memory.open(root).recordings[0].image("camera", 123)
     assert streamed.recognize({"camera": image}).provenance.index == 123
+
+
+def test_model_learn_builds_its_cache_and_learns_under_an_enforced_memory_limit(tmp_path):
+    # 5,000 images of 96 x 128 (61 MB of inputs) in a recording; the child may allocate
+    # 48 MB beyond what it holds after a first Model.learn (its threads started): the
+    # inputs in memory fail there, Model.learn(memory_limit="24MB") builds the cache a
+    # chunk at a time, learns from it and indexes it within the bound
+    root = tmp_path / "memory"
+    rng = np.random.default_rng(4)
+    patterns = rng.normal(0, 1, (6, 96, 128))
+    schema = mlr.Schema([mlr.Channel.image("camera", 96, 128, 1), mlr.Channel.numeric("action", [1])])
+    for label, count in (("warm", 50), ("big", 5000)):
+        with mlr.Recording.create(tmp_path / label, schema, label=label, durability="close") as rec:
+            for i in range(count):
+                z = rng.normal(0, 1, 6) * [40, 28, 20, 12, 8, 5]
+                image = np.clip(128 + np.tensordot(z, patterns, 1) + rng.normal(0, 2, (96, 128)), 0, 255)
+                rec.append(camera=image.astype(np.uint8)[..., None], action=[i])
+    child = textwrap.dedent(f"""
+        import resource, sys
+        import numpy as np
+        import mlr
+        mlr.set_num_threads(2)
+        mlr.Model.learn({str(tmp_path / "warm")!r}, resize=(96, 128), n_components=3,
+                        memory_limit="24MB")  # the threads and decoders started
+        memory = mlr.Memory.open({str(tmp_path / "big")!r})
+        size = int(open("/proc/self/statm").read().split()[0]) * resource.getpagesize()
+        resource.setrlimit(resource.RLIMIT_AS, (size + 48_000_000, size + 48_000_000))
+        if sys.argv[1] == "load":
+            memory.inputs(mlr.Preprocess.image(96, 128, 1, gray=False, channel="camera"), cache=False)
+        else:
+            model = mlr.Model.learn(memory, resize=(96, 128), n_components=5, memory_limit="24MB")
+            report = model.card["learned"]["report"]
+            print(report["method"], report["certified"], " ".join(f"{{v:.9e}}" for v in model.eigenspace.eigenvalues))
+            model.save({str(tmp_path / "m.mlr")!r})
+    """)
+    loaded = subprocess.run([sys.executable, "-c", child, "load"], capture_output=True, text=True, timeout=600)
+    assert loaded.returncode != 0 and "MemoryError" in loaded.stderr, loaded.stderr[-500:]
+    learned = subprocess.run([sys.executable, "-c", child, "learn"], capture_output=True, text=True, timeout=600)
+    assert learned.returncode == 0, learned.stderr[-2000:]
+    method, certified, *values = learned.stdout.split()
+    assert method == "randomized" and certified == "True"
+    # the model learned in memory, outside the limit
+    whole = mlr.Model.learn(tmp_path / "big", resize=(96, 128), n_components=5, method="exact")
+    assert whole.eigenspace.n_features == 96 * 128
+    np.testing.assert_allclose(np.array(values, float), whole.eigenspace.eigenvalues, rtol=1e-6)
+    streamed = mlr.Model.load(tmp_path / "m.mlr")
+    scale = np.abs(whole.recognizer.projections).max()
+    np.testing.assert_allclose(streamed.recognizer.projections, whole.recognizer.projections, atol=1e-3 * scale)
 
 
 def test_bad_limits_and_files_say_what_was_expected(stored, tmp_path):

@@ -356,6 +356,38 @@ def test_a_damaged_cache_file_is_rebuilt(root, damage):
     assert cached.stat().st_size == len(data)
 
 
+def test_the_cache_file_is_built_a_chunk_of_rows_at_a_time(root):
+    path, samples, _ = root
+    pre = mlr.Preprocess.image(H, W, 3, gray=False, channel="camera")
+    oracle = stack(samples, "camera").reshape(12, -1)
+    seen = []
+    # a quarter of 4 KB holds 3 rows of 288 bytes: four chunks
+    cached = mlr.Memory.open(path).input_file(pre, memory_limit=4096, progress=seen.append)
+    assert cached.parent == path / ".mlr-cache" and cached.suffix == ".npy"
+    np.testing.assert_array_equal(np.load(cached), oracle)
+    assert seen == sorted(seen) and seen[-1] == pytest.approx(1.0)
+    assert len({round(f, 6) for f in seen}) >= 4  # every chunk reported
+    stat = cached.stat()
+    assert mlr.Memory.open(path).input_file(pre) == cached  # found, not rebuilt
+    assert (cached.stat().st_ino, cached.stat().st_mtime_ns) == (stat.st_ino, stat.st_mtime_ns)
+    np.testing.assert_array_equal(mlr.Memory.open(path).inputs(pre), oracle)
+    with pytest.raises(ValueError, match="expected a size like '1GB'"):
+        mlr.Memory.open(path).input_file(pre, memory_limit="lots")
+    alone = mlr.Memory.of([str(r.path) for r in mlr.Memory.open(path).recordings])
+    with pytest.raises(ValueError, match="has no root to keep a cache in"):
+        alone.input_file(pre)
+    # the binding fills rows from a first one, and says what fits
+    part = np.empty((5, oracle.shape[1]), np.uint8)
+    alone._core.fill_inputs(pre, part, None, 7)
+    np.testing.assert_array_equal(part, oracle[7:])
+    with pytest.raises(ValueError, match=r"expected a writable C-order \(at most 2 rows, 288\) uint8 array"):
+        alone._core.fill_inputs(pre, part, None, 10)
+    with pytest.raises(ValueError, match=r"expected a first row in \[0, 12\], got 13"):
+        alone._core.fill_inputs(pre, part, None, 13)
+    with pytest.raises(ValueError, match=r"expected a writable C-order \(12, 288\) uint8 array"):
+        alone._core.fill_inputs(pre, part)
+
+
 def test_a_cache_that_cannot_be_built_leaves_nothing(root):
     path, _, _ = root
     (path / "b" / "images" / "camera" / "000003.png").unlink()

@@ -52,6 +52,12 @@ class Memory {
   void inputs(const Preprocess& preprocess, uint8_t* out,
               const std::function<void(double)>& progress = {}) const;
   void inputs(const Preprocess& preprocess, float* out, const std::function<void(double)>& progress = {}) const;
+  /// Rows [first, first + count) only, into count x preprocess.output_size() values (a
+  /// cache written a chunk at a time); std::out_of_range where they are not all rows.
+  void inputs(const Preprocess& preprocess, int64_t first, int64_t count, uint8_t* out,
+              const std::function<void(double)>& progress = {}) const;
+  void inputs(const Preprocess& preprocess, int64_t first, int64_t count, float* out,
+              const std::function<void(double)>& progress = {}) const;
   /// The named numeric channels of each row, concatenated: size() x (sum of their
   /// sizes) float32 values.
   std::vector<float> outputs(const std::vector<std::string>& channels) const;
@@ -64,7 +70,8 @@ class Memory {
     int64_t sample;  // the reader's readable-sample position
   };
   template <typename T>
-  void fill(const Preprocess& preprocess, T* out, const std::function<void(double)>& progress) const;
+  void fill(const Preprocess& preprocess, int64_t first, int64_t count, T* out,
+            const std::function<void(double)>& progress) const;
   std::string resolve(const PreprocessPart& part, bool image) const;
   void add(const std::vector<std::string>& folders, bool verify_images);
   std::string where() const;  // the root, for messages
