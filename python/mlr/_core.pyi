@@ -473,8 +473,10 @@ class Memory:
         """
     def __init__(self, root: str, verify_images: bool = False) -> None:
         ...
-    def fill_inputs(self, preprocess: Preprocess, out: numpy.ndarray, progress: typing.Any = None) -> None:
-        ...
+    def fill_inputs(self, preprocess: Preprocess, out: numpy.ndarray, progress: typing.Any = None, first: typing.SupportsInt | typing.SupportsIndex = -1) -> None:
+        """
+        Every row of inputs() into out, or with first >= 0 rows [first, first + len(out)).
+        """
     def inputs_are_float(self, preprocess: Preprocess) -> bool:
         ...
     def outputs(self, channels: collections.abc.Sequence[str]) -> numpy.typing.NDArray[numpy.float32]:
@@ -891,6 +893,10 @@ def _eigenspace_from_gram(mean: typing.Any, components: typing.Any, values: typi
 def _gram_eigenpairs(gram: typing.Any, trace: typing.SupportsFloat | typing.SupportsIndex, t: typing.SupportsInt | typing.SupportsIndex, d: typing.SupportsInt | typing.SupportsIndex, n_components: typing.SupportsInt | typing.SupportsIndex = 0, retained_variance: typing.SupportsFloat | typing.SupportsIndex = 0.0, max_components: typing.SupportsInt | typing.SupportsIndex = 0, seed: typing.SupportsInt | typing.SupportsIndex = 0) -> tuple[numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.float64]]:
     """
     The top eigenpairs (values, vectors (m, k)) of a centred Gram, by learn()'s rule (mlr.distributed).
+    """
+def _gram_products_eigenpairs(apply: typing.Any, trace: typing.SupportsFloat | typing.SupportsIndex, t: typing.SupportsInt | typing.SupportsIndex, d: typing.SupportsInt | typing.SupportsIndex, n_components: typing.SupportsInt | typing.SupportsIndex = 0, retained_variance: typing.SupportsFloat | typing.SupportsIndex = 0.0, max_components: typing.SupportsInt | typing.SupportsIndex = 0, oversampling: typing.SupportsInt | typing.SupportsIndex = 4, power_iterations: typing.SupportsInt | typing.SupportsIndex = -1, tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-06, seed: typing.SupportsInt | typing.SupportsIndex = 0, progress: typing.Any = None) -> tuple[numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.float64], dict]:
+    """
+    The top eigenpairs (values, vectors (m, k), report) of the centred Gram A of the smaller side, by the randomized method over products computed elsewhere: apply(u) returns A u (m, l) for a block u (m, l) (mlr.distributed).
     """
 def active_isa() -> str:
     """

@@ -346,6 +346,7 @@ def learn(
     exact_gram = chosen == "exact" and (X.dtype == np.uint8 or t > d)
     eigenspace = _core._eigenspace_from_gram(mean, components, values, trace, t, exact_gram, preprocess=preprocess,
                                              **_rule(keep))
+    del pieces_of  # the rearranged pieces leave the workers' memory before the index is built
     # the memory index: each partition of rows projected where it lies
     shared_space = client.scatter(eigenspace, broadcast=True)
     rows = X.rechunk({0: rows_each, 1: -1})
@@ -353,7 +354,7 @@ def learn(
                                             for b in rows.to_delayed().ravel()]))
     projections = np.concatenate([p for p, _ in indexed], axis=0)
     residuals = np.concatenate([r for _, r in indexed], axis=0)
-    del X, pieces_of
+    del X
     if not learned["certified"]:
         warnings.warn(
             f"mlr.distributed.learn: the randomized method stopped at a certified relative eigenvalue error of "
