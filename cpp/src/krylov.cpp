@@ -169,6 +169,7 @@ struct Problem {
   bool keeps_images = true;  // each block's images on the long side (phi u), for the Gram
   int passes_per_block = 2;
   double image_budget = 0;   // bytes the images may take, where kept
+  double perturbation = 0;   // |A applied - A| at most (Weyl: added to every bound)
   std::function<double(int64_t columns)> block_work;
   // a block: what was multiplied (u rounded), y = A used with each column's rounding
   // (times sigma_bound: y's error), and its images where kept
@@ -251,7 +252,7 @@ KrylovResult iterate(const Problem& p, const KrylovOptions& o, const Progress& p
         const double gap = theta[i] - (theta[i + 1] + ritz.residuals[i + 1]);
         if (gap > 0) bound = std::min(rho, rho * rho / gap);
       }
-      all_bounds[i] = bound + ritz.shift;
+      all_bounds[i] = bound + ritz.shift + p.perturbation;
     }
     // The count: n, or for a fraction the fewest values reaching it. That count is
     // known once the values' lower and upper bounds give the same one; a fraction not
@@ -355,10 +356,12 @@ KrylovResult block_krylov(const CentredData& phi, const KrylovOptions& o, const 
 }
 
 KrylovResult block_krylov(const GramProducts& a, const KrylovOptions& o, const Progress& progress) {
-  if (a.side < 1 || a.long_side < 1 || !(a.total > 0) || !std::isfinite(a.total) || !a.apply) {
+  if (a.side < 1 || a.long_side < 1 || !(a.total > 0) || !std::isfinite(a.total) || !a.apply ||
+      !(a.perturbation >= 0) || !std::isfinite(a.perturbation)) {
     throw std::invalid_argument("block_krylov: expected a side and long side >= 1, a finite positive total and a "
-                                "product, got side " + std::to_string(a.side) + ", long side " +
-                                std::to_string(a.long_side) + ", total " + std::to_string(a.total));
+                                "product (and a perturbation >= 0), got side " + std::to_string(a.side) +
+                                ", long side " + std::to_string(a.long_side) + ", total " + std::to_string(a.total) +
+                                ", perturbation " + std::to_string(a.perturbation));
   }
   Problem p;
   p.s = a.side;
@@ -366,6 +369,7 @@ KrylovResult block_krylov(const GramProducts& a, const KrylovOptions& o, const P
   p.long_side = a.long_side;
   p.samples_side = a.samples_side;
   p.total = a.total;
+  p.perturbation = a.perturbation;
   p.keeps_images = false;
   p.passes_per_block = 1;
   p.block_work = [&](int64_t columns) { return 2.0 * a.work_per_column * static_cast<double>(columns); };
@@ -378,7 +382,11 @@ KrylovResult block_krylov(const GramProducts& a, const KrylovOptions& o, const P
                                   std::to_string(u.cols()) + " block came back " + std::to_string(y.rows()) + " x " +
                                   std::to_string(y.cols()) + (y.allFinite() ? "" : ", not finite"));
     }
-    moved = Eigen::VectorXd::Zero(u.cols());
+    // the float64 products' rounding, by the standard bound: each entry of A u a sum of
+    // at most side + long side products, |fl(A u) - A u| <= (side + long side) eps total |u|
+    // (err = sigma_bound moved, sigma_bound^2 = total)
+    const double gamma = static_cast<double>(a.side + a.long_side) * 0x1p-52;
+    moved = gamma * std::sqrt(a.total) * u.colwise().norm().transpose();
     slice.report(1.0);
   };
   return iterate(p, o, progress);

@@ -61,10 +61,11 @@ struct KrylovResult {
 KrylovResult block_krylov(const CentredData& phi, const KrylovOptions& options, const Progress& progress);
 
 /// The short side's Gram A (side x side, symmetric, positive semidefinite) seen only
-/// through A u for blocks u, computed elsewhere in double (mlr.distributed's workers,
+/// through A u for blocks u, computed elsewhere in float64 (mlr.distributed's workers,
 /// each reading its piece of the data once a block). The iteration is the one above,
-/// its Gram taken as u^T A u; the products' rounding is not counted (as for float
-/// data), and no images are kept (map the vectors back yourself).
+/// its Gram taken as u^T A u; the products' rounding is counted by the standard bound
+/// for float64 sums of side + long_side centred products, (side + long_side) 2^-52
+/// total |u| a column, and no images are kept (map the vectors back yourself).
 struct GramProducts {
   int64_t side = 0;
   int64_t long_side = 0;     ///< terms summed in each of A's entries
@@ -72,6 +73,9 @@ struct GramProducts {
   bool samples_side = true;  ///< reported back in the result
   double total = 0;          ///< trace(A): the variance a fraction is of
   double work_per_column = 0;  ///< multiply-adds of one column's phi u (A u costs twice that)
+  /// |A' - A| (spectral norm) at most, for the A' that apply() multiplies by (the data's
+  /// own rounding before its products, such as its centring): added to every bound.
+  double perturbation = 0;
   std::function<Eigen::MatrixXd(const Eigen::MatrixXd& u)> apply;  ///< A u, side x columns
 };
 KrylovResult block_krylov(const GramProducts& a, const KrylovOptions& options, const Progress& progress);

@@ -251,7 +251,6 @@ Budget budget_of(int64_t t, int64_t d, int64_t l, int64_t limit, bool file) {
   return b;
 }
 
-// nullopt when a budget (work_limit > 0) ran out before every eigenvalue was certified
 // The largest bound relative to its value (numerically zero values are certified as
 // zero instead, and left out).
 double relative_bound(const detail::KrylovResult& kr) {
@@ -264,6 +263,7 @@ double relative_bound(const detail::KrylovResult& kr) {
   return bound;
 }
 
+// nullopt when a budget (work_limit > 0) ran out before every eigenvalue was certified
 std::optional<Result> randomized(const detail::CentredData& phi, const std::function<void()>& not_finite, int64_t n,
                                  double fraction, const LearnOptions& o, double work_limit, double image_budget,
                                  LearnReport& report, const Progress& progress) {
@@ -455,7 +455,8 @@ GramEigenpairs gram_eigenpairs(const Eigen::Ref<const Eigen::MatrixXd>& gram, do
 }
 
 GramEigenpairs gram_products_eigenpairs(const std::function<Eigen::MatrixXd(const Eigen::MatrixXd&)>& apply,
-                                        double trace, int64_t t, int64_t d, const LearnOptions& o) {
+                                        double trace, int64_t t, int64_t d, const LearnOptions& o,
+                                        double perturbation) {
   if (t < 2 || d < 1) {
     throw std::invalid_argument("gram_products_eigenpairs: expected at least 2 samples, got " + shape_text(t, d));
   }
@@ -475,6 +476,7 @@ GramEigenpairs gram_products_eigenpairs(const std::function<Eigen::MatrixXd(cons
   a.samples_side = t <= d;
   a.total = trace;
   a.work_per_column = static_cast<double>(t) * static_cast<double>(d);
+  a.perturbation = perturbation;
   a.apply = apply;
   detail::KrylovOptions k;
   k.n = rule.n;

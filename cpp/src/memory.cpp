@@ -142,8 +142,8 @@ template <typename T>
 void Memory::fill(const Preprocess& preprocess, int64_t first, int64_t count, T* out,
                   const std::function<void(double)>& progress) const {
   if (first < 0 || count < 0 || first > size() || count > size() - first) {
-    throw std::out_of_range("Memory: rows [" + std::to_string(first) + ", " + std::to_string(first) + " + " +
-                            std::to_string(count) + ") are not all within its " + std::to_string(size()) + " rows");
+    throw std::out_of_range("Memory: rows [" + std::to_string(first) + ", " + std::to_string(first + count) +
+                            ") are not all within its " + std::to_string(size()) + " rows");
   }
   const auto& parts = preprocess.parts();
   const int64_t d = preprocess.output_size();
@@ -154,12 +154,15 @@ void Memory::fill(const Preprocess& preprocess, int64_t first, int64_t count, T*
     names.push_back(resolve(part, part.image));
     repeated.push_back(std::find(names.begin(), names.end() - 1, names.back()) != names.end() - 1);
   }
-  // numeric channels of every recording, read once; each channel is given to the
-  // transform as what the recording holds (an image, or values of its own size), so
-  // the transform's checks see the truth
+  // numeric channels of the recordings these rows come from, read once; each channel is
+  // given to the transform as what the recording holds (an image, or values of its own
+  // size), so the transform's checks see the truth
   std::vector<std::vector<std::vector<double>>> numeric(recordings_.size());
   std::vector<std::vector<const Channel*>> channels(recordings_.size());
+  std::vector<bool> touched(recordings_.size(), false);
+  for (int64_t row = first; row < first + count; ++row) touched[rows_[row].recording] = true;
   for (size_t r = 0; r < recordings_.size(); ++r) {
+    if (!touched[r]) continue;
     for (size_t p = 0; p < parts.size(); ++p) {
       const Channel& c = recordings_[r].schema().channel(names[p]);
       channels[r].push_back(&c);

@@ -75,13 +75,13 @@ IntegerMoments integer_moments(const SampleSource& x) {
         const int64_t j1 = std::min(chunk.samples, j0 + kChunk);
         int64_t j = j0;
         for (; j + 4 <= j1; j += 4) {  // four rows a sweep: a quarter of the sums' loads and stores
-          const uint8_t* a = chunk.sample(j) + begin;
-          const uint8_t* b = chunk.sample(j + 1) + begin;
-          const uint8_t* c = chunk.sample(j + 2) + begin;
-          const uint8_t* e = chunk.sample(j + 3) + begin;
+          const uint8_t* r0 = chunk.sample(j) + begin;
+          const uint8_t* r1 = chunk.sample(j + 1) + begin;
+          const uint8_t* r2 = chunk.sample(j + 2) + begin;
+          const uint8_t* r3 = chunk.sample(j + 3) + begin;
 #pragma omp simd
           for (int64_t p = 0; p < len; ++p) {
-            const int32_t va = a[p], vb = b[p], vc = c[p], ve = e[p];
+            const int32_t va = r0[p], vb = r1[p], vc = r2[p], ve = r3[p];
             sp[p] += (va + vb) + (vc + ve);
             ssp[p] += (va * va + vb * vb) + (vc * vc + ve * ve);
           }

@@ -894,9 +894,9 @@ def _gram_eigenpairs(gram: typing.Any, trace: typing.SupportsFloat | typing.Supp
     """
     The top eigenpairs (values, vectors (m, k)) of a centred Gram, by learn()'s rule (mlr.distributed).
     """
-def _gram_products_eigenpairs(apply: typing.Any, trace: typing.SupportsFloat | typing.SupportsIndex, t: typing.SupportsInt | typing.SupportsIndex, d: typing.SupportsInt | typing.SupportsIndex, n_components: typing.SupportsInt | typing.SupportsIndex = 0, retained_variance: typing.SupportsFloat | typing.SupportsIndex = 0.0, max_components: typing.SupportsInt | typing.SupportsIndex = 0, oversampling: typing.SupportsInt | typing.SupportsIndex = 4, power_iterations: typing.SupportsInt | typing.SupportsIndex = -1, tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-06, seed: typing.SupportsInt | typing.SupportsIndex = 0, progress: typing.Any = None) -> tuple[numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.float64], dict]:
+def _gram_products_eigenpairs(apply: typing.Any, trace: typing.SupportsFloat | typing.SupportsIndex, t: typing.SupportsInt | typing.SupportsIndex, d: typing.SupportsInt | typing.SupportsIndex, n_components: typing.SupportsInt | typing.SupportsIndex = 0, retained_variance: typing.SupportsFloat | typing.SupportsIndex = 0.0, max_components: typing.SupportsInt | typing.SupportsIndex = 0, oversampling: typing.SupportsInt | typing.SupportsIndex = 4, power_iterations: typing.SupportsInt | typing.SupportsIndex = -1, tolerance: typing.SupportsFloat | typing.SupportsIndex = 1e-06, seed: typing.SupportsInt | typing.SupportsIndex = 0, progress: typing.Any = None, perturbation: typing.SupportsFloat | typing.SupportsIndex = 0.0) -> tuple[numpy.typing.NDArray[numpy.float64], numpy.typing.NDArray[numpy.float64], dict]:
     """
-    The top eigenpairs (values, vectors (m, k), report) of the centred Gram A of the smaller side, by the randomized method over products computed elsewhere: apply(u) returns A u (m, l) for a block u (m, l) (mlr.distributed).
+    The top eigenpairs (values, vectors (m, k), report) of the centred Gram A of the smaller side, by the randomized method over products computed elsewhere: apply(u) returns A u (m, l) for a block u (m, l) in float64, from data within `perturbation` (spectral norm) of the exact A (mlr.distributed).
     """
 def active_isa() -> str:
     """

@@ -22,9 +22,10 @@ not fit a worker), the randomized one (each block's products mapped over the clu
    runs the single-machine block Krylov iteration on the client with each block's
    product A U mapped over the pieces (pixel blocks, or partitions of samples): each
    worker reads its piece once a block and returns its share of A U (s x l, centred
-   in float64), which a tree reduction sums. Nothing larger than s x l moves, so t can
-   grow without bound; every kept eigenvalue is certified to ``tolerance`` as on one
-   machine (the products' float64 rounding is not counted).
+   in float64 a slice of rows at a time), which a tree reduction sums. Nothing larger
+   than s x l moves between machines, whatever t is; every kept eigenvalue is certified
+   to ``tolerance`` by its residual, with the float64 products' and centring's rounding
+   bounded and added.
 4. Each worker projects its rows (the memory index), and the client assembles the model
    with the card, the outputs and provenance, as ``Model.learn`` does.
 
@@ -71,6 +72,8 @@ MAX_BLOCK_FEATURES = 4096
 #: method="auto" learns exactly while the smaller side min(t, d) is at most this (each
 #: piece's partial Gram then takes at most 128 MiB), and by the randomized method above.
 EXACT_SIDE_LIMIT = 4096
+#: Bytes of float64 values a worker's task centres at a time (the randomized products).
+_SLICE_BYTES = 32 << 20
 #: At most this many rows in one partition of samples (the features side's partial
 #: Grams, the projections; by default at least two partitions a worker).
 MAX_PARTITION_ROWS = 8192
@@ -143,17 +146,39 @@ def _combine_blocks(parts: List[Tuple[np.ndarray, np.ndarray]]) -> Tuple[np.ndar
     return np.concatenate([s for s, _ in parts]), gram
 
 
+def _slices(x: np.ndarray) -> List[slice]:
+    """x's rows in slices of at most _SLICE_BYTES of float64 values."""
+    rows = max(1, _SLICE_BYTES // (8 * max(x.shape[1], 1)))
+    return [slice(i, min(i + rows, x.shape[0])) for i in range(0, x.shape[0], rows)]
+
+
 def _block_images(x: np.ndarray, mean: np.ndarray, vectors: np.ndarray) -> np.ndarray:
     """The block's rows of phi v: (x - mean)^T V for the block's features (b x k)."""
-    f = x.astype(np.float64)
-    return f.T @ vectors - np.outer(mean, vectors.sum(axis=0))
+    out = np.zeros((x.shape[1], vectors.shape[1]))
+    for s in _slices(x):
+        out += x[s].astype(np.float64).T @ vectors[s]
+    return out - np.outer(mean, vectors.sum(axis=0))
 
 
 def _piece_product(x: np.ndarray, mean: np.ndarray, u: np.ndarray, samples_side: bool) -> np.ndarray:
     """A piece's share of A u, the piece centred by the (global) mean of its features: a
-    block of pixels (t x b) gives c (c^T u), a partition of samples (r x d) c^T (c u)."""
-    c = x.astype(np.float64) - mean
-    return c @ (c.T @ u) if samples_side else c.T @ (c @ u)
+    block of pixels (t x b) gives c (c^T u), a partition of samples (r x d) c^T (c u).
+    Centred in float64 a slice of rows at a time (within _SLICE_BYTES), so that a task
+    holds no float copy of its whole piece."""
+    slices = _slices(x)
+    if samples_side:  # w = c^T u (b x l), then c w (t x l)
+        w = np.zeros((x.shape[1], u.shape[1]))
+        for s in slices:
+            w += (x[s].astype(np.float64) - mean).T @ u[s]
+        out = np.empty((x.shape[0], u.shape[1]))
+        for s in slices:
+            out[s] = (x[s].astype(np.float64) - mean) @ w
+        return out
+    out = np.zeros((x.shape[1], u.shape[1]))
+    for s in slices:
+        c = x[s].astype(np.float64) - mean
+        out += c.T @ (c @ u)
+    return out
 
 
 def _add(parts: List[np.ndarray]) -> np.ndarray:
@@ -336,7 +361,7 @@ def learn(
     keep = {k: v for k, v in plan.keep.items() if v is not None}
     chosen = method if method != "auto" else ("exact" if min(t, d) <= EXACT_SIDE_LIMIT else "randomized")
     pieces_of = _Pieces(client, X, t, d, block_features or max(1, min(MAX_BLOCK_FEATURES, -(-d // (2 * n_workers)))),
-                        rows_each, split_every)
+                        rows_each, split_every, persist=chosen == "randomized")
     if chosen == "exact":
         values, components, mean, trace, learned = _exact(pieces_of, keep, seed)
     else:
@@ -373,13 +398,14 @@ class _Pieces:
     samples side (t <= d) into blocks of pixels (all samples, some features), the features
     side into partitions of samples (some rows, all features)."""
 
-    def __init__(self, client, X, t: int, d: int, features_each: int, rows_each: int, split_every: int):
+    def __init__(self, client, X, t: int, d: int, features_each: int, rows_each: int, split_every: int,
+                 persist: bool):
         self.client, self.t, self.d, self.split_every = client, t, d, split_every
         self.samples_side = t <= d
         self.exact_inputs = X.dtype == np.uint8
-        # persisted: a randomized learn reads its pieces once a block
-        self.array = client.persist(X.rechunk({0: -1, 1: features_each}) if self.samples_side
-                                    else X.rechunk({0: rows_each, 1: -1}))
+        self.array = X.rechunk({0: -1, 1: features_each}) if self.samples_side else X.rechunk({0: rows_each, 1: -1})
+        if persist:  # the randomized method reads its pieces once a block: rearranged once
+            self.array = client.persist(self.array)
         self.leaves = self.array.to_delayed().ravel()
         self.offsets = np.cumsum([0, *self.array.chunks[1]]) if self.samples_side else None
 
@@ -444,6 +470,13 @@ def _randomized(pieces: _Pieces, keep: Dict[str, Any], seed: int, *, tolerance: 
         trace = float(sum(q for _, _, q in parts))
     else:
         _, mean, trace = pieces.reduce(_column_moments, _combine_column_moments)
+    # the centred values the workers multiply, fl(x - mean), are within k eps |mean| (the
+    # mean's rounding: k for each pairwise update on the way up the tree) plus eps |c| (the
+    # subtraction's) of the exact ones, so their Gram within 2 |c| |E| + |E|^2 (Weyl)
+    eps = np.finfo(np.float64).eps
+    k = 4 + 2 * int(np.ceil(np.log2(len(pieces) + 1)))
+    error = eps * (k * np.sqrt(t * float(mean @ mean)) + np.sqrt(trace))
+    perturbation = 2 * np.sqrt(trace) * error + error ** 2
     o = pieces.offsets
     means = ([client.scatter(mean[o[i]:o[i + 1]]) for i in range(len(pieces))] if pieces.samples_side
              else [client.scatter(mean, broadcast=True)] * len(pieces))
@@ -456,7 +489,7 @@ def _randomized(pieces: _Pieces, keep: Dict[str, Any], seed: int, *, tolerance: 
     values, vectors, report = _core._gram_products_eigenpairs(
         apply, trace, t, d, oversampling=oversampling,
         power_iterations=-1 if power_iterations is None else power_iterations, tolerance=tolerance, seed=seed,
-        **_rule(keep))
+        perturbation=perturbation, **_rule(keep))
     components = pieces.images(mean, vectors) if pieces.samples_side else vectors
     learned = dict(report)
     learned["passes"] = 1 + report["passes"] + (1 if pieces.samples_side else 0)
@@ -474,9 +507,12 @@ def _rule(keep: Dict[str, Any]) -> Dict[str, Any]:
 
 def _column_moments(x: np.ndarray) -> Tuple[int, np.ndarray, float]:
     """A partition's count, column means and sum of squared deviations from them."""
-    f = x.astype(np.float64)
-    mean = f.mean(axis=0)
-    return x.shape[0], mean, float(np.einsum("ij,ij->", f - mean, f - mean))
+    mean = x.mean(axis=0, dtype=np.float64)
+    q = 0.0
+    for s in _slices(x):
+        c = x[s].astype(np.float64) - mean
+        q += float(np.einsum("ij,ij->", c, c))
+    return x.shape[0], mean, q
 
 
 def _combine_column_moments(parts):

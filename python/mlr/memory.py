@@ -52,6 +52,8 @@ def _holds(path: Path, shape, dtype) -> bool:
                     size == f.tell() + int(np.prod(shape)) * dtype.itemsize)
     except (OSError, ValueError, EOFError):
         return False
+
+
 _PathLike = Union[str, "os.PathLike[str]"]
 
 

@@ -357,8 +357,10 @@ class Model:
         the hall. progress: True draws bars on
         stderr; a callable receives (stage, fraction) with stage "loading" or "learning".
         memory_limit: learn out of core (see mlr.learn): the memory's input cache is
-        read from its file a chunk at a time, for learning and for the memory index,
-        within this many bytes ("1GB") of working memory.
+        built (Memory.input_file) and read from its file a chunk at a time, for learning
+        and for the memory index, within this many bytes ("1GB") of working memory.
+        This holds for uint8 inputs (images, uint8 channels) of a memory with a root;
+        float32 inputs (fused ones) and a Memory.of(...) are still held in memory whole.
         """
         started = time.perf_counter()
         plan = _plan(memory, inputs, outputs, n_components=n_components, retained_variance=retained_variance,

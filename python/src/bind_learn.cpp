@@ -128,7 +128,7 @@ void BindLearn(py::module_& m) {
   m.def("_gram_products_eigenpairs", [](const py::object& apply, double trace, int64_t t, int64_t d,
                                         int64_t n_components, double retained_variance, int64_t max_components,
                                         int oversampling, int power_iterations, double tolerance, uint64_t seed,
-                                        const py::object& progress) {
+                                        const py::object& progress, double perturbation) {
     LearnReport what;
     LearnOptions o = learn_options(n_components, retained_variance, max_components, "randomized", oversampling,
                                    power_iterations, tolerance, seed, nullptr, progress, 0, &what);
@@ -138,13 +138,19 @@ void BindLearn(py::module_& m) {
       py::array_t<double, py::array::f_style> block({u.rows(), u.cols()});
       std::copy(u.data(), u.data() + u.size(), block.mutable_data());
       const py::object out = apply(block);
-      const DoubleArray y = matrix_of(out, "_gram_products_eigenpairs: the product");
+      const DoubleArray y = DoubleArray::ensure(out);
+      if (!y || y.ndim() != 2) {
+        throw std::invalid_argument("_gram_products_eigenpairs: expected the product of a " +
+                                    std::to_string(u.rows()) + " x " + std::to_string(u.cols()) +
+                                    " block as a 2-D array of numbers, got " +
+                                    py::str(py::repr(out)).cast<std::string>().substr(0, 80));
+      }
       return Eigen::Map<const Eigen::MatrixXd>(y.data(), y.shape(0), y.shape(1));
     };
     GramEigenpairs top;
     {
       py::gil_scoped_release release;
-      top = gram_products_eigenpairs(product, trace, t, d, o);
+      top = gram_products_eigenpairs(product, trace, t, d, o, perturbation);
     }
     py::array_t<double> values(top.values.size());
     std::copy(top.values.data(), top.values.data() + top.values.size(), values.mutable_data());
@@ -154,9 +160,10 @@ void BindLearn(py::module_& m) {
   }, py::arg("apply"), py::arg("trace"), py::arg("t"), py::arg("d"), py::arg("n_components") = 0,
      py::arg("retained_variance") = 0.0, py::arg("max_components") = 0, py::arg("oversampling") = kDefaultOversampling,
      py::arg("power_iterations") = -1, py::arg("tolerance") = 1e-6, py::arg("seed") = 0,
-     py::arg("progress") = py::none(),
+     py::arg("progress") = py::none(), py::arg("perturbation") = 0.0,
      "The top eigenpairs (values, vectors (m, k), report) of the centred Gram A of the smaller side, by the randomized "
-     "method over products computed elsewhere: apply(u) returns A u (m, l) for a block u (m, l) (mlr.distributed).");
+     "method over products computed elsewhere: apply(u) returns A u (m, l) for a block u (m, l) in float64, from data "
+     "within `perturbation` (spectral norm) of the exact A (mlr.distributed).");
   m.def("_eigenspace_from_gram", [](const py::handle& mean, const py::handle& components, const py::handle& values,
                                     double trace, int64_t t, bool exact_gram, int64_t n_components,
                                     double retained_variance, int64_t max_components, const Preprocess* preprocess) {

@@ -7,6 +7,7 @@
 
 #include <cmath>
 #include <optional>
+#include <sstream>
 
 #include "arrays.h"
 #include "bindings.h"
@@ -231,11 +232,11 @@ int64, float32 or float64, a unit, optional labels of its values) or an image
                              int64_t first) {
         const bool floats = m.inputs_are_float(p);
         const py::dtype want = floats ? py::dtype::of<float>() : py::dtype::of<uint8_t>();
-        // first < 0: every row; else the rows from first on that out holds
+        // first -1: every row; else the rows from first on that out holds
         const bool part = first >= 0;
-        if (part && first > m.size()) {
+        if (first < -1 || (part && first > m.size())) {
           throw std::invalid_argument("Memory.fill_inputs: expected a first row in [0, " + std::to_string(m.size()) +
-                                      "], got " + std::to_string(first));
+                                      "] (or -1: every row), got " + std::to_string(first));
         }
         const int64_t rows = out.ndim() == 2 ? out.shape(0) : -1;
         if (!part) first = 0;
@@ -244,9 +245,14 @@ int64, float32 or float64, a unit, optional labels of its values) or an image
             !(out.flags() & py::array::c_style) || !out.writeable()) {
           const std::string shape = part ? "at most " + std::to_string(m.size() - first) + " rows"
                                          : std::to_string(m.size());
+          std::ostringstream got;
+          got << py::str(out.dtype()).cast<std::string>() << " (";
+          for (py::ssize_t k = 0; k < out.ndim(); ++k) got << (k ? ", " : "") << out.shape(k);
+          got << (out.ndim() == 1 ? ",)" : ")") << (out.flags() & py::array::c_style ? "" : ", not C-order")
+              << (out.writeable() ? "" : ", read-only");
           throw std::invalid_argument("Memory.fill_inputs: expected a writable C-order (" + shape + ", " +
                                       std::to_string(p.output_size()) + ") " + (floats ? "float32" : "uint8") +
-                                      " array");
+                                      " array, got " + got.str());
         }
         void* data = out.mutable_data();
         const auto report = progress_of(progress);

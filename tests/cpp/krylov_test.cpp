@@ -190,16 +190,25 @@ TEST(Krylov, GramProductsThatComeBackWrongAreRefused) {
   KrylovOptions o;
   o.n = 3;
   o.block = 4;
-  EXPECT_THROW(block_krylov(g, o, {}), std::invalid_argument);
+  EXPECT_TRUE(testing::throws_with<std::invalid_argument>([&] { block_krylov(g, o, {}); },
+                                                          "the product of a 20 x 4 block came back 10 x 4"));
   g.apply = [](const Eigen::MatrixXd& u) {
     Eigen::MatrixXd y = u;
     y(0, 0) = std::nan("");
     return y;
   };
-  EXPECT_THROW(block_krylov(g, o, {}), std::invalid_argument);
+  EXPECT_TRUE(testing::throws_with<std::invalid_argument>([&] { block_krylov(g, o, {}); },
+                                                          "came back 20 x 4, not finite"));
   g.apply = [&](const Eigen::MatrixXd& u) { return Eigen::MatrixXd(a * u); };
   g.total = 0;
-  EXPECT_THROW(block_krylov(g, o, {}), std::invalid_argument);
+  EXPECT_TRUE(testing::throws_with<std::invalid_argument>([&] { block_krylov(g, o, {}); }, "total 0"));
+  g.total = 20;
+  g.perturbation = -1;
+  EXPECT_TRUE(testing::throws_with<std::invalid_argument>([&] { block_krylov(g, o, {}); }, "perturbation -1"));
+  // a perturbation is added to every bound
+  g.perturbation = 0.5;
+  const KrylovResult r = block_krylov(g, o, {});
+  for (int64_t i = 0; i < r.bounds.size(); ++i) EXPECT_GE(r.bounds[i], 0.5);
 }
 
 }  // namespace

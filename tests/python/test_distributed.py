@@ -210,6 +210,25 @@ def test_bad_arguments_say_what_was_expected(client, memory, tmp_path):
         mlr.distributed.search(3, np.zeros((2, 48), np.uint8))
 
 
+def test_the_products_binding_passes_errors_through_and_names_what_came():
+    rng = np.random.default_rng(0)
+    c = rng.normal(0, 1, (40, 12)) * np.arange(12, 0, -1)
+    a = c.T @ c
+    trace = float(np.trace(a))
+    values, vectors, report = mlr._core._gram_products_eigenpairs(lambda u: a @ u, trace, 40, 12, n_components=3,
+                                                                 tolerance=1e-9)
+    np.testing.assert_allclose(values, np.linalg.eigvalsh(a)[::-1][:3], rtol=1e-9)
+    assert report["certified"] and report["passes"] == report["blocks"]
+    with pytest.raises(ZeroDivisionError):
+        mlr._core._gram_products_eigenpairs(lambda u: 1 / 0, trace, 40, 12, n_components=3)
+    with pytest.raises(ValueError, match=r"expected the product of a 12 x 7 block as a 2-D array of numbers, got"):
+        mlr._core._gram_products_eigenpairs(lambda u: u[:, 0], trace, 40, 12, n_components=3)
+    with pytest.raises(ValueError, match="block came back 3 x 7"):
+        mlr._core._gram_products_eigenpairs(lambda u: u[:3], trace, 40, 12, n_components=3)
+    with pytest.raises(ValueError, match="finite, positive trace"):
+        mlr._core._gram_products_eigenpairs(lambda u: a @ u, -1.0, 40, 12, n_components=3)
+
+
 def test_memory_of_reads_recordings_wherever_they_lie(memory):
     whole = mlr.Memory.open(memory)
     picked = mlr.Memory.of([r.path for r in reversed(whole.recordings)])

@@ -380,12 +380,22 @@ def test_the_cache_file_is_built_a_chunk_of_rows_at_a_time(root):
     part = np.empty((5, oracle.shape[1]), np.uint8)
     alone._core.fill_inputs(pre, part, None, 7)
     np.testing.assert_array_equal(part, oracle[7:])
-    with pytest.raises(ValueError, match=r"expected a writable C-order \(at most 2 rows, 288\) uint8 array"):
+    with pytest.raises(ValueError, match=r"expected a writable C-order \(at most 2 rows, 288\) uint8 array, "
+                                         r"got uint8 \(5, 288\)"):
         alone._core.fill_inputs(pre, part, None, 10)
-    with pytest.raises(ValueError, match=r"expected a first row in \[0, 12\], got 13"):
-        alone._core.fill_inputs(pre, part, None, 13)
-    with pytest.raises(ValueError, match=r"expected a writable C-order \(12, 288\) uint8 array"):
+    for first in (13, -2):
+        with pytest.raises(ValueError, match=rf"expected a first row in \[0, 12\] \(or -1: every row\), got {first}"):
+            alone._core.fill_inputs(pre, part, None, first)
+    with pytest.raises(ValueError, match=r"expected a writable C-order \(12, 288\) uint8 array, got uint8 \(5, 288\)"):
         alone._core.fill_inputs(pre, part)
+    with pytest.raises(ValueError, match=r"got float32 \(12, 288\)"):
+        alone._core.fill_inputs(pre, np.empty((12, 288), np.float32))
+    frozen = np.zeros((12, 288), np.uint8)
+    frozen.flags.writeable = False
+    with pytest.raises(ValueError, match=r"got uint8 \(12, 288\), read-only"):
+        alone._core.fill_inputs(pre, frozen)
+    with pytest.raises(ValueError, match=r"got uint8 \(12, 288\), not C-order"):
+        alone._core.fill_inputs(pre, np.zeros((288, 12), np.uint8).T)
 
 
 def test_a_cache_that_cannot_be_built_leaves_nothing(root):

@@ -146,16 +146,21 @@ GramEigenpairs gram_eigenpairs(const Eigen::Ref<const Eigen::MatrixXd>& gram, do
 /// maps each block over a cluster's pieces of the data, each read once a block): the
 /// top eigenpairs of the centred Gram of the smaller side, A (t x t where t <= d, else
 /// d x d), seen only through `apply(u)`, which returns A u (m x l) for a block u (m x l),
-/// in double. As many as `options` ask (as gram_eigenpairs), by learn()'s randomized
-/// method: block Krylov iteration, every kept eigenvalue certified to
-/// options.tolerance by its residual (the products' own rounding is not counted, as
-/// for float data), or options.power_iterations + 1 blocks; oversampling and seed as
+/// in float64, each entry a sum of centred products (at most t + d terms in all). As
+/// many as `options` ask (as gram_eigenpairs), by learn()'s randomized method: block
+/// Krylov iteration, every kept eigenvalue certified to options.tolerance by its
+/// residual and the products' rounding (the standard bound for such float64 sums:
+/// (t + d) 2^-52 of the trace), or options.power_iterations + 1 blocks; oversampling and seed as
 /// there. options.report, if set, receives the method, blocks, passes (one a block),
 /// certified, bound and multiply-adds. Throws std::invalid_argument for an `apply` whose
 /// result has another shape or is not finite, a trace that is not finite and positive,
-/// and the options learn() refuses; what `apply` throws passes through.
+/// and the options learn() refuses; what `apply` throws passes through. `perturbation`:
+/// how far (spectral norm) the Gram `apply` multiplies by may be from the exact one
+/// (the data's own rounding before its products, such as a mean in float64), added to
+/// every bound (Weyl).
 GramEigenpairs gram_products_eigenpairs(const std::function<Eigen::MatrixXd(const Eigen::MatrixXd&)>& apply,
-                                        double trace, int64_t t, int64_t d, const LearnOptions& options = {});
+                                        double trace, int64_t t, int64_t d, const LearnOptions& options = {},
+                                        double perturbation = 0);
 
 /// The eigenspace from gram_eigenpairs() or gram_products_eigenpairs(): the mean (d values) and `components`, d x k:
 /// where t <= d the images phi v of the eigenvectors (the centred data times each, not
