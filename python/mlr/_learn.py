@@ -239,17 +239,22 @@ class _NpyFile:
         self.dtype = np.dtype(np.uint8)
 
 
+def npy_header(path: str) -> Tuple[Tuple[int, ...], bool, np.dtype, int, int]:
+    """A .npy file's shape, Fortran order, dtype, data offset and file size, from its
+    header alone. Raises OSError, and ValueError for what is not a .npy header."""
+    with open(path, "rb") as f:
+        version = np.lib.format.read_magic(f)
+        if version == (1, 0):
+            shape, fortran, dtype = np.lib.format.read_array_header_1_0(f)
+        else:
+            shape, fortran, dtype = np.lib.format.read_array_header_2_0(f)
+        return tuple(shape), bool(fortran), dtype, f.tell(), os.fstat(f.fileno()).st_size
+
+
 def _npy_view(path: Union[str, "os.PathLike[str]"]) -> _NpyFile:
     path = os.fspath(path)
     try:
-        with open(path, "rb") as f:
-            version = np.lib.format.read_magic(f)
-            if version == (1, 0):
-                shape, fortran, dtype = np.lib.format.read_array_header_1_0(f)
-            else:
-                shape, fortran, dtype = np.lib.format.read_array_header_2_0(f)
-            offset = f.tell()
-            size = os.fstat(f.fileno()).st_size
+        shape, fortran, dtype, offset, size = npy_header(path)
     except OSError as e:
         raise OSError(f"learn: cannot read {path}: {e.strerror or e}") from None
     except ValueError as e:

@@ -4,7 +4,7 @@ from __future__ import annotations
 
 import sys
 import time
-from typing import Optional, TextIO
+from typing import Callable, Optional, TextIO, Union
 
 
 class ProgressBar:
@@ -39,3 +39,20 @@ class ProgressBar:
         if self.enabled:
             self.stream.write("\r" + " " * (len(self.label) + self.width + 24) + "\r")
             self.stream.flush()
+
+
+class reporting:
+    """A `progress` argument as a callback, for a with-block: True draws a ProgressBar
+    (closed at the end), a callable is called with the fraction done, False gives None."""
+
+    def __init__(self, label: str, progress: Union[bool, Callable[[float], None]]) -> None:
+        self.bar = ProgressBar(label) if progress is True else None
+        self.report = self.bar.update if self.bar else (progress if callable(progress) else None)
+
+    def __enter__(self) -> Optional[Callable[[float], None]]:
+        return self.report
+
+    def __exit__(self, *exc) -> bool:
+        if self.bar:
+            self.bar.close()
+        return False

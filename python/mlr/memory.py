@@ -11,8 +11,8 @@ from typing import Callable, List, Optional, Sequence, Union
 import numpy as np
 
 from mlr import _core
-from mlr._learn import parse_bytes
-from mlr._progress import ProgressBar
+from mlr._learn import npy_header, parse_bytes
+from mlr._progress import reporting
 
 Channel = _core.Channel
 Schema = _core.Schema
@@ -23,35 +23,15 @@ _CACHE_FORMAT = 1
 _CACHE_CHUNK_BYTES = 64 << 20
 
 
-class _progress:
-    """A progress argument (True: a bar on stderr; a callable; False) as a callback or None."""
-
-    def __init__(self, name: str, progress):
-        self.bar = ProgressBar(name) if progress is True else None
-        self.report = self.bar.update if self.bar else (progress if callable(progress) else None)
-
-    def __enter__(self):
-        return self.report
-
-    def __exit__(self, *exc):
-        if self.bar:
-            self.bar.close()
-        return False
-
-
 def _holds(path: Path, shape, dtype) -> bool:
     """Whether path is a whole .npy of this shape and dtype (its header and size; a
     damaged or partial file is not)."""
     try:
-        with open(path, "rb") as f:
-            version = np.lib.format.read_magic(f)
-            read = np.lib.format.read_array_header_1_0 if version == (1, 0) else np.lib.format.read_array_header_2_0
-            got_shape, fortran, got_dtype = read(f)
-            size = os.fstat(f.fileno()).st_size
-            return (tuple(got_shape) == tuple(shape) and got_dtype == dtype and not fortran and
-                    size == f.tell() + int(np.prod(shape)) * dtype.itemsize)
+        got_shape, fortran, got_dtype, offset, size = npy_header(os.fspath(path))
     except (OSError, ValueError, EOFError):
         return False
+    return (got_shape == tuple(shape) and got_dtype == dtype and not fortran and
+            size == offset + int(np.prod(shape)) * dtype.itemsize)
 
 
 _PathLike = Union[str, "os.PathLike[str]"]
@@ -266,7 +246,7 @@ class Memory:
         floats = self._core.inputs_are_float(preprocess)
         shape = (len(self), preprocess.n_features)
         if not cache or self.root is None:
-            with _progress("loading", progress) as report:
+            with reporting("loading", progress) as report:
                 out = np.empty(shape, np.float32 if floats else np.uint8)
                 self._core.fill_inputs(preprocess, out, report)
             return out
@@ -293,7 +273,7 @@ class Memory:
         tmp = path.with_name(f"{path.name}.{os.getpid()}.tmp")
         rows = max(1, min(shape[0], budget // max(shape[1] * dtype.itemsize, 1)))
         try:
-            with _progress("loading", progress) as report, open(tmp, "wb") as f:
+            with reporting("loading", progress) as report, open(tmp, "wb") as f:
                 np.lib.format.write_array_header_1_0(
                     f, {"descr": np.lib.format.dtype_to_descr(dtype), "fortran_order": False, "shape": shape})
                 buffer = np.empty((rows, shape[1]), dtype)

@@ -512,26 +512,48 @@ TEST(Learn, RejectsConstantData) {
   }
 }
 
+// the two-halves tests' data: uint8 samples (wide or tall), centred, and the Gram of
+// the smaller side with its trace
+struct GramCase {
+  MatrixU8 x;
+  testing::Centred c;
+  bool wide;
+  Eigen::MatrixXd gram;
+  double trace;
+  GramCase(int64_t d, int64_t t)
+      : x(as_u8(decaying_data(d, t, static_cast<uint64_t>(d) + 7))),
+        c(testing::centre(x.cast<double>())),
+        wide(t <= d),
+        gram(wide ? Eigen::MatrixXd(c.phi.transpose() * c.phi) : Eigen::MatrixXd(c.phi * c.phi.transpose())),
+        trace(c.phi.squaredNorm()) {}
+};
+
+// rule 0: n_components; rule 1: retained_variance with a cap
+LearnOptions gram_rule(int rule) {
+  LearnOptions o;
+  if (rule == 0) {
+    o.n_components = 6;
+  } else {
+    o.retained_variance = 0.9;
+    o.max_components = 8;
+  }
+  return o;
+}
+
 // exact learning in two halves from a Gram summed elsewhere (mlr.distributed): the
 // same model as learn()'s exact method, wide (phi^T phi) and tall (phi phi^T), by
 // n_components and by retained_variance with a cap
 TEST(Learn, TwoHalvesFromAGramGiveTheExactModel) {
   for (auto [d, t] : {std::pair<int64_t, int64_t>{400, 60}, {50, 700}}) {
-    const MatrixU8 x = as_u8(decaying_data(d, t, static_cast<uint64_t>(d) + 7));
-    const testing::Centred c = testing::centre(x.cast<double>());
-    const bool wide = t <= d;
-    const Eigen::MatrixXd gram = wide ? Eigen::MatrixXd(c.phi.transpose() * c.phi)
-                                      : Eigen::MatrixXd(c.phi * c.phi.transpose());
-    const double trace = c.phi.squaredNorm();
+    const GramCase g(d, t);
+    const MatrixU8& x = g.x;
+    const testing::Centred& c = g.c;
+    const Eigen::MatrixXd& gram = g.gram;
+    const bool wide = g.wide;
+    const double trace = g.trace;
     for (int rule = 0; rule < 2; ++rule) {
       SCOPED_TRACE("d " + std::to_string(d) + ", t " + std::to_string(t) + ", rule " + std::to_string(rule));
-      LearnOptions o;
-      if (rule == 0) {
-        o.n_components = 6;
-      } else {
-        o.retained_variance = 0.9;
-        o.max_components = 8;
-      }
+      LearnOptions o = gram_rule(rule);
       const GramEigenpairs top = gram_eigenpairs(gram, trace, t, d, o);
       const Eigen::MatrixXd components = wide ? Eigen::MatrixXd(c.phi * top.vectors) : top.vectors;
       const Eigenspace halves = eigenspace_from_gram(c.mean, components, top.values, trace, t, true, o);
@@ -554,21 +576,15 @@ TEST(Learn, TwoHalvesFromAGramGiveTheExactModel) {
 // eigenspace from them the exact model's to the certified accuracy
 TEST(Learn, TwoHalvesFromGramProductsGiveTheModelToItsBound) {
   for (auto [d, t] : {std::pair<int64_t, int64_t>{400, 60}, {50, 700}}) {
-    const MatrixU8 x = as_u8(decaying_data(d, t, static_cast<uint64_t>(d) + 7));
-    const testing::Centred c = testing::centre(x.cast<double>());
-    const bool wide = t <= d;
-    const Eigen::MatrixXd gram = wide ? Eigen::MatrixXd(c.phi.transpose() * c.phi)
-                                      : Eigen::MatrixXd(c.phi * c.phi.transpose());
-    const double trace = c.phi.squaredNorm();
+    const GramCase g(d, t);
+    const MatrixU8& x = g.x;
+    const testing::Centred& c = g.c;
+    const Eigen::MatrixXd& gram = g.gram;
+    const bool wide = g.wide;
+    const double trace = g.trace;
     for (int rule = 0; rule < 2; ++rule) {
       SCOPED_TRACE("d " + std::to_string(d) + ", t " + std::to_string(t) + ", rule " + std::to_string(rule));
-      LearnOptions o;
-      if (rule == 0) {
-        o.n_components = 6;
-      } else {
-        o.retained_variance = 0.9;
-        o.max_components = 8;
-      }
+      LearnOptions o = gram_rule(rule);
       o.tolerance = 1e-9;
       LearnReport report;
       o.report = &report;

@@ -1,14 +1,19 @@
 """Shared fixtures: seeded data, every CPU kernel level this machine runs, and the two
 command-line programs (mlr, mlr-recognize) run as a user runs them."""
 
+import os
 import shutil
 import subprocess
 import sys
 
-import numpy as np
-import pytest
+# scikit-learn runs its array-API input checks only where SciPy's array API is switched on,
+# which must happen before SciPy is first imported (otherwise test_sklearn skips them)
+os.environ.setdefault("SCIPY_ARRAY_API", "1")
 
-from mlr import _core
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+
+from mlr import _core  # noqa: E402
 
 
 @pytest.fixture
