@@ -23,7 +23,7 @@ option(MLR_BUILD_SIM "Build the forklift simulation (needs Bullet, GL, OSMesa an
 option(MLR_BUILD_FUZZERS "Build the libFuzzer targets of tests/fuzz (clang; with MLR_SANITIZE)" OFF)
 set(MLR_SANITIZE "" CACHE STRING "Sanitizers for every target: address,undefined or thread (empty: none)")
 
-# scripts/sanitize.sh and scripts/fuzz.sh: every target instrumented alike
+# scripts/sanitize.sh and scripts/fuzz.sh: every target instrumented alike by the sanitizers
 if(MLR_SANITIZE)
   add_compile_options(-fsanitize=${MLR_SANITIZE} -fno-omit-frame-pointer -g)
   add_link_options(-fsanitize=${MLR_SANITIZE})
@@ -35,7 +35,9 @@ if(MLR_BUILD_FUZZERS)
   if(NOT CMAKE_CXX_COMPILER_ID MATCHES "Clang")
     message(FATAL_ERROR "MLR_BUILD_FUZZERS needs clang (libFuzzer): -DCMAKE_CXX_COMPILER=clang++")
   endif()
-  add_compile_options(-fsanitize=fuzzer-no-link)  # coverage for the fuzzers, in the library too
+  # coverage for the fuzzers: in the library and the fuzz targets (cpp/, tests/fuzz/), not
+  # in the tests, which libFuzzer never runs
+  set(MLR_FUZZ_COVERAGE -fsanitize=fuzzer-no-link)
 endif()
 
 include(GNUInstallDirs)

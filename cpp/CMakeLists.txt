@@ -66,7 +66,7 @@ target_link_libraries(mlr_core
   PUBLIC Eigen3::Eigen
   PRIVATE ${OpenCV_LIBS} nlohmann_json::nlohmann_json Threads::Threads)
 target_compile_definitions(mlr_core PUBLIC MLR_VERSION="${PROJECT_VERSION}")
-target_compile_options(mlr_core PRIVATE -Wall -Wextra -Wno-psabi -fopenmp-simd)
+target_compile_options(mlr_core PRIVATE -Wall -Wextra -Wno-psabi -fopenmp-simd ${MLR_FUZZ_COVERAGE})
 
 install(TARGETS mlr_core EXPORT mlrTargets
   LIBRARY DESTINATION ${CMAKE_INSTALL_LIBDIR}

@@ -25,7 +25,7 @@ shift || true
 build=build/sanitize
 jobs="${FUZZ_JOBS:-$(nproc)}"
 export CXX="${CXX:-clang++}" CC="${CC:-clang}"
-cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMLR_BUILD_TESTS=ON -DMLR_BUILD_BENCH=OFF \
+cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMLR_BUILD_TESTS=ON -DMLR_UNITY_TESTS=ON -DMLR_BUILD_BENCH=OFF \
   -DMLR_BUILD_PYTHON=OFF -DMLR_BUILD_FUZZERS=ON -DMLR_SANITIZE=address,undefined >/dev/null
 cmake --build "$build" -j "$(nproc)"
 python="${PYTHON:-python3}"

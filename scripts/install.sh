@@ -25,6 +25,13 @@ if "$python" -c 'import sys, sysconfig, os; sys.exit(0 if sys.prefix == sys.base
   echo "  python3 -m venv ~/mlr-env && . ~/mlr-env/bin/activate" >&2
   exit 1
 fi
+# compiled through ccache where it is installed: scripts/test.sh's build of the same
+# library then reuses these objects (scripts/compiler_cache.sh)
+. scripts/compiler_cache.sh
+# scikit-build-core compiles with Python's own compiler (sysconfig: g++, or
+# x86_64-linux-gnu-g++) unless CC and CXX name one; ccache's hash includes the compiler's
+# name, so pip's build names those a plain CMake build picks, as scripts/test.sh's does
+export CC="${CC:-cc}" CXX="${CXX:-c++}"
 echo "installing mlr with $("$python" --version) (pip install .[test])"
 "$python" -m pip install -q --upgrade pip >/dev/null 2>&1 || true
 "$python" -m pip install -q ".[test]"

@@ -21,7 +21,7 @@ else
   fuzzers=OFF
 fi
 echo "== C++ suite under -fsanitize=$kind ($CXX), in $build"
-cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMLR_BUILD_TESTS=ON -DMLR_BUILD_BENCH=OFF \
+cmake -S . -B "$build" -DCMAKE_BUILD_TYPE=RelWithDebInfo -DMLR_BUILD_TESTS=ON -DMLR_UNITY_TESTS=ON -DMLR_BUILD_BENCH=OFF \
   -DMLR_BUILD_PYTHON=OFF -DMLR_BUILD_FUZZERS="$fuzzers" -DMLR_SANITIZE="$kind" >/dev/null
 cmake --build "$build" -j "$jobs"
 # leaks are errors (but Mesa's own: tests/sanitizers/lsan.supp); UBSan and TSan reports fail the

@@ -13,6 +13,7 @@
 #include "half.h"
 #include "mlr/cpu.h"
 #include "test_data.h"
+#include "top_k_text.h"
 
 namespace mlr::detail {
 namespace {
@@ -94,11 +95,7 @@ std::vector<TopK::Entry> naive_best(const Stores& s, const std::vector<float>& v
   return all;
 }
 
-std::string describe(const std::vector<TopK::Entry>& entries) {
-  std::ostringstream out;
-  for (const auto& e : entries) out << "(" << e.key << ", " << e.index << ") ";
-  return out.str();
-}
+using testing::describe;
 
 // select_kernels hands out the scalar and AVX2 batch scans, AVX2's above it
 TEST(BatchScanKernels, SelectGivesTheScanOfEachLevel) {

@@ -264,9 +264,7 @@ TEST(Learn, SameInputSameModel) {
 // feature block is summed in a fixed order); randomized learning sums per-thread
 // partial products, so there it changes only the last bits
 TEST(Learn, ThreadCountDoesNotChangeTheModel) {
-  struct Reset {
-    ~Reset() { set_num_threads(0); }
-  } reset;
+  const testing::DefaultThreads restore;
   for (auto [d, t] : {std::pair<int64_t, int64_t>{3000, 70}, {40, 3000}}) {
     const Eigen::MatrixXd raw = decaying_data(d, t, 6);
     const MatrixU8 u8 = as_u8(raw);

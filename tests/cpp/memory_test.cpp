@@ -36,10 +36,7 @@ using Kind = RecordingIssue::Kind;
 
 constexpr int kHeight = 12, kWidth = 16;
 
-// restores the default thread count when a test changes it
-struct DefaultThreads {
-  ~DefaultThreads() { set_num_threads(0); }
-};
+using testing::DefaultThreads;
 
 // one sample of the forklift's schema
 struct ForkliftSample {
@@ -49,17 +46,17 @@ struct ForkliftSample {
   double time_stamp;
 };
 
-struct Written {
+struct WrittenForklift {
   std::string label, path;
   std::vector<ForkliftSample> samples;
 };
 
 // n random samples into root/label; time stamps 1000 + seed + i / 4, exact
-Written write_forklift(const std::string& root, const std::string& label, int n, uint64_t seed) {
+WrittenForklift write_forklift(const std::string& root, const std::string& label, int n, uint64_t seed) {
   RecordingWriter w = RecordingWriter::create(root, Schema::forklift(kHeight, kWidth), label, 10, "test",
                                               Durability::parse("close"));
   Rng rng(seed);
-  Written out{label, w.path(), {}};
+  WrittenForklift out{label, w.path(), {}};
   for (int i = 0; i < n; ++i) {
     ForkliftSample s;
     s.camera.resize(kHeight * kWidth * 3);
@@ -77,14 +74,14 @@ Written write_forklift(const std::string& root, const std::string& label, int n,
 
 // the rows Memory should have: (recording, sample) in order, leaving out `excluded`
 struct Row {
-  const Written* recording;
+  const WrittenForklift* recording;
   int64_t index;
 };
 
-std::vector<Row> rows_of(const std::vector<const Written*>& recordings,
+std::vector<Row> rows_of(const std::vector<const WrittenForklift*>& recordings,
                          const std::set<std::pair<std::string, int64_t>>& excluded = {}) {
   std::vector<Row> rows;
-  for (const Written* w : recordings) {
+  for (const WrittenForklift* w : recordings) {
     for (int64_t i = 0; i < static_cast<int64_t>(w->samples.size()); ++i) {
       if (!excluded.count({w->label, i})) rows.push_back({w, i});
     }
@@ -92,7 +89,7 @@ std::vector<Row> rows_of(const std::vector<const Written*>& recordings,
   return rows;
 }
 
-std::string image_file(const Written& w, int64_t index) {
+std::string image_file(const WrittenForklift& w, int64_t index) {
   char name[32];
   std::snprintf(name, sizeof name, "%06lld.png", static_cast<long long>(index));
   return (fs::path(w.path) / "images" / "camera" / name).string();
@@ -100,7 +97,8 @@ std::string image_file(const Written& w, int64_t index) {
 
 // the oracle's image: the file decoded with mlr's own decoder, then converted to gray
 // (cv::cvtColor RGB2GRAY) and resized (cv::resize INTER_AREA) unless the size is kept
-std::vector<uint8_t> transformed_by_hand(const Written& w, int64_t index, bool gray, int height, int width) {
+std::vector<uint8_t> transformed_by_hand(const WrittenForklift& w, int64_t index, bool gray, int height,
+                                         int width) {
   const std::string file = image_file(w, index);
   const Image image = decode_image(read_bytes(file), file);
   EXPECT_EQ(image.pixels, w.samples[index].camera) << "PNG is lossless: " << file;
@@ -133,12 +131,12 @@ struct Guarded {
 struct TwoRecordings {
   testing::TempDir dir;
   std::string root = dir.file("memory");
-  Written a, b;
+  WrittenForklift a, b;
   TwoRecordings(int na = 4, int nb = 3) {
     b = write_forklift(root, "2026-01-02_10-00-00", nb, 2);
     a = write_forklift(root, "2026-01-01_10-00-00", na, 1);
   }
-  std::vector<const Written*> both() const { return {&a, &b}; }
+  std::vector<const WrittenForklift*> both() const { return {&a, &b}; }
 };
 
 // ---- opening ----
@@ -148,7 +146,7 @@ TEST(Memory, OpensRecordingsInOrder) {
   TwoRecordings m;
   // a valid recording in a hidden folder, a folder with no metadata, one with bad
   // metadata, and a plain file
-  const Written hidden = write_forklift(m.dir.file("elsewhere"), "hidden", 2, 9);
+  const WrittenForklift hidden = write_forklift(m.dir.file("elsewhere"), "hidden", 2, 9);
   fs::rename(hidden.path, fs::path(m.root) / ".cache");
   fs::create_directories(fs::path(m.root) / "notes");
   fs::create_directories(fs::path(m.root) / "broken");
@@ -716,7 +714,7 @@ TEST(Memory, CorruptRecordsAreSkipped) {
 // a list of recordings, wherever they lie, in the order given; no root
 TEST(Memory, OfRecordingsInTheOrderGiven) {
   TwoRecordings m;
-  const Written far = write_forklift(m.dir.file("elsewhere"), "far", 2, 5);
+  const WrittenForklift far = write_forklift(m.dir.file("elsewhere"), "far", 2, 5);
   const Memory memory = Memory::of({m.b.path, far.path, m.a.path, m.dir.file("missing")});
   EXPECT_EQ(memory.root(), "");
   ASSERT_EQ(memory.recordings().size(), 3u);

@@ -43,10 +43,7 @@ void expect_finishes(const std::function<void()>& f, const char* what) {
   }
 }
 
-// restores the default thread count when a test changes it
-struct DefaultThreads {
-  ~DefaultThreads() { set_num_threads(0); }
-};
+using testing::DefaultThreads;
 
 void expect_covered_once(int64_t n, int64_t grain) {
   std::vector<std::atomic<int>> count(static_cast<size_t>(n));

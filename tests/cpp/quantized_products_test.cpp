@@ -56,9 +56,7 @@ TEST(QuantizedProducts, RoundingIsWithinItsDigits) {
 
 // ragged shapes: d and t not multiples of the kernels' blocks, chunks or lanes
 TEST(QuantizedProducts, ProductsAreTheCentredProductsOnEveryLevel) {
-  struct Reset {
-    ~Reset() { set_num_threads(0); }
-  } reset;
+  const testing::DefaultThreads restore;
   for (auto [d, t] : {std::pair<int64_t, int64_t>{517, 259}, {2100, 70}, {15, 3}, {33, 600}}) {
     const MatrixU8 x = testing::random_u8(d, t, static_cast<uint64_t>(d + t));
     const SampleView<uint8_t> view{x.data(), t, d, d};

@@ -38,10 +38,7 @@ constexpr Metric kAll[] = {Metric::kMsd, Metric::kSmsd, Metric::kMncs, Metric::k
 constexpr float kNaN = std::numeric_limits<float>::quiet_NaN();
 constexpr double kInfinity = std::numeric_limits<double>::infinity();
 
-// restores the default thread count when a test changes it
-struct DefaultThreads {
-  ~DefaultThreads() { set_num_threads(0); }
-};
+using testing::DefaultThreads;
 
 // an eigenspace of d features (vector inputs) with singular values sigma
 std::shared_ptr<const Eigenspace> make_eigenspace(int64_t d, const Eigen::VectorXd& sigma, uint64_t seed) {

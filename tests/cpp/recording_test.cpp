@@ -47,7 +47,7 @@ constexpr uint64_t kHeaderBytes = 64;
 using Kind = RecordingIssue::Kind;
 
 // one sample: each channel's raw bytes (numeric values in the dtype, images RGB or gray)
-struct Sample {
+struct RawSample {
   std::vector<std::vector<uint8_t>> values;
   double time_stamp = 0;
   SampleValues pointers() const {
@@ -87,17 +87,17 @@ std::vector<uint8_t> random_values(const Channel& c, Rng& rng) {
   return bytes;
 }
 
-Sample random_sample(const Schema& schema, Rng& rng, double time_stamp) {
-  Sample s;
+RawSample random_sample(const Schema& schema, Rng& rng, double time_stamp) {
+  RawSample s;
   for (const Channel& c : schema.channels()) s.values.push_back(random_values(c, rng));
   s.time_stamp = time_stamp;
   return s;
 }
 
 // appends n random samples with exact time stamps 100 + i / 8
-std::vector<Sample> write_samples(RecordingWriter& writer, const Schema& schema, int n, uint64_t seed) {
+std::vector<RawSample> write_samples(RecordingWriter& writer, const Schema& schema, int n, uint64_t seed) {
   Rng rng(seed);
-  std::vector<Sample> samples;
+  std::vector<RawSample> samples;
   for (int i = 0; i < n; ++i) {
     samples.push_back(random_sample(schema, rng, 100.0 + i * 0.125));
     EXPECT_EQ(writer.append(samples.back().pointers(), samples.back().time_stamp), i);
@@ -108,7 +108,7 @@ std::vector<Sample> write_samples(RecordingWriter& writer, const Schema& schema,
 
 struct Written {
   std::string path;
-  std::vector<Sample> samples;
+  std::vector<RawSample> samples;
 };
 
 // (the policy only matters against power loss; "close" spares the tests the fsyncs)
@@ -186,7 +186,7 @@ double as_double(const Channel& c, const uint8_t* p) {
 }
 
 // the reader gives back exactly what was appended: its i-th sample is samples[indices[i]]
-void expect_samples(const RecordingReader& r, const std::vector<Sample>& samples,
+void expect_samples(const RecordingReader& r, const std::vector<RawSample>& samples,
                     const std::vector<int64_t>& indices) {
   ASSERT_EQ(r.size(), static_cast<int64_t>(indices.size()));
   const Schema& schema = r.schema();
@@ -477,7 +477,7 @@ TEST(Recording, RecordChecksumIsStable) {
   }
   EXPECT_EQ(distinct.size(), 5u);
   // sample 0 again with only its time stamp changed, or one bit of one value
-  const auto single = [&](const std::string& label, const Sample& s) {
+  const auto single = [&](const std::string& label, const RawSample& s) {
     RecordingWriter w =
         RecordingWriter::create(dir.path().string(), schema, label, 0, "", Durability::parse("close"));
     w.append(s.pointers(), s.time_stamp);
@@ -485,13 +485,13 @@ TEST(Recording, RecordChecksumIsStable) {
     return RecordingReader::open(w.path()).record_checksum(0);
   };
   EXPECT_EQ(single("same", a.samples[0]), ra.record_checksum(0));
-  Sample later = a.samples[0];
+  RawSample later = a.samples[0];
   later.time_stamp += 1;
   EXPECT_NE(single("later", later), ra.record_checksum(0));
-  Sample changed = a.samples[0];
+  RawSample changed = a.samples[0];
   changed.values[4][0] ^= 1;  // f32's first value: -0.0 becomes a denormal
   EXPECT_NE(single("changed", changed), ra.record_checksum(0));
-  Sample pixel = a.samples[0];
+  RawSample pixel = a.samples[0];
   pixel.values[5][3] ^= 1;  // one gray pixel: the image's checksum in the record changes
   EXPECT_NE(single("pixel", pixel), ra.record_checksum(0));
   EXPECT_THROW(ra.record_checksum(5), std::out_of_range);
@@ -534,7 +534,7 @@ TEST(Recording, AppendValidationWritesNothing) {
                        Channel::numeric("f64", {2}, "float64"), Channel::numeric("i64", {1}, "int64")});
   RecordingWriter w = RecordingWriter::create(dir.path().string(), schema, "r");
   Rng rng(5);
-  std::vector<Sample> samples{random_sample(schema, rng, 1.0)};
+  std::vector<RawSample> samples{random_sample(schema, rng, 1.0)};
   ASSERT_EQ(w.append(samples[0].pointers(), 1.0), 0);
   const std::string journal = journal_of(w.path());
   const std::string journal_before = read_bytes(journal);
@@ -545,7 +545,7 @@ TEST(Recording, AppendValidationWritesNothing) {
   const double f64_bad[][2] = {{std::numeric_limits<double>::quiet_NaN(), 0},
                                {0, -std::numeric_limits<double>::infinity()},
                                {0, std::numeric_limits<double>::signaling_NaN()}};
-  const Sample& good = samples[0];
+  const RawSample& good = samples[0];
   const auto refused = [&](const SampleValues& values, double time_stamp, const std::string& problem) {
     EXPECT_TRUE(throws_with<std::invalid_argument>([&] { w.append(values, time_stamp); }, problem))
         << problem;
@@ -601,7 +601,7 @@ TEST(Recording, AppendPng) {
   RecordingWriter w =
       RecordingWriter::create(dir.path().string(), schema, "r", 0, "", Durability::parse("close"));
   Rng rng(9);
-  std::vector<Sample> samples;
+  std::vector<RawSample> samples;
   std::vector<std::array<std::string, 2>> files;
   for (int i = 0; i < 3; ++i) {
     samples.push_back(random_sample(schema, rng, i));
@@ -720,7 +720,7 @@ TEST(Recording, SecondWriterOnTheSameFolder) {
   testing::TempDir dir;
   const Schema schema = every_dtype_schema();
   RecordingWriter first = RecordingWriter::create(dir.path().string(), schema, "r");
-  std::vector<Sample> samples = write_samples(first, schema, 2, 31);
+  std::vector<RawSample> samples = write_samples(first, schema, 2, 31);
   const std::string before = read_bytes(journal_of(first.path()));
   EXPECT_TRUE(throws_with<std::invalid_argument>(
       [&] { RecordingWriter::create(dir.path().string(), schema, "r"); }, "exists already"));
@@ -750,7 +750,7 @@ TEST(Recording, ReadingWhileWriting) {
     SCOPED_TRACE(policy);
     RecordingWriter w = RecordingWriter::create(dir.path().string(), schema, "r" + std::to_string(label++), 0,
                                                 "", Durability::parse(policy));
-    std::vector<Sample> samples = write_samples(w, schema, 3, 41);
+    std::vector<RawSample> samples = write_samples(w, schema, 3, 41);
     const RecordingReader early = RecordingReader::open(w.path());
     EXPECT_TRUE(early.issues().empty()) << describe(early.issues());
     EXPECT_TRUE(early.check().empty()) << describe(early.check());
@@ -778,12 +778,12 @@ TEST(Recording, ReadersInOtherThreadsWhileOneWrites) {
   const Schema schema = every_dtype_schema();
   constexpr int kSamples = 120, kReaders = 2;
   Rng rng(43);
-  std::vector<Sample> samples;
+  std::vector<RawSample> samples;
   for (int i = 0; i < kSamples; ++i) samples.push_back(random_sample(schema, rng, 10.0 + i * 0.25));
   RecordingWriter w = RecordingWriter::create(dir.path().string(), schema, "threads", 0, "", Durability::parse("every"));
   const std::string path = w.path();
   std::thread writer([&] {
-    for (const Sample& s : samples) w.append(s.pointers(), s.time_stamp);
+    for (const RawSample& s : samples) w.append(s.pointers(), s.time_stamp);
   });
   std::vector<std::thread> readers;
   for (int t = 0; t < kReaders; ++t) {
@@ -1122,12 +1122,12 @@ TEST(Recording, IoErrorEndsTheWriter) {
   testing::TempDir dir;
   const Schema schema = every_dtype_schema();
   RecordingWriter w = RecordingWriter::create(dir.path().string(), schema, "r");
-  std::vector<Sample> samples = write_samples(w, schema, 2, 91);
+  std::vector<RawSample> samples = write_samples(w, schema, 2, 91);
   const std::string journal = read_bytes(journal_of(w.path()));
   // the image folder vanishes: the next image cannot be written
   fs::remove_all(fs::path(w.path()) / "images" / "gray");
   Rng rng(92);
-  const Sample next = random_sample(schema, rng, 5);
+  const RawSample next = random_sample(schema, rng, 5);
   EXPECT_THROW(w.append(next.pointers(), 5), IoError);
   EXPECT_EQ(w.size(), 2);
   EXPECT_TRUE(
@@ -1323,7 +1323,7 @@ TEST(Recording, AppendsASampleByName) {
   const uint8_t pixels[6] = {1, 2, 3, 4, 5, 6};
   const double count[2] = {7, -8}, pose[3] = {0.5, 1.5, -2};
   const auto sample = [&](const double* c, const double* p) {
-    ::mlr::Sample s;
+    Sample s;
     s.add("pose", ValueType::kF64, {3}, p);  // any order, any numeric type
     s.add("camera", ValueType::kU8, {2, 3}, pixels, true);  // one channel: height x width
     s.add("count", ValueType::kF64, {1, 2}, c);              // another shape of the same size
@@ -1331,7 +1331,7 @@ TEST(Recording, AppendsASampleByName) {
   };
   EXPECT_EQ(w.append(sample(count, pose), 1.0), 0);
   const double fraction[2] = {1.5, 0}, huge[2] = {1e10, 0}, nan[3] = {0, std::nan(""), 0};
-  const std::pair<::mlr::Sample, std::string> bad[] = {
+  const std::pair<Sample, std::string> bad[] = {
       {sample(fraction, pose), "'count': expected whole numbers in the range of int32, got 1.5 at position 0"},
       {sample(huge, pose), "'count': expected whole numbers in the range of int32, got 10000000000 at position 0"},
       {sample(count, nan), "'pose': expected finite values, got nan at position 1"},
@@ -1340,14 +1340,14 @@ TEST(Recording, AppendsASampleByName) {
     const auto& s = bad_sample;  // captured by the lambda: not a structured binding (clang < 16)
     EXPECT_TRUE(testing::throws_with<std::invalid_argument>([&] { w.append(s, 2.0); }, message)) << message;
   }
-  ::mlr::Sample missing;
+  Sample missing;
   missing.add("pose", ValueType::kF64, {3}, pose);
   EXPECT_TRUE(testing::throws_with<std::invalid_argument>([&] { w.append(missing); }, "missing camera, count"));
-  ::mlr::Sample extra = sample(count, pose);
+  Sample extra = sample(count, pose);
   extra.add("speed", ValueType::kF64, {1}, pose);
   EXPECT_TRUE(testing::throws_with<std::invalid_argument>(
       [&] { w.append(extra); }, "unknown channel 'speed': the recording has camera, count, pose"));
-  ::mlr::Sample wide;
+  Sample wide;
   wide.add("camera", ValueType::kU8, {2, 3, 3}, pixels, true);
   wide.add("count", ValueType::kF64, {2}, count);
   wide.add("pose", ValueType::kF64, {4}, pose);

@@ -15,6 +15,7 @@
 
 #include "mlr/cpu.h"
 #include "test_data.h"
+#include "top_k_text.h"
 
 namespace mlr::detail {
 namespace {
@@ -112,11 +113,7 @@ std::vector<TopK::Entry> naive_best(const Stored& s, const Query& query, int met
   return all;
 }
 
-std::string describe(const std::vector<TopK::Entry>& entries) {
-  std::ostringstream out;
-  for (const auto& e : entries) out << "(" << e.key << ", " << e.index << ") ";
-  return out.str();
-}
+using testing::describe;
 
 void expect_entries(const TopK& list, const std::vector<TopK::Entry>& expected, const std::string& what) {
   bool same = list.size() == static_cast<int>(expected.size());

@@ -24,7 +24,7 @@ using testing::TempDir;
 using testing::throws_with;
 using testing::write_bytes;
 
-constexpr int kHeight = 14, kWidth = 18;
+constexpr int kSeedHeight = 14, kSeedWidth = 18;
 
 // What the seed wrote for one sample.
 struct SeedValues {
@@ -46,9 +46,9 @@ SeedValues values_of(int data_index) {
 }
 
 cv::Mat image_of(int data_index) {
-  cv::Mat bgr(kHeight, kWidth, CV_8UC3);
-  for (int y = 0; y < kHeight; ++y) {
-    for (int x = 0; x < kWidth; ++x) {
+  cv::Mat bgr(kSeedHeight, kSeedWidth, CV_8UC3);
+  for (int y = 0; y < kSeedHeight; ++y) {
+    for (int x = 0; x < kSeedWidth; ++x) {
       bgr.at<cv::Vec3b>(y, x) = cv::Vec3b(static_cast<uint8_t>(x * 13 + data_index), static_cast<uint8_t>(y * 17),
                                           static_cast<uint8_t>((x + y + data_index) * 5));
     }
@@ -103,7 +103,7 @@ void expect_matches_seed(const RecordingReader& r, int n, int first) {
     const Image image = r.image("camera", i);
     cv::Mat rgb;
     cv::cvtColor(image_of(v.data_index), rgb, cv::COLOR_BGR2RGB);
-    ASSERT_EQ(image.height, kHeight);
+    ASSERT_EQ(image.height, kSeedHeight);
     ASSERT_EQ(image.channels, 3);
     EXPECT_EQ(std::memcmp(image.pixels.data(), rgb.data, image.pixels.size()), 0) << "sample " << i;
   }
@@ -170,7 +170,7 @@ TEST(SeedLayout, FloatThirtyTwoAndTheRateAreOptions) {
 TEST(SeedLayout, NativeToSeedToNativeIsLossless) {
   for (const std::string dtype : {"float32", "float64"}) {
     TempDir dir;
-    const Schema schema = Schema::forklift(kHeight, kWidth, dtype);
+    const Schema schema = Schema::forklift(kSeedHeight, kSeedWidth, dtype);
     std::vector<std::vector<double>> written;
     {
       RecordingWriter w = RecordingWriter::create(dir.file("native"), schema, "2026-12-13_10-00-00");

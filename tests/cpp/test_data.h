@@ -22,6 +22,7 @@
 
 #include "mlr/cpu.h"
 #include "mlr/error.h"
+#include "mlr/parallel.h"
 #include "mlr/samples.h"
 
 namespace mlr::testing {
@@ -237,5 +238,13 @@ Outcome outcome_of(F&& f, std::string* message = nullptr) {
 }
 
 inline std::string isa_label(Isa isa) { return std::string("isa ") + isa_name(isa); }
+
+// restores the default thread count (set_num_threads(0)) when a test that changes it ends
+struct DefaultThreads {
+  DefaultThreads() = default;
+  DefaultThreads(const DefaultThreads&) = delete;
+  DefaultThreads& operator=(const DefaultThreads&) = delete;
+  ~DefaultThreads() { set_num_threads(0); }
+};
 
 }  // namespace mlr::testing

@@ -15,7 +15,7 @@ namespace {
 
 using testing::isa_label;
 
-struct Case {
+struct ThinCase {
   int64_t t, n;
   int g;
 };
@@ -37,10 +37,11 @@ std::vector<int16_t> weights(int64_t count, uint64_t seed, int mode) {
 }
 
 TEST(ThinI16Kernels, EveryLevelIsExact) {
-  const Case cases[] = {{1, 16, 1}, {2, 16, 4}, {7, 32, 3}, {255, 48, 3}, {256, 64, 4}, {37, 2048, 4}, {256, 2048, 2}};
+  const ThinCase cases[] = {{1, 16, 1},   {2, 16, 4},    {7, 32, 3},   {255, 48, 3},
+                            {256, 64, 4}, {37, 2048, 4}, {256, 2048, 2}};
   for (int mode : {0, 1, 2}) {
     const bool extreme = mode > 0;
-    for (const Case& c : cases) {
+    for (const ThinCase& c : cases) {
       const int64_t stride = c.n + 5;  // rows further apart than their length
       const std::vector<uint8_t> x = bytes(c.t, stride, static_cast<uint64_t>(c.t * 31 + c.n), extreme);
       // times: weights in pairs of samples (an odd t's last pair with a zero second)

@@ -10,13 +10,17 @@ from pathlib import Path
 ROOT = Path(__file__).resolve().parents[2]
 
 
+def bench_build_dir(tmp_path: Path) -> Path:
+    """Where the benchmarks build their C++ baselines: scripts/test.sh's build, which built
+    them already (the benchmark's make finds them up to date), else a fresh folder."""
+    built = ROOT / "build" / "cmake"
+    return built if (built / "bench" / "cpp" / "mlr_read_bandwidth").exists() else tmp_path / "build"
+
+
 def test_quick_benchmark_runs_and_engines_agree(tmp_path):
     command = [sys.executable, str(ROOT / "bench" / "learn_bench.py"), "--quick", "--repeats", "1",
                "--no-fetch-openblas", "--sklearn-solvers", "auto,arpack", "--json", str(tmp_path / "r.json"),
-               "--build-dir", str(tmp_path / "build")]
-    built = ROOT / "build" / "cmake" / "bench" / "cpp" / "mlr_seed_pca_learn"
-    if built.exists():  # scripts/test.sh built it already
-        command += ["--seed-binary", str(built)]
+               "--build-dir", str(bench_build_dir(tmp_path))]
     result = subprocess.run(command, capture_output=True, text=True, timeout=900)
     assert result.returncode == 0, result.stdout + result.stderr
     assert "| mlr |" in result.stdout and "| cv::PCA (seed) |" in result.stdout
@@ -27,7 +31,7 @@ def test_quick_benchmark_runs_and_engines_agree(tmp_path):
 
 def test_quick_recognition_benchmark_runs_and_engines_agree(tmp_path):
     command = [sys.executable, str(ROOT / "bench" / "recognize_bench.py"), "--quick", "--no-fetch-openblas",
-               "--json", str(tmp_path / "r.json"), "--build-dir", str(tmp_path / "build")]
+               "--json", str(tmp_path / "r.json"), "--build-dir", str(bench_build_dir(tmp_path))]
     result = subprocess.run(command, capture_output=True, text=True, timeout=900)
     assert result.returncode == 0, result.stdout + result.stderr
     assert "| mlr |" in result.stdout and "seed: cv::PCA" in result.stdout and "faiss" in result.stdout
