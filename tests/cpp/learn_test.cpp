@@ -538,80 +538,72 @@ LearnOptions gram_rule(int rule) {
   return o;
 }
 
+// body(d, t, case, options) for a wide (400 x 60) and a tall (50 x 700) case under each rule
+void for_each_gram_case(
+    const std::function<void(int64_t d, int64_t t, const GramCase&, LearnOptions)>& body) {
+  for (auto [d, t] : {std::pair<int64_t, int64_t>{400, 60}, {50, 700}}) {
+    const GramCase g(d, t);
+    for (int rule = 0; rule < 2; ++rule) {
+      SCOPED_TRACE("d " + std::to_string(d) + ", t " + std::to_string(t) + ", rule " + std::to_string(rule));
+      body(d, t, g, gram_rule(rule));
+    }
+  }
+}
+
 // exact learning in two halves from a Gram summed elsewhere (mlr.distributed): the
 // same model as learn()'s exact method, wide (phi^T phi) and tall (phi phi^T), by
 // n_components and by retained_variance with a cap
 TEST(Learn, TwoHalvesFromAGramGiveTheExactModel) {
-  for (auto [d, t] : {std::pair<int64_t, int64_t>{400, 60}, {50, 700}}) {
-    const GramCase g(d, t);
-    const MatrixU8& x = g.x;
-    const testing::Centred& c = g.c;
-    const Eigen::MatrixXd& gram = g.gram;
-    const bool wide = g.wide;
-    const double trace = g.trace;
-    for (int rule = 0; rule < 2; ++rule) {
-      SCOPED_TRACE("d " + std::to_string(d) + ", t " + std::to_string(t) + ", rule " + std::to_string(rule));
-      LearnOptions o = gram_rule(rule);
-      const GramEigenpairs top = gram_eigenpairs(gram, trace, t, d, o);
-      const Eigen::MatrixXd components = wide ? Eigen::MatrixXd(c.phi * top.vectors) : top.vectors;
-      const Eigenspace halves = eigenspace_from_gram(c.mean, components, top.values, trace, t, true, o);
-      LearnOptions exact = o;
-      exact.method = LearnMethod::kExact;
-      const Eigenspace whole = learn(x, exact);
-      ASSERT_EQ(halves.n_components(), whole.n_components());
-      EXPECT_EQ(halves.n_samples(), t);
-      for (int64_t i = 0; i < whole.n_components(); ++i) {
-        EXPECT_NEAR(halves.singular_values()[i], whole.singular_values()[i], 1e-9 * whole.singular_values()[i]);
-      }
-      EXPECT_NEAR(halves.total_variance(), whole.total_variance(), 1e-12 * whole.total_variance());
-      EXPECT_LE((halves.components() - whole.components()).cwiseAbs().maxCoeff(), 1e-5);
-      EXPECT_LE((halves.mean() - whole.mean()).cwiseAbs().maxCoeff(), 1e-6);
+  for_each_gram_case([](int64_t d, int64_t t, const GramCase& g, LearnOptions o) {
+    const GramEigenpairs top = gram_eigenpairs(g.gram, g.trace, t, d, o);
+    const Eigen::MatrixXd components = g.wide ? Eigen::MatrixXd(g.c.phi * top.vectors) : top.vectors;
+    const Eigenspace halves = eigenspace_from_gram(g.c.mean, components, top.values, g.trace, t, true, o);
+    LearnOptions exact = o;
+    exact.method = LearnMethod::kExact;
+    const Eigenspace whole = learn(g.x, exact);
+    ASSERT_EQ(halves.n_components(), whole.n_components());
+    EXPECT_EQ(halves.n_samples(), t);
+    for (int64_t i = 0; i < whole.n_components(); ++i) {
+      EXPECT_NEAR(halves.singular_values()[i], whole.singular_values()[i], 1e-9 * whole.singular_values()[i]);
     }
-  }
+    EXPECT_NEAR(halves.total_variance(), whole.total_variance(), 1e-12 * whole.total_variance());
+    EXPECT_LE((halves.components() - whole.components()).cwiseAbs().maxCoeff(), 1e-5);
+    EXPECT_LE((halves.mean() - whole.mean()).cwiseAbs().maxCoeff(), 1e-6);
+  });
 }
 
 // the randomized halves: the Gram seen only through its products, certified, and the
 // eigenspace from them the exact model's to the certified accuracy
 TEST(Learn, TwoHalvesFromGramProductsGiveTheModelToItsBound) {
-  for (auto [d, t] : {std::pair<int64_t, int64_t>{400, 60}, {50, 700}}) {
-    const GramCase g(d, t);
-    const MatrixU8& x = g.x;
-    const testing::Centred& c = g.c;
-    const Eigen::MatrixXd& gram = g.gram;
-    const bool wide = g.wide;
-    const double trace = g.trace;
-    for (int rule = 0; rule < 2; ++rule) {
-      SCOPED_TRACE("d " + std::to_string(d) + ", t " + std::to_string(t) + ", rule " + std::to_string(rule));
-      LearnOptions o = gram_rule(rule);
-      o.tolerance = 1e-9;
-      LearnReport report;
-      o.report = &report;
-      int calls = 0;
-      const GramEigenpairs top = gram_products_eigenpairs(
-          [&](const Eigen::MatrixXd& u) {
-            ++calls;
-            return Eigen::MatrixXd(gram * u);
-          },
-          trace, t, d, o);
-      EXPECT_EQ(report.method, LearnMethod::kRandomized);
-      EXPECT_TRUE(report.certified);
-      EXPECT_LE(report.bound, 1e-9);
-      EXPECT_EQ(report.passes, report.blocks);
-      EXPECT_EQ(calls, report.blocks);
-      const Eigen::MatrixXd components = wide ? Eigen::MatrixXd(c.phi * top.vectors) : top.vectors;
-      const Eigenspace halves = eigenspace_from_gram(c.mean, components, top.values, trace, t, false, o);
-      LearnOptions exact = o;
-      exact.method = LearnMethod::kExact;
-      exact.report = nullptr;
-      const Eigenspace whole = learn(x, exact);
-      ASSERT_EQ(halves.n_components(), whole.n_components());
-      for (int64_t i = 0; i < whole.n_components(); ++i) {
-        const double value = whole.singular_values()[i] * whole.singular_values()[i];
-        EXPECT_NEAR(top.values[i], value, 1e-9 * value + 1e-12 * trace) << i;
-      }
-      EXPECT_LE((halves.components() - whole.components()).cwiseAbs().maxCoeff(), 1e-4);
+  for_each_gram_case([](int64_t d, int64_t t, const GramCase& g, LearnOptions o) {
+    o.tolerance = 1e-9;
+    LearnReport report;
+    o.report = &report;
+    int calls = 0;
+    const GramEigenpairs top = gram_products_eigenpairs(
+        [&](const Eigen::MatrixXd& u) {
+          ++calls;
+          return Eigen::MatrixXd(g.gram * u);
+        },
+        g.trace, t, d, o);
+    EXPECT_EQ(report.method, LearnMethod::kRandomized);
+    EXPECT_TRUE(report.certified);
+    EXPECT_LE(report.bound, 1e-9);
+    EXPECT_EQ(report.passes, report.blocks);
+    EXPECT_EQ(calls, report.blocks);
+    const Eigen::MatrixXd components = g.wide ? Eigen::MatrixXd(g.c.phi * top.vectors) : top.vectors;
+    const Eigenspace halves = eigenspace_from_gram(g.c.mean, components, top.values, g.trace, t, false, o);
+    LearnOptions exact = o;
+    exact.method = LearnMethod::kExact;
+    exact.report = nullptr;
+    const Eigenspace whole = learn(g.x, exact);
+    ASSERT_EQ(halves.n_components(), whole.n_components());
+    for (int64_t i = 0; i < whole.n_components(); ++i) {
+      const double value = whole.singular_values()[i] * whole.singular_values()[i];
+      EXPECT_NEAR(top.values[i], value, 1e-9 * value + 1e-12 * g.trace) << i;
     }
-  }
+    EXPECT_LE((halves.components() - whole.components()).cwiseAbs().maxCoeff(), 1e-4);
+  });
   const MatrixU8 x = as_u8(decaying_data(30, 12, 3));
   const testing::Centred c = testing::centre(x.cast<double>());
   const Eigen::MatrixXd gram = c.phi.transpose() * c.phi;
