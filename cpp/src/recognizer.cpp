@@ -22,7 +22,12 @@ namespace mlr {
 
 namespace {
 
-constexpr int kSlack = 16;             // candidates beyond k that the scan keeps at first
+// candidates beyond k that the scan keeps at first: every sample that beats a list's
+// worst is an insertion, about (k + kSlack) ln(N / (k + kSlack)) a metric, and on a
+// memory of thousands these cost as much as the scan (4 against 16: half the
+// insertions, recognition 1.3-1.6 times faster on the soak's 4,004 samples, and none
+// of the soak's queries needed a second scan)
+constexpr int kSlack = 4;
 constexpr int kWiden = 8;              // how much more a scan keeps when its list was not proven
 constexpr int kMaxCandidates = 4096;   // past this, the unproven metrics score every sample exactly
 constexpr int kMaxScanK = 256;         // above this, search scores every sample exactly

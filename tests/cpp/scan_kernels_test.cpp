@@ -382,6 +382,28 @@ TEST(TopK, EqualKeysKeepTheEarlierIndex) {
   EXPECT_EQ(same.entries()[1].index, 1);
 }
 
+// against a stable sort of every offer: random keys with many ties, infinities and NaNs
+// (which count as +infinity), for capacities from 1 to more than the offers
+TEST(TopK, EqualsAStableSortOfItsOffers) {
+  Rng rng(11);
+  for (int capacity : {1, 2, 5, 17, 64, 700}) {
+    std::vector<TopK::Entry> offered;
+    TopK list(capacity);
+    for (int i = 0; i < 600; ++i) {
+      const int draw = static_cast<int>(rng.integer(0, 99));
+      float key = static_cast<float>(rng.integer(0, 30)) - 10.5f;
+      if (draw == 0) key = std::numeric_limits<float>::quiet_NaN();
+      if (draw == 1) key = std::numeric_limits<float>::infinity();
+      list.offer(key, i);
+      offered.push_back(TopK::Entry{std::isnan(key) ? std::numeric_limits<float>::infinity() : key, i});
+    }
+    std::stable_sort(offered.begin(), offered.end(),
+                     [](const TopK::Entry& a, const TopK::Entry& b) { return a.key < b.key; });
+    offered.resize(std::min<size_t>(offered.size(), static_cast<size_t>(capacity)));
+    expect_entries(list, offered, "capacity " + std::to_string(capacity));
+  }
+}
+
 // merging per-thread lists gives the list of all their offers: by key, then index,
 // cut to the receiving list's capacity, whatever the order of the merges
 TEST(TopK, MergeEqualsOneListOfEverything) {

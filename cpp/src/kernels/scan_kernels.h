@@ -5,6 +5,7 @@
 // metrics.
 #pragma once
 
+#include <cmath>
 #include <cstdint>
 #include <limits>
 #include <vector>
@@ -27,7 +28,22 @@ class TopK {
   bool full() const noexcept { return static_cast<int>(entries_.size()) >= capacity_; }
   /// The key an offer must beat once the list is full.
   float worst() const noexcept { return full() ? entries_.back().key : std::numeric_limits<float>::infinity(); }
-  void offer(float key, int64_t index);
+  /// Inline: the scans' inner loops make every insertion (a few hundred a query).
+  void offer(float key, int64_t index) {
+    if (std::isnan(key)) key = std::numeric_limits<float>::infinity();
+    size_t kept = entries_.size();
+    if (full()) {
+      if (!(key < entries_.back().key)) return;
+      --kept;  // the worst leaves: its slot is the first one shifted into
+    } else {
+      entries_.emplace_back();
+    }
+    while (kept > 0 && key < entries_[kept - 1].key) {  // after every equal key: the earlier sample first
+      entries_[kept] = entries_[kept - 1];
+      --kept;
+    }
+    entries_[kept] = Entry{key, index};
+  }
   int capacity() const noexcept { return capacity_; }
   int size() const noexcept { return static_cast<int>(entries_.size()); }
   struct Entry {

@@ -6,17 +6,6 @@
 
 namespace mlr::detail {
 
-void TopK::offer(float key, int64_t index) {
-  if (std::isnan(key)) key = std::numeric_limits<float>::infinity();
-  if (full()) {
-    if (!(key < entries_.back().key)) return;
-    entries_.pop_back();
-  }
-  auto at = std::upper_bound(entries_.begin(), entries_.end(), key,
-                             [](float k, const Entry& e) { return k < e.key; });
-  entries_.insert(at, Entry{key, index});
-}
-
 void TopK::merge(const TopK& other) {
   std::vector<Entry> all = entries_;
   all.insert(all.end(), other.entries_.begin(), other.entries_.end());
