@@ -28,8 +28,7 @@ namespace {
 // insertions, recognition 1.3-1.6 times faster on the soak's 4,004 samples, and none
 // of the soak's queries needed a second scan)
 constexpr int kSlack = 4;
-constexpr int kWiden = 8;              // how much more a scan keeps when its list was not proven
-constexpr int kMaxCandidates = 4096;   // past this, the unproven metrics score every sample exactly
+constexpr int kMaxCandidates = 4096;   // a band of more samples than this is scored whole, exactly
 constexpr int kMaxScanK = 256;         // above this, search scores every sample exactly
 
 [[noreturn]] void bad(const std::string& message) { throw std::invalid_argument("Recognizer: " + message); }
@@ -351,8 +350,9 @@ void score_all(Metric metric, const Query& query, int k, const Eigen::MatrixXf& 
 }  // namespace
 
 // The scan's candidates scored exactly, into `exact` (sorted); true when that proves
-// the k best: a sample left out could only beat the k-th if the list's worst scan key
-// came within the scan's rounding bound (twice: both keys round) of the k-th exact key.
+// the k best: a sample left out had a scan key at or above the list's edge(), so it
+// could only beat the k-th if that edge came within the scan's rounding bound (twice:
+// both keys round) of the k-th exact key.
 // `provable`: the query is ScanStore::in_range (else the bound does not hold).
 static bool rerank(Metric metric, const Query& query, bool provable, int k, const detail::TopK& list,
                    const Eigen::MatrixXf& projections, const Eigen::VectorXd& inverse_lambda2,
@@ -362,42 +362,65 @@ static bool rerank(Metric metric, const Query& query, bool provable, int k, cons
     exact.emplace_back(exact_score(metric, query, projections, inverse_lambda2, e.index), e.index);
   }
   sort_matches(exact, metric_maximises(metric));
-  if (list.size() < list.capacity() || list.size() == projections.cols()) return true;  // every sample is in it
+  const double edge = list.edge();
+  if (list.size() == projections.cols() || (edge == std::numeric_limits<double>::infinity() && list.size() >= k)) {
+    return true;  // every sample is in it, or every one left out had an infinite key: none (the list is not full)
+  }
   // keys out of float's range (an overflowed or NaN one is kept as +infinity) prove nothing
-  if (!provable || !std::isfinite(list.entries().back().key)) return false;
+  if (!provable || !std::isfinite(edge) || list.size() < k) return false;
   const double kth_key = key_of(metric, exact[k - 1].first, query);
   const double bound = store.key_bound(static_cast<int>(metric), query.norm, query.scaled_norm);
-  return list.entries().back().key - 2 * bound > kth_key;
+  return edge - 2 * bound > kth_key;
+}
+
+// The ceiling for a second scan of a metric whose first list did not prove the k best:
+// the least float whose key, less the rounding bound twice, is still above the k-th
+// exact key found, so that the second list's edge proves it; infinity when the keys
+// leave float's range.
+static float band_ceiling(Metric metric, const Query& query, int k, const Scored& exact,
+                          const detail::ScanStore& store) {
+  const double kth_key = key_of(metric, exact[k - 1].first, query);
+  const double bound = store.key_bound(static_cast<int>(metric), query.norm, query.scaled_norm);
+  const double top = kth_key + 2 * bound;
+  if (!std::isfinite(top) || std::fabs(top) > 0x1p100) return std::numeric_limits<float>::infinity();
+  float ceiling = static_cast<float>(top);
+  while (!(static_cast<double>(ceiling) - 2 * bound > kth_key)) {
+    ceiling = std::nextafter(ceiling, std::numeric_limits<float>::infinity());
+  }
+  return ceiling;
 }
 
 void Recognizer::search_one(const float* omega, int k, unsigned metrics,
                             std::array<std::vector<Match>, kMetrics>& results) const {
   const Query query = make_query(omega, static_cast<int>(dims_), inverse_lambda2_);
   std::array<Scored, kMetrics> exact;
-  // each metric's scan keeps more candidates until its list proves the k best (near
-  // ties need more); past kMaxCandidates, and for large k, every sample is scored
-  // (and a query whose keys leave float's range: the scan's lists would prove nothing)
+  // each metric's scan keeps k + kSlack candidates; a list that does not prove the k
+  // best (near ties) is scanned again for every sample of the band that could still
+  // win, up to kMaxCandidates of them; past that, for large k, and for a query whose
+  // keys leave float's range (the scan's lists would prove nothing), every sample is
+  // scored exactly
   const bool provable = scan_->in_range(query.q.data(), query.q2.data(), query.norm, query.scaled_norm);
   unsigned pending = k <= kMaxScanK && provable ? metrics : 0u, score_every = metrics & ~pending;
-  int64_t capacity = std::min<int64_t>(count_, k + kSlack);
-  while (pending != 0) {
-    const int c = static_cast<int>(capacity);
-    std::array<detail::TopK, kMetrics> lists = {detail::TopK(c), detail::TopK(c), detail::TopK(c), detail::TopK(c)};
+  std::array<float, kMetrics> ceilings;
+  ceilings.fill(std::numeric_limits<float>::infinity());
+  for (int pass = 0; pass < 2 && pending != 0; ++pass) {
+    const int c = static_cast<int>(std::min<int64_t>(count_, pass == 0 ? k + kSlack : kMaxCandidates));
+    std::array<detail::TopK, kMetrics> lists = {detail::TopK(c, ceilings[0]), detail::TopK(c, ceilings[1]),
+                                                detail::TopK(c, ceilings[2]), detail::TopK(c, ceilings[3])};
     scan_->scan_query(query.q.data(), query.q2.data(), pending, lists.data());
     unsigned unproven = 0;
     for (int m = 0; m < kMetrics; ++m) {
-      if ((pending & (1u << m)) &&
-          !rerank(static_cast<Metric>(m), query, provable, k, lists[m], projections_, inverse_lambda2_, *scan_,
-                  exact[m])) {
-        unproven |= 1u << m;
+      if (!(pending & (1u << m))) continue;
+      const Metric metric = static_cast<Metric>(m);
+      if (rerank(metric, query, provable, k, lists[m], projections_, inverse_lambda2_, *scan_, exact[m])) continue;
+      unproven |= 1u << m;
+      if (pass == 0 && static_cast<int>(exact[m].size()) >= k) {
+        ceilings[m] = band_ceiling(metric, query, k, exact[m], *scan_);
       }
+      if (ceilings[m] == std::numeric_limits<float>::infinity()) score_every |= 1u << m;  // no band to scan
     }
-    pending = unproven;
-    if (pending != 0 && capacity >= std::min<int64_t>(count_, kMaxCandidates)) {
-      score_every |= pending;
-      break;
-    }
-    capacity = std::min<int64_t>({count_, capacity * kWiden, kMaxCandidates});
+    pending = unproven & ~score_every;
+    if (pass == 1) score_every |= pending;
   }
   for (int m = 0; m < kMetrics; ++m) {
     if (score_every & (1u << m)) score_all(static_cast<Metric>(m), query, k, projections_, inverse_lambda2_, exact[m]);

@@ -116,7 +116,7 @@ void ScanStore::over_blocks(TopK* lists, int n_lists, const Kernel& kernel) cons
   parallel_for(blocks, std::max<int64_t>(1024, blocks / (8 * team_size())), [&](int64_t begin, int64_t end, int) {
     std::vector<TopK> local;
     local.reserve(n_lists);
-    for (int l = 0; l < n_lists; ++l) local.emplace_back(lists[l].capacity());
+    for (int l = 0; l < n_lists; ++l) local.emplace_back(lists[l].capacity(), lists[l].ceiling());
     kernel(begin, end, local.data());
     std::lock_guard lock(merge_mutex);
     for (int l = 0; l < n_lists; ++l) lists[l].merge(local[l]);

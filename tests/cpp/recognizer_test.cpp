@@ -385,8 +385,9 @@ TEST(RecognizerHalfScan, DataAtTheEdgesOfFloat) {
 }
 
 // near ties finer than a half can tell apart (samples on a sphere around the query,
-// radii differing by 1e-6): the first list cannot prove its answer, the scan keeps
-// more candidates and, past that, scores every sample; the answer is the oracle's
+// radii differing by 1e-6): the first list cannot prove its answer, a second scan
+// collects the band of samples that could still win and, past kMaxCandidates of them,
+// every sample is scored; the answer is the oracle's
 TEST(RecognizerHalfScan, NearTiesWidenTheCandidatesUntilProven) {
   const int n = 6;
   const auto e = make_eigenspace(12, testing::decaying(n, 20, 0.8), 65);
@@ -410,6 +411,38 @@ TEST(RecognizerHalfScan, NearTiesWidenTheCandidatesUntilProven) {
         const Recognition answer = r.recognize_projected(centre.data(), n);
         EXPECT_EQ(answer.best[0].index,
                   oracle_search(w, centre.data(), e->singular_values(), Metric::kMsd, 1).indices[0]);
+      }
+    }
+  }
+}
+
+// a robot that stood still recorded the same frame thousands of times: exact copies
+// tie under every metric, so the first list proves nothing and the band holds them
+// all (3000: one more scan) or more than a band may (5000: every sample scored); the
+// lowest index wins, as the oracle says
+TEST(RecognizerSearch, ThousandsOfCopiesOfOneFrame) {
+  const int n = 8;
+  const auto e = make_eigenspace(16, testing::decaying(n, 50, 0.8), 71);
+  const Eigen::MatrixXf others = random_coordinates(n, 1500, 10, 72);
+  const Eigen::VectorXf frame = random_coordinates(n, 1, 10, 73);
+  for (int64_t copies : {3000, 5000}) {
+    Eigen::MatrixXf w(n, others.cols() + copies);
+    w.leftCols(700) = others.leftCols(700);
+    for (int64_t i = 0; i < copies; ++i) w.col(700 + i) = frame;
+    w.rightCols(800) = others.rightCols(800);
+    Eigen::MatrixXf queries(n, 3);
+    queries.col(0) = frame;
+    queries.col(1) = frame + 0.01f * others.col(0);
+    queries.col(2) = others.col(5);
+    for (RecognizerOptions o : {half_scan(), RecognizerOptions{}}) {
+      const Recognizer r(e, w, numbered_outputs(w.cols()), {}, {}, o);
+      SCOPED_TRACE(std::to_string(copies) + " copies, " + scan_precision_name(r.scan_storage()));
+      for (int k : {1, 10}) expect_search_matches_oracle(r, queries, k);
+      const Recognition answer = r.recognize_projected(frame.data(), n);
+      for (int m = 0; m < 4; ++m) {
+        EXPECT_EQ(answer.best[m].index, oracle_search(w, frame.data(), e->singular_values(), static_cast<Metric>(m), 1)
+                                            .indices[0])
+            << "metric " << m;
       }
     }
   }

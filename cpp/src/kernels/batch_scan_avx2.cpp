@@ -37,9 +37,9 @@ MLR_AVX2 inline void offer8(int64_t count, int64_t first, const float* norms, co
       default: key = _mm256_sub_ps(_mm256_setzero_ps(), a); break;
     }
     TopK& list = *targets[t].list;
-    // until a list is full it takes every sample, whatever the key
+    // until a list is full (or has a ceiling) it takes every sample, whatever the key
     unsigned better =
-        list.full() ? static_cast<unsigned>(_mm256_movemask_ps(_mm256_cmp_ps(key, _mm256_set1_ps(list.worst()), _CMP_LT_OQ))) & valid
+        list.limited() ? static_cast<unsigned>(_mm256_movemask_ps(_mm256_cmp_ps(key, _mm256_set1_ps(list.worst()), _CMP_LT_OQ))) & valid
                     : valid;
     if (better == 0) continue;
     alignas(32) float k[8];

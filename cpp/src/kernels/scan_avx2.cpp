@@ -25,9 +25,9 @@ MLR_AVX2 inline void offer_half(const ScanIndex& index, int64_t first, const flo
   const unsigned valid = (1u << lanes) - 1;
   for (int m = 0; m < 4; ++m) {
     if (!(metrics & (1u << m))) continue;
-    // until a list is full it takes every sample, whatever the key
+    // until a list is full (or has a ceiling) it takes every sample, whatever the key
     unsigned better =
-        lists[m].full()
+        lists[m].limited()
             ? static_cast<unsigned>(_mm256_movemask_ps(_mm256_cmp_ps(keys[m], _mm256_set1_ps(lists[m].worst()), _CMP_LT_OQ))) &
                   valid
             : valid;

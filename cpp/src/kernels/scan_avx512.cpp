@@ -30,8 +30,8 @@ MLR_AVX512 inline void offer_block(const ScanIndex& index, int64_t b, __m512 a, 
       _mm512_sub_ps(_mm512_setzero_ps(), s)};
   for (int m = 0; m < 4; ++m) {
     if (!(metrics & (1u << m))) continue;
-    // until a list is full it takes every sample, whatever the key
-    unsigned better = lists[m].full()
+    // until a list is full (or has a ceiling) it takes every sample, whatever the key
+    unsigned better = lists[m].limited()
                           ? _mm512_mask_cmp_ps_mask(valid, keys[m], _mm512_set1_ps(lists[m].worst()), _CMP_LT_OQ)
                           : valid;
     if (better == 0) continue;

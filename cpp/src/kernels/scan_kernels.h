@@ -5,6 +5,7 @@
 // metrics.
 #pragma once
 
+#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -22,15 +23,28 @@ inline constexpr int kScanBlock = 16;
 /// the list is full every offer is taken, whatever its key (an overflowed, infinite
 /// or NaN key included: NaN counts as +infinity), so the list always holds
 /// min(k', offered) samples and the exact re-rank decides.
+///
+/// A list with a ceiling takes only keys below it: then every sample left out had a
+/// key at or above edge() (the ceiling, or the worst key once full), which is what the
+/// re-rank's proof needs; one scan collects every sample of a band that way.
 class TopK {
  public:
-  explicit TopK(int capacity = 1) : capacity_(capacity) { entries_.reserve(capacity); }
+  explicit TopK(int capacity = 1, float ceiling = std::numeric_limits<float>::infinity())
+      : capacity_(capacity), ceiling_(ceiling) {
+    entries_.reserve(capacity);
+  }
   bool full() const noexcept { return static_cast<int>(entries_.size()) >= capacity_; }
-  /// The key an offer must beat once the list is full.
-  float worst() const noexcept { return full() ? entries_.back().key : std::numeric_limits<float>::infinity(); }
+  /// Whether an offer must beat worst() (false: every offer is taken).
+  bool limited() const noexcept { return full() || ceiling_ < std::numeric_limits<float>::infinity(); }
+  /// The key an offer must beat, once limited().
+  float worst() const noexcept { return full() ? std::min(entries_.back().key, ceiling_) : ceiling_; }
+  float ceiling() const noexcept { return ceiling_; }
+  /// Every sample offered and left out had a key >= edge() (infinity: none was left out).
+  float edge() const noexcept { return full() ? entries_.back().key : ceiling_; }
   /// Inline: the scans' inner loops make every insertion (a few hundred a query).
   void offer(float key, int64_t index) {
     if (std::isnan(key)) key = std::numeric_limits<float>::infinity();
+    if (!(key < ceiling_) && ceiling_ < std::numeric_limits<float>::infinity()) return;
     size_t kept = entries_.size();
     if (full()) {
       if (!(key < entries_.back().key)) return;
@@ -56,6 +70,7 @@ class TopK {
 
  private:
   int capacity_;
+  float ceiling_;
   std::vector<Entry> entries_;
 };
 
