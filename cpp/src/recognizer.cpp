@@ -350,8 +350,8 @@ void score_all(Metric metric, const Query& query, int k, const Eigen::MatrixXf& 
 }  // namespace
 
 // The scan's candidates scored exactly, into `exact` (sorted); true when that proves
-// the k best: a sample left out had a scan key at or above the list's edge(), so it
-// could only beat the k-th if that edge came within the scan's rounding bound (twice:
+// the k best: a sample left out had a scan key at or above the list's worst(), so it
+// could only beat the k-th if that key came within the scan's rounding bound (twice:
 // both keys round) of the k-th exact key.
 // `provable`: the query is ScanStore::in_range (else the bound does not hold).
 static bool rerank(Metric metric, const Query& query, bool provable, int k, const detail::TopK& list,
@@ -362,7 +362,7 @@ static bool rerank(Metric metric, const Query& query, bool provable, int k, cons
     exact.emplace_back(exact_score(metric, query, projections, inverse_lambda2, e.index), e.index);
   }
   sort_matches(exact, metric_maximises(metric));
-  const double edge = list.edge();
+  const double edge = list.worst();
   if (list.size() == projections.cols() || (edge == std::numeric_limits<double>::infinity() && list.size() >= k)) {
     return true;  // every sample is in it, or every one left out had an infinite key: none (the list is not full)
   }
@@ -375,7 +375,7 @@ static bool rerank(Metric metric, const Query& query, bool provable, int k, cons
 
 // The ceiling for a second scan of a metric whose first list did not prove the k best:
 // the least float whose key, less the rounding bound twice, is still above the k-th
-// exact key found, so that the second list's edge proves it; infinity when the keys
+// exact key found, so that the second list's worst() proves it; infinity when the keys
 // leave float's range.
 static float band_ceiling(Metric metric, const Query& query, int k, const Scored& exact,
                           const detail::ScanStore& store) {

@@ -148,6 +148,29 @@ RecognizerOptions half_scan() {
 // the two stores the scan keeps: float and half coordinates (the answers are the same)
 const RecognizerOptions kStores[] = {RecognizerOptions{}, half_scan()};
 
+// samples w under both stores and every kernel level: search_projected of the queries
+// equals the oracle for each k, and recognize_projected of the first query takes the
+// oracle's best under each metric
+void expect_ties_resolved_as_the_oracle(const std::shared_ptr<const Eigenspace>& e, const Eigen::MatrixXf& w,
+                                        const Eigen::MatrixXf& queries, std::initializer_list<int> ks,
+                                        const std::string& what) {
+  const int n = static_cast<int>(w.rows());
+  for (const RecognizerOptions& o : kStores) {
+    const Recognizer r(e, w, numbered_outputs(w.cols()), {}, {}, o);
+    for (Isa isa : supported_isas()) {
+      SCOPED_TRACE(testing::isa_label(isa) + ", " + scan_precision_name(r.scan_storage()) + ", " + what);
+      testing::ScopedIsa cap(isa);
+      for (int k : ks) expect_search_matches_oracle(r, queries, k);
+      const Recognition answer = r.recognize_projected(queries.col(0).data(), n);
+      for (Metric metric : kAll) {
+        EXPECT_EQ(answer.best[static_cast<int>(metric)].index,
+                  oracle_search(w, queries.col(0).data(), e->singular_values(), metric, 1).indices[0])
+            << metric_name(metric);
+      }
+    }
+  }
+}
+
 // random coordinates, k = 1 and 5, on every kernel level; one singular value is 0
 TEST(RecognizerSearch, MatchesOracleOnRandomData) {
   const Eigen::VectorXd sigma = (Eigen::VectorXd(8) << 400, 200, 100, 50, 25, 12, 6, 0).finished();
@@ -401,18 +424,7 @@ TEST(RecognizerHalfScan, NearTiesWidenTheCandidatesUntilProven) {
       const double radius = i < tied ? 1.0 + 1e-6 * static_cast<double>((i * 37) % 200) : 3.0;
       w.col(i) = centre + directions.col(i).normalized() * static_cast<float>(radius);
     }
-    for (RecognizerOptions o : {half_scan(), RecognizerOptions{}}) {
-      const Recognizer r(e, w, numbered_outputs(w.cols()), {}, {}, o);
-      for (Isa isa : supported_isas()) {
-        SCOPED_TRACE(testing::isa_label(isa) + ", " + scan_precision_name(r.scan_storage()) + ", " +
-                     std::to_string(tied) + " tied");
-        testing::ScopedIsa cap(isa);
-        for (int k : {1, 10, 150}) expect_search_matches_oracle(r, centre, k);
-        const Recognition answer = r.recognize_projected(centre.data(), n);
-        EXPECT_EQ(answer.best[0].index,
-                  oracle_search(w, centre.data(), e->singular_values(), Metric::kMsd, 1).indices[0]);
-      }
-    }
+    expect_ties_resolved_as_the_oracle(e, w, centre, {1, 10, 150}, std::to_string(tied) + " tied");
   }
 }
 
@@ -434,17 +446,7 @@ TEST(RecognizerSearch, ThousandsOfCopiesOfOneFrame) {
     queries.col(0) = frame;
     queries.col(1) = frame + 0.01f * others.col(0);
     queries.col(2) = others.col(5);
-    for (RecognizerOptions o : {half_scan(), RecognizerOptions{}}) {
-      const Recognizer r(e, w, numbered_outputs(w.cols()), {}, {}, o);
-      SCOPED_TRACE(std::to_string(copies) + " copies, " + scan_precision_name(r.scan_storage()));
-      for (int k : {1, 10}) expect_search_matches_oracle(r, queries, k);
-      const Recognition answer = r.recognize_projected(frame.data(), n);
-      for (int m = 0; m < 4; ++m) {
-        EXPECT_EQ(answer.best[m].index, oracle_search(w, frame.data(), e->singular_values(), static_cast<Metric>(m), 1)
-                                            .indices[0])
-            << "metric " << m;
-      }
-    }
+    expect_ties_resolved_as_the_oracle(e, w, queries, {1, 10}, std::to_string(copies) + " copies");
   }
 }
 

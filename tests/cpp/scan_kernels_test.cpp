@@ -404,29 +404,27 @@ TEST(TopK, EqualsAStableSortOfItsOffers) {
   }
 }
 
-// a ceiling: only keys below it are taken, however empty the list; edge() is the
+// a ceiling: only keys below it are taken, however empty the list; worst() is the
 // ceiling until the list is full, then its worst key (every sample left out had at
-// least that key); worst() is what a scan compares with
+// least that key)
 TEST(TopK, ACeilingTakesOnlyKeysBelowIt) {
   TopK band(4, 3.0f);
   EXPECT_TRUE(band.limited());
   EXPECT_EQ(band.worst(), 3.0f);
-  EXPECT_EQ(band.edge(), 3.0f);
   const float keys[] = {5, 2, 3, std::numeric_limits<float>::quiet_NaN(), 1, 2.5f};
   for (int i = 0; i < 6; ++i) band.offer(keys[i], i);
   ASSERT_EQ(band.size(), 3) << "5, 3 (at the ceiling) and NaN are left out";
   EXPECT_EQ(band.entries()[0].index, 4);
   EXPECT_EQ(band.entries()[1].index, 1);
   EXPECT_EQ(band.entries()[2].index, 5);
-  EXPECT_EQ(band.edge(), 3.0f);
+  EXPECT_EQ(band.worst(), 3.0f) << "not full: the ceiling";
   band.offer(0.5f, 6);
   band.offer(0.25f, 7);
   ASSERT_TRUE(band.full());
-  EXPECT_EQ(band.edge(), 2.0f) << "full: 2.5 was pushed out";
-  EXPECT_EQ(band.worst(), 2.0f);
+  EXPECT_EQ(band.worst(), 2.0f) << "full: 2.5 was pushed out";
   TopK open(4);
   EXPECT_FALSE(open.limited());
-  EXPECT_EQ(open.edge(), std::numeric_limits<float>::infinity());
+  EXPECT_EQ(open.worst(), std::numeric_limits<float>::infinity());
 }
 
 // merging per-thread lists gives the list of all their offers: by key, then index,

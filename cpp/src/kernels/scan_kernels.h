@@ -5,7 +5,6 @@
 // metrics.
 #pragma once
 
-#include <algorithm>
 #include <cmath>
 #include <cstdint>
 #include <limits>
@@ -25,8 +24,8 @@ inline constexpr int kScanBlock = 16;
 /// min(k', offered) samples and the exact re-rank decides.
 ///
 /// A list with a ceiling takes only keys below it: then every sample left out had a
-/// key at or above edge() (the ceiling, or the worst key once full), which is what the
-/// re-rank's proof needs; one scan collects every sample of a band that way.
+/// key at or above worst() (the ceiling, or the worst key once full), which is what
+/// the re-rank's proof needs; one scan collects every sample of a band that way.
 class TopK {
  public:
   explicit TopK(int capacity = 1, float ceiling = std::numeric_limits<float>::infinity())
@@ -36,11 +35,11 @@ class TopK {
   bool full() const noexcept { return static_cast<int>(entries_.size()) >= capacity_; }
   /// Whether an offer must beat worst() (false: every offer is taken).
   bool limited() const noexcept { return full() || ceiling_ < std::numeric_limits<float>::infinity(); }
-  /// The key an offer must beat, once limited().
-  float worst() const noexcept { return full() ? std::min(entries_.back().key, ceiling_) : ceiling_; }
+  /// The key an offer must beat, once limited(); every sample offered and left out had
+  /// a key at or above it (infinity: none was left out). Entries stay below the
+  /// ceiling, so a full list's worst entry is below it too.
+  float worst() const noexcept { return full() ? entries_.back().key : ceiling_; }
   float ceiling() const noexcept { return ceiling_; }
-  /// Every sample offered and left out had a key >= edge() (infinity: none was left out).
-  float edge() const noexcept { return full() ? entries_.back().key : ceiling_; }
   /// Inline: the scans' inner loops make every insertion (a few hundred a query).
   void offer(float key, int64_t index) {
     if (std::isnan(key)) key = std::numeric_limits<float>::infinity();
